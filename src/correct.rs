@@ -1,0 +1,171 @@
+//! Correction (paper §2.3 step 3): every valid beam of a line re-georeferenced with the
+//! estimated α and lever arm, induced heave included. Rejected beams stay as they are.
+//!
+//! Each beam is turned back into its transducer-frame vector with the attitude, heave and
+//! lever arm the sonar applied, then georeferenced again with the vessel attitude that the
+//! MRU's measurement and α give (exact model). The corrected line records that attitude and
+//! lever arm, so that estimating on it again starts from what was applied.
+
+use crate::geometry::{self, BeamPosition, RollPitch};
+use crate::survey::Line;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Correction {
+    pub alpha_deg: f64,
+    /// Lever arm to re-georeference with; None: the one the line says its sonar applied.
+    pub lever_arm_m: Option<[f64; 3]>,
+}
+
+/// The corrected copy of a line.
+pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
+    line.check_shape()?;
+    let alpha = c.alpha_deg.to_radians();
+    let lever_new = c.lever_arm_m.unwrap_or(line.lever_arm_m);
+    let mut out = line.clone();
+    for p in 0..line.ping_count() {
+        let measured = RollPitch::new(line.pings.roll[p], line.pings.pitch[p]);
+        let heave = line.pings.heave_m[p];
+        let vessel = geometry::vessel_from_mru(measured, alpha);
+        out.pings.roll[p] = vessel.roll;
+        out.pings.pitch[p] = vessel.pitch;
+        for j in line.beam_range(p) {
+            let b = &line.beams;
+            if !b.valid[j] {
+                continue;
+            }
+            let rec = BeamPosition {
+                along_m: b.along_m[j],
+                across_m: b.across_m[j],
+                depth_m: b.depth_m[j],
+            };
+            let v = geometry::back_compute(rec, measured, heave, line.lever_arm_m);
+            let new = geometry::georeference(v, vessel, heave, lever_new);
+            out.beams.along_m[j] = new.along_m;
+            out.beams.across_m[j] = new.across_m;
+            out.beams.depth_m[j] = new.depth_m;
+        }
+    }
+    out.lever_arm_m = lever_new;
+    Ok(out)
+}
+
+/// Depth differences of two versions of a line, beam by beam (beams valid in both).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct DepthDiff {
+    pub beams_compared: usize,
+    pub rms_m: f64,
+    pub max_abs_m: f64,
+    pub rms_pct_depth: f64,
+}
+
+pub fn diff_lines(a: &Line, b: &Line) -> Result<DepthDiff, String> {
+    if a.ping_offsets != b.ping_offsets {
+        return Err(format!(
+            "the lines do not have the same pings and beams ({} pings / {} beams against {} / {})",
+            a.ping_count(),
+            a.beam_count(),
+            b.ping_count(),
+            b.beam_count()
+        ));
+    }
+    let (mut n, mut ss, mut ss_pct, mut max) = (0usize, 0.0, 0.0, 0.0f64);
+    for j in 0..a.beam_count() {
+        if !(a.beams.valid[j] && b.beams.valid[j]) {
+            continue;
+        }
+        let d = a.beams.depth_m[j] - b.beams.depth_m[j];
+        if !d.is_finite() {
+            continue;
+        }
+        n += 1;
+        ss += d * d;
+        ss_pct += (100.0 * d / b.beams.depth_m[j]).powi(2);
+        max = max.max(d.abs());
+    }
+    let k = n.max(1) as f64;
+    Ok(DepthDiff {
+        beams_compared: n,
+        rms_m: (ss / k).sqrt(),
+        max_abs_m: max,
+        rms_pct_depth: (ss_pct / k).sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn the_true_alpha_gives_the_truth_back() {
+        let s = simulate(&SimConfig {
+            pings: 200,
+            ..Default::default()
+        });
+        let fixed = correct_line(
+            &s.recorded,
+            &Correction {
+                alpha_deg: 2.0,
+                lever_arm_m: None,
+            },
+        )
+        .unwrap();
+        let d = diff_lines(&fixed, &s.truth).unwrap();
+        assert!(d.max_abs_m < 1e-9, "{d:?}");
+        let before = diff_lines(&s.recorded, &s.truth).unwrap();
+        assert!(before.rms_m > 0.05, "{before:?}");
+        // The corrected line carries the vessel attitude.
+        for p in 0..200 {
+            assert!((fixed.pings.roll[p] - s.truth.pings.roll[p]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn zero_alpha_changes_nothing_and_rejected_beams_are_untouched() {
+        let s = simulate(&SimConfig {
+            pings: 50,
+            ..Default::default()
+        });
+        let same = correct_line(
+            &s.recorded,
+            &Correction {
+                alpha_deg: 0.0,
+                lever_arm_m: None,
+            },
+        )
+        .unwrap();
+        assert!(diff_lines(&same, &s.recorded).unwrap().max_abs_m < 1e-9);
+        let moved = correct_line(
+            &s.recorded,
+            &Correction {
+                alpha_deg: 3.0,
+                lever_arm_m: Some([0.0; 3]),
+            },
+        )
+        .unwrap();
+        let mut rejected = 0;
+        for j in 0..s.recorded.beam_count() {
+            if !s.recorded.beams.valid[j] {
+                rejected += 1;
+                assert_eq!(
+                    moved.beams.depth_m[j].to_bits(),
+                    s.recorded.beams.depth_m[j].to_bits()
+                );
+            }
+        }
+        assert!(rejected > 0, "the simulation flags some beams");
+    }
+
+    #[test]
+    fn diff_refuses_lines_of_other_shapes() {
+        let a = simulate(&SimConfig {
+            pings: 10,
+            ..Default::default()
+        });
+        let b = simulate(&SimConfig {
+            pings: 11,
+            ..Default::default()
+        });
+        assert!(diff_lines(&a.recorded, &b.recorded).is_err());
+    }
+}

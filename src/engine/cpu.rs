@@ -1,0 +1,274 @@
+//! The CPU engine: f64, every candidate over every beam, parallel over chunks of pings
+//! (rayon). It is the reference the GPU engine is held to.
+//!
+//! Loop order: ping → candidate → beam, so a ping's beams (a few kB) stay in L1 while every
+//! candidate passes over them; the per-ping coefficients of a candidate cost a square root.
+//! The beam loop keeps four independent lanes of each sum so that it vectorises; on x86-64
+//! with AVX2 and FMA a second copy of the kernel is compiled for those and chosen at run time.
+
+use super::{candidate_coefficients, measured_sin_cos, CandidateSums, Engine, EngineInput, BASIS};
+use rayon::prelude::*;
+
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CpuEngine;
+
+const LANES: usize = 4;
+
+#[inline(always)]
+fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// One ping under one candidate: ε = ε0 + Σ Δₖuₖ for every beam, and the sums.
+#[inline(always)]
+fn ping_sums<const FMA: bool>(
+    input: &EngineInput,
+    lo: usize,
+    hi: usize,
+    d: &[f64; BASIS],
+) -> CandidateSums {
+    let eps0 = &input.eps0[lo..hi];
+    let u: [&[f64]; BASIS] = std::array::from_fn(|k| &input.basis[k][lo..hi]);
+    let gp = &input.g_pitch[lo..hi];
+    let gr = &input.g_roll[lo..hi];
+    let n = hi - lo;
+    let mut se = [0.0f64; LANES];
+    let mut see = [0.0f64; LANES];
+    let mut sgp = [0.0f64; LANES];
+    let mut sgr = [0.0f64; LANES];
+    let full = n / LANES * LANES;
+    let mut i = 0;
+    while i < full {
+        for l in 0..LANES {
+            let j = i + l;
+            let mut e = eps0[j];
+            for k in 0..BASIS {
+                e = madd::<FMA>(d[k], u[k][j], e);
+            }
+            se[l] += e;
+            see[l] = madd::<FMA>(e, e, see[l]);
+            sgp[l] = madd::<FMA>(e, gp[j], sgp[l]);
+            sgr[l] = madd::<FMA>(e, gr[j], sgr[l]);
+        }
+        i += LANES;
+    }
+    for j in full..n {
+        let mut e = eps0[j];
+        for k in 0..BASIS {
+            e = madd::<FMA>(d[k], u[k][j], e);
+        }
+        se[0] += e;
+        see[0] = madd::<FMA>(e, e, see[0]);
+        sgp[0] = madd::<FMA>(e, gp[j], sgp[0]);
+        sgr[0] = madd::<FMA>(e, gr[j], sgr[0]);
+    }
+    let sum = |a: [f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
+    CandidateSums {
+        eps: sum(se),
+        eps2: sum(see),
+        eps_gp: sum(sgp),
+        eps_gr: sum(sgr),
+    }
+}
+
+/// Pings `p_lo..p_hi` under every candidate, added into `out[candidate]`.
+#[inline(always)]
+fn chunk_sums<const FMA: bool>(
+    input: &EngineInput,
+    sc: &[[f64; 4]],
+    alpha_sc: &[(f64, f64)],
+    p_lo: usize,
+    p_hi: usize,
+    out: &mut [CandidateSums],
+) {
+    for p in p_lo..p_hi {
+        let (lo, hi) = (input.ping_offsets[p], input.ping_offsets[p + 1]);
+        if lo == hi {
+            continue;
+        }
+        let base = &input.base[p];
+        for (c, &(sa, ca)) in alpha_sc.iter().enumerate() {
+            let coef = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
+            let d: [f64; BASIS] = std::array::from_fn(|k| coef[k] - base[k]);
+            out[c] += ping_sums::<FMA>(input, lo, hi, &d);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn chunk_sums_avx2_fma(
+    input: &EngineInput,
+    sc: &[[f64; 4]],
+    alpha_sc: &[(f64, f64)],
+    p_lo: usize,
+    p_hi: usize,
+    out: &mut [CandidateSums],
+) {
+    chunk_sums::<true>(input, sc, alpha_sc, p_lo, p_hi, out)
+}
+
+fn chunk_sums_dispatch(
+    input: &EngineInput,
+    sc: &[[f64; 4]],
+    alpha_sc: &[(f64, f64)],
+    p_lo: usize,
+    p_hi: usize,
+    out: &mut [CandidateSums],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function was compiled for.
+        return unsafe { chunk_sums_avx2_fma(input, sc, alpha_sc, p_lo, p_hi, out) };
+    }
+    chunk_sums::<false>(input, sc, alpha_sc, p_lo, p_hi, out)
+}
+
+impl Engine for CpuEngine {
+    fn name(&self) -> String {
+        format!("cpu (f64, {} threads)", rayon::current_num_threads())
+    }
+
+    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
+        let p = input.ping_count();
+        let block_pings = block_pings.max(1);
+        let blocks = p.div_ceil(block_pings);
+        let k = alphas.len();
+        let sc = measured_sin_cos(&input.measured);
+        let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
+        // Tasks: chunks of pings that do not straddle a block, ~8 per thread at least.
+        let target = (p / (8 * rayon::current_num_threads()).max(1)).clamp(1, 64);
+        let tasks: Vec<(usize, usize, usize)> = (0..blocks)
+            .flat_map(|b| {
+                let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
+                (lo..hi)
+                    .step_by(target)
+                    .map(move |s| (b, s, (s + target).min(hi)))
+            })
+            .collect();
+        let partials: Vec<Vec<CandidateSums>> = tasks
+            .par_iter()
+            .map(|&(_, lo, hi)| {
+                let mut out = vec![CandidateSums::default(); k];
+                chunk_sums_dispatch(input, &sc, &alpha_sc, lo, hi, &mut out);
+                out
+            })
+            .collect();
+        let mut result = vec![CandidateSums::default(); k * blocks];
+        for (&(b, _, _), part) in tasks.iter().zip(&partials) {
+            for (c, s) in part.iter().enumerate() {
+                result[c * blocks + b] += *s;
+            }
+        }
+        result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::RollPitch;
+
+    /// A small random input.
+    fn input(pings: usize, beams: usize) -> EngineInput {
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let n = pings * beams;
+        let mut inp = EngineInput {
+            ping_offsets: (0..=pings).map(|i| i * beams).collect(),
+            eps0: (0..n).map(|_| next() * 0.01).collect(),
+            basis: std::array::from_fn(|_| (0..n).map(|_| next() * 2.0).collect()),
+            g_pitch: (0..n).map(|_| next() * 0.2).collect(),
+            g_roll: (0..n).map(|_| next() * 0.2).collect(),
+            measured: (0..pings)
+                .map(|_| RollPitch::new(next() * 0.2, next() * 0.2))
+                .collect(),
+            base: vec![],
+            lever_arm_m: [6.0, -3.0, 4.0],
+        };
+        let sc = measured_sin_cos(&inp.measured);
+        inp.base = sc
+            .iter()
+            .map(|s| candidate_coefficients(*s, 0.0, 1.0, inp.lever_arm_m))
+            .collect();
+        inp
+    }
+
+    /// The obvious loop the engine is held to.
+    fn oracle(input: &EngineInput, alpha: f64) -> CandidateSums {
+        let sc = measured_sin_cos(&input.measured);
+        let mut s = CandidateSums::default();
+        for p in 0..input.ping_count() {
+            let coef = candidate_coefficients(sc[p], alpha.sin(), alpha.cos(), input.lever_arm_m);
+            for j in input.ping_offsets[p]..input.ping_offsets[p + 1] {
+                let mut e = input.eps0[j];
+                for k in 0..BASIS {
+                    e += (coef[k] - input.base[p][k]) * input.basis[k][j];
+                }
+                s += CandidateSums {
+                    eps: e,
+                    eps2: e * e,
+                    eps_gp: e * input.g_pitch[j],
+                    eps_gr: e * input.g_roll[j],
+                };
+            }
+        }
+        s
+    }
+
+    #[test]
+    fn sweep_matches_the_oracle_per_block() {
+        let inp = input(37, 11);
+        let alphas = [-0.05, 0.0, 0.013, 0.08];
+        let got = CpuEngine.sweep(&inp, &alphas, 10);
+        assert_eq!(got.len(), alphas.len() * 4);
+        let totals = super::super::total_per_candidate(&got, alphas.len());
+        for (c, &a) in alphas.iter().enumerate() {
+            let want = oracle(&inp, a);
+            let t = totals[c];
+            for (x, y) in [
+                (t.eps, want.eps),
+                (t.eps2, want.eps2),
+                (t.eps_gp, want.eps_gp),
+                (t.eps_gr, want.eps_gr),
+            ] {
+                assert!(
+                    (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
+                    "candidate {c}: {x} vs {y}"
+                );
+            }
+        }
+        // At the base candidate (α = 0) Δ vanishes and ε = ε0.
+        let want: f64 = inp.eps0.iter().sum();
+        assert!((totals[1].eps - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn blocks_add_up_to_one_block() {
+        let inp = input(50, 7);
+        let alphas = [0.01, -0.02];
+        let one = CpuEngine.sweep(&inp, &alphas, 1000);
+        let many = super::super::total_per_candidate(&CpuEngine.sweep(&inp, &alphas, 3), 2);
+        for c in 0..2 {
+            assert!((one[c].eps_gp - many[c].eps_gp).abs() < 1e-13);
+            assert!((one[c].eps2 - many[c].eps2).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn empty_pings_and_no_candidates() {
+        let mut inp = input(5, 3);
+        inp.ping_offsets = vec![0, 0, 3, 3, 15, 15];
+        assert_eq!(CpuEngine.sweep(&inp, &[0.01], 2).len(), 3);
+        assert!(CpuEngine.sweep(&inp, &[], 2).is_empty());
+    }
+}

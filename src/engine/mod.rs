@@ -1,0 +1,213 @@
+//! The engines: one trait, implementations that take the same inputs and return the same
+//! statistics. `cpu` (f64, rayon) is the reference.
+//!
+//! Under a candidate α a beam's residual is linear in per-ping coefficients (DESIGN.md,
+//! "Numerics"): with the transducer-frame vector v, the trend T0 and its across-track slope S
+//! at the beam's position under the base candidate, and n = 1/T0,
+//!
+//!   ε(α) = ε0 + Σₖ Δₖ(ping, α) · uₖ(beam),
+//!   u = (vx·n, vy·n, vz·n, −S·vy·n, −S·vz·n, −n),
+//!   Δ = (Δ depth row of A(p, r) (3), Δ across-track row (2), Δ induced heave (eq. 5)),
+//!
+//! the differences taken from the base candidate's coefficients, so a shader adds a small
+//! Δε to a residual computed once in f64. The per-ping coefficients need no trigonometry:
+//! the depth row of A(p, r) is the last row of A(p′, r′)·Rz(−α) ([`geometry::vessel_from_mru_fast`]).
+
+pub mod cpu;
+
+use crate::geometry::RollPitch;
+
+/// Number of per-ping coefficients (and per-beam basis values) of the linear residual model.
+pub const BASIS: usize = 6;
+
+/// What an engine evaluates: the beams used for estimation of one line (or one chunk of a
+/// line), grouped by ping, with their base residual, basis values and detrended regressors.
+#[derive(Debug, Clone, Default)]
+pub struct EngineInput {
+    /// Beams of ping `i` are `ping_offsets[i]..ping_offsets[i + 1]` of every per-beam array.
+    pub ping_offsets: Vec<usize>,
+    /// Residual under the base candidate, as a fraction of depth.
+    pub eps0: Vec<f64>,
+    /// Basis values uₖ (see the module comment), one array per k.
+    pub basis: [Vec<f64>; BASIS],
+    /// Detrended regressors tanθ·sin p′ and tanθ·sin r′.
+    pub g_pitch: Vec<f64>,
+    pub g_roll: Vec<f64>,
+    /// Per ping: the attitude the sonar applied (the MRU's measurement).
+    pub measured: Vec<RollPitch>,
+    /// Per ping: the base candidate's coefficients.
+    pub base: Vec<[f64; BASIS]>,
+    /// Lever arm used to re-georeference (eq. 5).
+    pub lever_arm_m: [f64; 3],
+}
+
+impl EngineInput {
+    pub fn ping_count(&self) -> usize {
+        self.ping_offsets.len().saturating_sub(1)
+    }
+    pub fn beam_count(&self) -> usize {
+        self.eps0.len()
+    }
+}
+
+/// The coefficients of ping attitude `measured` under candidate α (given as sin α, cos α):
+/// (depth row of A(p, r), (cos r, −sin r), δi), with (r, p) = vessel_from_mru(measured, α).
+/// `measured_sc` is (sin r′, cos r′, sin p′, cos p′).
+#[inline]
+pub fn candidate_coefficients(
+    measured_sc: [f64; 4],
+    sin_alpha: f64,
+    cos_alpha: f64,
+    lever_arm_m: [f64; 3],
+) -> [f64; BASIS] {
+    let [sr, cr, sp, cp] = measured_sc;
+    let a = -sp;
+    let b = cp * sr;
+    let m20 = a * cos_alpha - b * sin_alpha; // −sin p
+    let m21 = a * sin_alpha + b * cos_alpha; // cos p sin r
+    let m22 = cp * cr; //                       cos p cos r
+    let h = (m21 * m21 + m22 * m22).sqrt(); // cos p
+    let (roll_sin, roll_cos) = (m21 / h, m22 / h);
+    let [dx, dy, dz] = lever_arm_m;
+    // eq. 5: δi = dx sin p − dy sin r cos p + dz (1 − cos r cos p)
+    let induced = -dx * m20 - dy * m21 + dz * (1.0 - m22);
+    [m20, m21, m22, roll_cos, -roll_sin, induced]
+}
+
+/// (sin r′, cos r′, sin p′, cos p′) of each ping.
+pub fn measured_sin_cos(measured: &[RollPitch]) -> Vec<[f64; 4]> {
+    measured
+        .iter()
+        .map(|m| {
+            let (sr, cr) = m.roll.sin_cos();
+            let (sp, cp) = m.pitch.sin_cos();
+            [sr, cr, sp, cp]
+        })
+        .collect()
+}
+
+/// The candidate-dependent regression sums of one candidate over some beams.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CandidateSums {
+    /// Σε, Σε², Σε·g_pitch, Σε·g_roll
+    pub eps: f64,
+    pub eps2: f64,
+    pub eps_gp: f64,
+    pub eps_gr: f64,
+}
+
+impl std::ops::AddAssign for CandidateSums {
+    fn add_assign(&mut self, o: Self) {
+        self.eps += o.eps;
+        self.eps2 += o.eps2;
+        self.eps_gp += o.eps_gp;
+        self.eps_gr += o.eps_gr;
+    }
+}
+
+/// The candidate-independent sums: Σ1, Σg_p, Σg_r, Σg_p², Σg_r², Σg_p·g_r.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RegressorSums {
+    pub n: f64,
+    pub gp: f64,
+    pub gr: f64,
+    pub gp2: f64,
+    pub gr2: f64,
+    pub gpgr: f64,
+}
+
+impl std::ops::AddAssign for RegressorSums {
+    fn add_assign(&mut self, o: Self) {
+        self.n += o.n;
+        self.gp += o.gp;
+        self.gr += o.gr;
+        self.gp2 += o.gp2;
+        self.gr2 += o.gr2;
+        self.gpgr += o.gpgr;
+    }
+}
+
+/// Regressor sums per block of `block_pings` pings.
+pub fn regressor_sums(input: &EngineInput, block_pings: usize) -> Vec<RegressorSums> {
+    let p = input.ping_count();
+    let block_pings = block_pings.max(1);
+    (0..p.div_ceil(block_pings))
+        .map(|b| {
+            let lo = input.ping_offsets[b * block_pings];
+            let hi = input.ping_offsets[((b + 1) * block_pings).min(p)];
+            let mut s = RegressorSums::default();
+            for i in lo..hi {
+                let (gp, gr) = (input.g_pitch[i], input.g_roll[i]);
+                s += RegressorSums {
+                    n: 1.0,
+                    gp,
+                    gr,
+                    gp2: gp * gp,
+                    gr2: gr * gr,
+                    gpgr: gp * gr,
+                };
+            }
+            s
+        })
+        .collect()
+}
+
+/// An engine evaluates every candidate over every beam of an input.
+pub trait Engine: Sync {
+    /// What ran: "cpu (f64, N threads)" or "gpu: ADAPTER".
+    fn name(&self) -> String;
+    /// Sums of every candidate (α in radians) per block of `block_pings` pings:
+    /// `result[candidate * blocks + block]`, blocks = ceil(pings / block_pings).
+    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums>;
+}
+
+/// Adds the blocks of a sweep up: one CandidateSums per candidate.
+pub fn total_per_candidate(sums: &[CandidateSums], candidates: usize) -> Vec<CandidateSums> {
+    if candidates == 0 {
+        return vec![];
+    }
+    let blocks = sums.len() / candidates;
+    (0..candidates)
+        .map(|c| {
+            let mut t = CandidateSums::default();
+            for s in &sums[c * blocks..(c + 1) * blocks] {
+                t += *s;
+            }
+            t
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{self, PingCoefficients};
+
+    #[test]
+    fn candidate_coefficients_equal_the_geometry() {
+        let lever = [6.0, -3.0, 4.0];
+        for &(r, p, a) in &[(4.0, -3.0, 2.0), (-7.0, 5.0, -3.5), (0.0, 0.0, 0.0)] {
+            let m = RollPitch::from_deg(r, p);
+            let alpha = f64::to_radians(a);
+            let sc = measured_sin_cos(&[m])[0];
+            let fast = candidate_coefficients(sc, alpha.sin(), alpha.cos(), lever);
+            let c = PingCoefficients::new(geometry::vessel_from_mru(m, alpha), lever);
+            let slow = [
+                c.depth_row[0],
+                c.depth_row[1],
+                c.depth_row[2],
+                c.across_row[0],
+                c.across_row[1],
+                c.induced_heave_m,
+            ];
+            for k in 0..BASIS {
+                assert!(
+                    (fast[k] - slow[k]).abs() < 1e-14,
+                    "k={k}: {} vs {}",
+                    fast[k],
+                    slow[k]
+                );
+            }
+        }
+    }
+}

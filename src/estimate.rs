@@ -1,0 +1,710 @@
+//! Estimation of α (paper §2.2–2.3, and DESIGN.md "Estimating α").
+//!
+//! For each line: turn every valid beam back into its transducer-frame vector (§2.3 step 2),
+//! re-georeference it under the base candidate, build the trend surface over (ping,
+//! across-track position) and take each beam's residual from it, as a fraction of depth.
+//! The signature regressors g_p = tanθ·sin p′ and g_r = tanθ·sin r′ go through the same
+//! detrending (Frisch–Waugh–Lovell: then the trend can stay fixed while candidates are swept).
+//! The engine evaluates every candidate over every beam; the residual is regressed on g_p and
+//! g_r jointly, and α̂ is where the partial slope on g_p crosses zero (eq. 16: the slope is
+//! ≈ sin α − sin α_c). Re-detrend with α̂ and repeat until α̂ moves less than the tolerance.
+//!
+//! Uncertainty: a block bootstrap over pings (blocks of two wave periods, so the residuals'
+//! correlation from ping to ping stays inside a block) of the zero crossing, from per-block
+//! sums at two candidates around α̂. The misalignment is significant when |α̂| exceeds
+//! `significance_z` standard errors.
+
+use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
+use crate::engine::{self, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
+use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
+use crate::spectrum::{self, Diagnosis, SpectralEvidence};
+use crate::survey::Line;
+use crate::wavelet::Wavelet;
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+#[derive(Debug, Clone)]
+pub struct EstimateConfig {
+    pub alpha_min_deg: f64,
+    pub alpha_max_deg: f64,
+    pub alpha_step_deg: f64,
+    /// Lever arm to re-georeference with; None: the one each line says its sonar applied.
+    pub lever_arm_m: Option<[f64; 3]>,
+    pub wavelet: Wavelet,
+    /// Wavelet level; None: from eq. 11–12.
+    pub level: Option<usize>,
+    pub min_coverage: f64,
+    pub max_iterations: usize,
+    pub tolerance_deg: f64,
+    pub bootstrap_replicates: usize,
+    pub seed: u64,
+    pub significance_z: f64,
+}
+
+impl Default for EstimateConfig {
+    fn default() -> Self {
+        Self {
+            alpha_min_deg: -5.0,
+            alpha_max_deg: 5.0,
+            alpha_step_deg: 0.01,
+            lever_arm_m: None,
+            wavelet: Wavelet::Db4,
+            level: None,
+            min_coverage: 0.5,
+            max_iterations: 10,
+            tolerance_deg: 0.001,
+            bootstrap_replicates: 500,
+            seed: 1,
+            significance_z: 3.0,
+        }
+    }
+}
+
+impl EstimateConfig {
+    /// The candidate grid, degrees: min, min + step, …, max (max included within 1e-9).
+    pub fn candidates_deg(&self) -> Vec<f64> {
+        let n = ((self.alpha_max_deg - self.alpha_min_deg) / self.alpha_step_deg + 1e-9).floor()
+            as usize
+            + 1;
+        (0..n)
+            .map(|i| self.alpha_min_deg + i as f64 * self.alpha_step_deg)
+            .collect()
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EstimateError {
+    #[error("line {line}: {message}")]
+    BadLine { line: String, message: String },
+    #[error(
+        "the candidate range is empty or not increasing (min {min}°, max {max}°, step {step}°)"
+    )]
+    BadRange { min: f64, max: f64, step: f64 },
+    #[error("the slope on tanθ·sin p′ does not cross zero between {min}° and {max}°: widen --alpha-range")]
+    NoCrossing { min: f64, max: f64 },
+    #[error("no usable beams: {0}")]
+    NoBeams(String),
+}
+
+/// What one line contributes, prepared for the engine under one base candidate.
+pub struct PreparedLine {
+    pub input: EngineInput,
+    /// Per used beam: +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
+    pub diagnosis_side: Vec<f64>,
+    /// Ping index in the line of each ping of `input` (input keeps every ping, maybe empty).
+    pub ping_rate_hz: f64,
+}
+
+/// The per-line data that does not depend on the candidate: each beam's transducer vector.
+pub struct LineGeometry<'a> {
+    pub line: &'a Line,
+    pub measured: Vec<RollPitch>,
+    /// Transducer-frame vectors of the valid beams (NaN for the others).
+    pub vectors: Vec<[f64; 3]>,
+    pub valid: Vec<bool>,
+    pub lever_arm_m: [f64; 3],
+    pub ping_rate_hz: f64,
+}
+
+impl<'a> LineGeometry<'a> {
+    pub fn new(line: &'a Line, lever_arm_m: Option<[f64; 3]>) -> Result<Self, EstimateError> {
+        line.check_shape()
+            .map_err(|message| EstimateError::BadLine {
+                line: line.name.clone(),
+                message,
+            })?;
+        let ping_rate_hz = line.ping_rate_hz().ok_or_else(|| EstimateError::BadLine {
+            line: line.name.clone(),
+            message: "fewer than two pings with increasing times".into(),
+        })?;
+        let measured: Vec<RollPitch> = (0..line.ping_count())
+            .map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i]))
+            .collect();
+        let mut vectors = vec![[f64::NAN; 3]; line.beam_count()];
+        let mut valid = vec![false; line.beam_count()];
+        for p in 0..line.ping_count() {
+            for j in line.beam_range(p) {
+                let b = &line.beams;
+                if !(b.valid[j]
+                    && b.depth_m[j].is_finite()
+                    && b.across_m[j].is_finite()
+                    && b.along_m[j].is_finite())
+                {
+                    continue;
+                }
+                let rec = BeamPosition {
+                    along_m: b.along_m[j],
+                    across_m: b.across_m[j],
+                    depth_m: b.depth_m[j],
+                };
+                let v = geometry::back_compute(
+                    rec,
+                    measured[p],
+                    line.pings.heave_m[p],
+                    line.lever_arm_m,
+                );
+                if v.z > 0.0 {
+                    vectors[j] = [v.x, v.y, v.z];
+                    valid[j] = true;
+                }
+            }
+        }
+        Ok(Self {
+            line,
+            measured,
+            vectors,
+            valid,
+            lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m),
+            ping_rate_hz,
+        })
+    }
+
+    /// The lowest attitude frequency (f_a of eq. 12) and the roll and pitch spectra.
+    pub fn attitude_spectra(&self) -> (spectrum::Spectrum, spectrum::Spectrum) {
+        let roll: Vec<f64> = self.measured.iter().map(|m| m.roll.sin()).collect();
+        let pitch: Vec<f64> = self.measured.iter().map(|m| m.pitch.sin()).collect();
+        (
+            spectrum::periodogram(&roll, self.ping_rate_hz),
+            spectrum::periodogram(&pitch, self.ping_rate_hz),
+        )
+    }
+
+    /// Everything the engine needs under base candidate `base_alpha` (radians).
+    pub fn prepare(&self, base_alpha: f64, detrend_cfg: &DetrendConfig) -> PreparedLine {
+        let line = self.line;
+        let p_count = line.ping_count();
+        let n = line.beam_count();
+        let mut depth = vec![f64::NAN; n];
+        let mut across = vec![f64::NAN; n];
+        let mut vertical = vec![f64::NAN; n];
+        let mut base = Vec::with_capacity(p_count);
+        for p in 0..p_count {
+            let vessel = geometry::vessel_from_mru(self.measured[p], base_alpha);
+            let c = PingCoefficients::new(vessel, self.lever_arm_m);
+            base.push([
+                c.depth_row[0],
+                c.depth_row[1],
+                c.depth_row[2],
+                c.across_row[0],
+                c.across_row[1],
+                c.induced_heave_m,
+            ]);
+            for j in line.beam_range(p) {
+                if !self.valid[j] {
+                    continue;
+                }
+                let v = self.vectors[j];
+                let z = c.depth_row[0] * v[0] + c.depth_row[1] * v[1] + c.depth_row[2] * v[2];
+                vertical[j] = z;
+                depth[j] = z - line.pings.heave_m[p] - c.induced_heave_m;
+                across[j] = c.across_row[0] * v[1] + c.across_row[1] * v[2];
+            }
+        }
+        let grid = AcrossGrid::for_pings(&line.ping_offsets, &across, &self.valid);
+        let mut input = EngineInput {
+            ping_offsets: vec![0],
+            measured: self.measured.clone(),
+            base,
+            lever_arm_m: self.lever_arm_m,
+            ..Default::default()
+        };
+        let mut diagnosis_side = Vec::new();
+        let Some(grid) = grid else {
+            input.ping_offsets = vec![0; p_count + 1];
+            return PreparedLine {
+                input,
+                diagnosis_side,
+                ping_rate_hz: self.ping_rate_hz,
+            };
+        };
+        let resampler = Resampler::new(grid, &line.ping_offsets, &across, &self.valid);
+        let trend = resampler.trend(&depth, detrend_cfg);
+        // Raw regressors, then the same detrending.
+        let mut g_p = vec![0.0; n];
+        let mut g_r = vec![0.0; n];
+        for p in 0..p_count {
+            let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+            for j in line.beam_range(p) {
+                if self.valid[j] {
+                    let tan_theta = across[j] / vertical[j];
+                    g_p[j] = tan_theta * sp;
+                    g_r[j] = tan_theta * sr;
+                }
+            }
+        }
+        let trend_gp = resampler.trend(&g_p, detrend_cfg);
+        let trend_gr = resampler.trend(&g_r, detrend_cfg);
+        // Mid-outer beams for the diagnosis: level angles between half and nine tenths of the
+        // typical outermost one (paper §2.2: the inner beams barely feel roll, the outermost
+        // are noisiest).
+        let mut outer: Vec<f64> = (0..p_count)
+            .filter_map(|p| {
+                line.beam_range(p)
+                    .filter(|&j| self.valid[j])
+                    .map(|j| (across[j] / vertical[j]).abs().atan())
+                    .reduce(f64::max)
+            })
+            .collect();
+        outer.sort_by(f64::total_cmp);
+        let theta_max = outer.get(outer.len() / 2).copied().unwrap_or(0.0);
+        for p in 0..p_count {
+            for j in line.beam_range(p) {
+                if !self.valid[j] {
+                    continue;
+                }
+                let (Some((t0, slope)), Some((tgp, _)), Some((tgr, _))) = (
+                    trend.at(p, across[j]),
+                    trend_gp.at(p, across[j]),
+                    trend_gr.at(p, across[j]),
+                ) else {
+                    continue;
+                };
+                if !(t0 > 0.0) {
+                    continue;
+                }
+                let inv = 1.0 / t0;
+                let v = self.vectors[j];
+                input.eps0.push((depth[j] - t0) * inv);
+                let u = [
+                    v[0] * inv,
+                    v[1] * inv,
+                    v[2] * inv,
+                    -slope * v[1] * inv,
+                    -slope * v[2] * inv,
+                    -inv,
+                ];
+                for k in 0..BASIS {
+                    input.basis[k].push(u[k]);
+                }
+                input.g_pitch.push(g_p[j] - tgp);
+                input.g_roll.push(g_r[j] - tgr);
+                let theta = (across[j] / vertical[j]).abs().atan();
+                let mid_outer = theta >= 0.5 * theta_max && theta <= 0.9 * theta_max;
+                diagnosis_side.push(if mid_outer { across[j].signum() } else { 0.0 });
+            }
+            input.ping_offsets.push(input.eps0.len());
+        }
+        PreparedLine {
+            input,
+            diagnosis_side,
+            ping_rate_hz: self.ping_rate_hz,
+        }
+    }
+}
+
+/// The joint regression of ε on (1, g_p, g_r) from sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Regression {
+    pub slope_pitch: f64,
+    pub slope_roll: f64,
+    pub intercept: f64,
+    /// Ordinary least-squares standard error of slope_pitch (ignores correlation).
+    pub slope_pitch_ols_stderr: f64,
+    pub residual_rms: f64,
+}
+
+pub fn regress(r: &RegressorSums, s: &CandidateSums) -> Option<Regression> {
+    let xtx = Matrix3::new(r.n, r.gp, r.gr, r.gp, r.gp2, r.gpgr, r.gr, r.gpgr, r.gr2);
+    let xty = Vector3::new(s.eps, s.eps_gp, s.eps_gr);
+    let inv = xtx.try_inverse()?;
+    let b = inv * xty;
+    let ss = (s.eps2 - b.dot(&xty)).max(0.0);
+    let dof = (r.n - 3.0).max(1.0);
+    let var = ss / dof;
+    Some(Regression {
+        intercept: b[0],
+        slope_pitch: b[1],
+        slope_roll: b[2],
+        slope_pitch_ols_stderr: (var * inv[(1, 1)]).max(0.0).sqrt(),
+        residual_rms: (ss / r.n.max(1.0)).sqrt(),
+    })
+}
+
+/// Where the slopes cross zero going down (eq. 16: slope ≈ sin α − sin α_c), interpolated
+/// between candidates; the steepest such crossing where there are several.
+pub fn zero_crossing(alphas: &[f64], slopes: &[f64]) -> Option<f64> {
+    let mut best: Option<(f64, f64)> = None;
+    for i in 0..alphas.len().saturating_sub(1) {
+        let (b0, b1) = (slopes[i], slopes[i + 1]);
+        if !(b0.is_finite() && b1.is_finite()) || !(b0 >= 0.0 && b1 < 0.0) {
+            continue;
+        }
+        let a = alphas[i] + (alphas[i + 1] - alphas[i]) * b0 / (b0 - b1);
+        let steep = b0 - b1;
+        if best.is_none_or(|(_, s)| steep > s) {
+            best = Some((a, steep));
+        }
+    }
+    best.map(|(a, _)| a)
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LineEstimate {
+    pub file: String,
+    pub pings: usize,
+    pub beams_used: usize,
+    pub alpha_deg: Option<f64>,
+    pub alpha_stderr_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Estimate {
+    pub alpha_deg: f64,
+    pub alpha_stderr_deg: f64,
+    /// α̂ / standard error.
+    pub alpha_z: f64,
+    pub misalignment_significant: bool,
+    pub diagnosis: Diagnosis,
+    /// Partial slopes of ε (fraction of depth) on tanθ·sin p′ and tanθ·sin r′, before (α = 0)
+    /// and after (α = α̂) the correction, with their bootstrap standard errors.
+    pub slope_pitch_before: f64,
+    pub slope_pitch_after: f64,
+    pub slope_roll_before: f64,
+    pub slope_roll_after: f64,
+    pub slope_pitch_before_stderr: f64,
+    pub slope_pitch_after_stderr: f64,
+    pub residual_period_s: Option<f64>,
+    pub roll_period_s: Option<f64>,
+    pub pitch_period_s: Option<f64>,
+    pub spectral_evidence: SpectralEvidence,
+    pub wavelet: String,
+    pub wavelet_levels: usize,
+    /// The highest frequency the trend keeps, (f_s/2)/2ⁿ (eq. 12).
+    pub trend_max_frequency_hz: f64,
+    pub lowest_attitude_frequency_hz: f64,
+    pub iterations: usize,
+    /// α̂ after each iteration.
+    pub alpha_history_deg: Vec<f64>,
+    pub candidates: usize,
+    pub alpha_range_deg: [f64; 3],
+    pub beams_used: usize,
+    pub pings: usize,
+    pub lever_arm_m: [f64; 3],
+    pub bootstrap_replicates: usize,
+    pub bootstrap_block_pings: usize,
+    pub residual_rms_before_pct: f64,
+    pub residual_rms_after_pct: f64,
+    pub lines: Vec<LineEstimate>,
+    pub backend: String,
+    pub elapsed_s: f64,
+}
+
+/// Progress callback: (what, done, total).
+pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
+
+/// Estimates α from one or more lines recorded with the same MRU mounting.
+pub fn estimate(
+    lines: &[Line],
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<Estimate, EstimateError> {
+    let start = std::time::Instant::now();
+    if !(cfg.alpha_step_deg > 0.0) || !(cfg.alpha_max_deg > cfg.alpha_min_deg) {
+        return Err(EstimateError::BadRange {
+            min: cfg.alpha_min_deg,
+            max: cfg.alpha_max_deg,
+            step: cfg.alpha_step_deg,
+        });
+    }
+    let geoms: Vec<LineGeometry> = lines
+        .iter()
+        .map(|l| LineGeometry::new(l, cfg.lever_arm_m))
+        .collect::<Result<_, _>>()?;
+    if geoms.is_empty() {
+        return Err(EstimateError::NoBeams("no lines".into()));
+    }
+    // Attitude spectra of the longest line: periods, and f_a for the wavelet level (eq. 12).
+    let main = geoms.iter().max_by_key(|g| g.line.ping_count()).unwrap();
+    let (roll_spec, pitch_spec) = main.attitude_spectra();
+    let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
+    let f_a = [&roll_spec, &pitch_spec]
+        .iter()
+        .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
+        .fold(f64::INFINITY, f64::min);
+    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
+    let (auto_level, _) =
+        detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
+    let level = cfg.level.unwrap_or(auto_level);
+    let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
+    let detrend_cfg = DetrendConfig {
+        wavelet: cfg.wavelet,
+        level,
+        min_coverage: cfg.min_coverage,
+    };
+
+    let alphas_deg = cfg.candidates_deg();
+    let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
+    let mut base_deg: f64 = 0.0;
+    let mut history = Vec::new();
+    let mut prepared: Vec<PreparedLine>;
+    loop {
+        progress("detrending", history.len(), cfg.max_iterations);
+        prepared = geoms
+            .iter()
+            .map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg))
+            .collect();
+        let beams: usize = prepared.iter().map(|p| p.input.beam_count()).sum();
+        if beams < 10 {
+            return Err(EstimateError::NoBeams(format!(
+                "{beams} beams have a trend (is the swath too narrow or the line too short?)"
+            )));
+        }
+        progress("sweeping candidates", history.len(), cfg.max_iterations);
+        let mut totals = vec![CandidateSums::default(); alphas.len()];
+        let mut reg = RegressorSums::default();
+        for p in &prepared {
+            let sums = engine.sweep(&p.input, &alphas, usize::MAX);
+            for (t, s) in totals.iter_mut().zip(&sums) {
+                *t += *s;
+            }
+            reg += engine::regressor_sums(&p.input, usize::MAX)[0];
+        }
+        let slopes: Vec<f64> = totals
+            .iter()
+            .map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch))
+            .collect();
+        let alpha_hat = zero_crossing(&alphas_deg, &slopes).ok_or(EstimateError::NoCrossing {
+            min: cfg.alpha_min_deg,
+            max: cfg.alpha_max_deg,
+        })?;
+        history.push(alpha_hat);
+        let moved = (alpha_hat - base_deg).abs();
+        base_deg = alpha_hat;
+        if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
+            break;
+        }
+    }
+    let alpha_hat = base_deg;
+    // The final prepared input was built at the previous base (within the tolerance of α̂).
+
+    // Bootstrap and before/after statistics from per-block sums at four candidates.
+    let h = 0.2f64;
+    let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
+    let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
+    let longest_period = [
+        roll_spec.peak_period_s(pmin, pmax),
+        pitch_spec.peak_period_s(pmin, pmax),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(0.0f64, f64::max)
+    .max(pmin);
+    let mut block_reg: Vec<RegressorSums> = Vec::new();
+    let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
+    let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
+    let mut block_pings_used = 0;
+    for p in &prepared {
+        let pings = p.input.ping_count();
+        let block_pings = ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize)
+            .min(pings / 10)
+            .max(1);
+        block_pings_used = block_pings_used.max(block_pings);
+        let sums = engine.sweep(&p.input, &probe, block_pings);
+        let reg = engine::regressor_sums(&p.input, block_pings);
+        let nb = reg.len();
+        let first = block_reg.len();
+        for b in 0..nb {
+            block_reg.push(reg[b]);
+            block_sums.push(std::array::from_fn(|c| sums[c * nb + b]));
+        }
+        line_blocks.push(first..block_reg.len());
+    }
+    let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
+        let mut r = RegressorSums::default();
+        let mut s = [CandidateSums::default(); 4];
+        for b in blocks {
+            r += block_reg[b];
+            for c in 0..4 {
+                s[c] += block_sums[b][c];
+            }
+        }
+        let out: Vec<Regression> = s.iter().filter_map(|s| regress(&r, s)).collect();
+        out.try_into().ok()
+    };
+    let crossing = |f: &[Regression; 4]| {
+        let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
+        probe_deg[2] + (probe_deg[3] - probe_deg[2]) * b0 / (b0 - b1)
+    };
+    let bootstrap = |blocks: std::ops::Range<usize>, seed: u64| -> (Option<f64>, f64, f64) {
+        let n = blocks.len();
+        if n < 2 {
+            return (None, f64::NAN, f64::NAN);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut alpha = Vec::with_capacity(cfg.bootstrap_replicates);
+        let mut before = Vec::new();
+        let mut after = Vec::new();
+        for _ in 0..cfg.bootstrap_replicates {
+            let picks: Vec<usize> = (0..n).map(|_| blocks.start + rng.gen_range(0..n)).collect();
+            if let Some(f) = fit(&mut picks.into_iter()) {
+                alpha.push(crossing(&f));
+                before.push(f[0].slope_pitch);
+                after.push(f[1].slope_pitch);
+            }
+        }
+        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
+    };
+    let all = fit(&mut (0..block_reg.len()))
+        .ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
+    let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
+    let alpha_se = alpha_se.unwrap_or(f64::NAN);
+    let lines_out: Vec<LineEstimate> = prepared
+        .iter()
+        .zip(&line_blocks)
+        .zip(&geoms)
+        .enumerate()
+        .map(|(i, ((p, blocks), g))| {
+            let f = fit(&mut blocks.clone());
+            LineEstimate {
+                file: g.line.name.clone(),
+                pings: g.line.ping_count(),
+                beams_used: p.input.beam_count(),
+                alpha_deg: f.as_ref().map(crossing),
+                alpha_stderr_deg: bootstrap(blocks.clone(), cfg.seed + 1 + i as u64).0,
+            }
+        })
+        .collect();
+
+    // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
+    let main_idx = geoms.iter().position(|g| std::ptr::eq(g, main)).unwrap();
+    let series = side_series(&prepared[main_idx], 0.0);
+    let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
+    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
+
+    let z = alpha_hat / alpha_se;
+    Ok(Estimate {
+        alpha_deg: alpha_hat,
+        alpha_stderr_deg: alpha_se,
+        alpha_z: z,
+        misalignment_significant: z.abs() > cfg.significance_z,
+        diagnosis,
+        slope_pitch_before: all[0].slope_pitch,
+        slope_pitch_after: all[1].slope_pitch,
+        slope_roll_before: all[0].slope_roll,
+        slope_roll_after: all[1].slope_roll,
+        slope_pitch_before_stderr: before_se,
+        slope_pitch_after_stderr: after_se,
+        residual_period_s: evidence.residual_period_s,
+        roll_period_s: evidence.roll_period_s,
+        pitch_period_s: evidence.pitch_period_s,
+        spectral_evidence: evidence,
+        wavelet: cfg.wavelet.name().to_string(),
+        wavelet_levels: level,
+        trend_max_frequency_hz: trend_max_hz,
+        lowest_attitude_frequency_hz: f_a,
+        iterations: history.len(),
+        alpha_history_deg: history,
+        candidates: alphas.len(),
+        alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
+        beams_used: prepared.iter().map(|p| p.input.beam_count()).sum(),
+        pings: lines.iter().map(|l| l.ping_count()).sum(),
+        lever_arm_m: geoms[0].lever_arm_m,
+        bootstrap_replicates: cfg.bootstrap_replicates,
+        bootstrap_block_pings: block_pings_used,
+        residual_rms_before_pct: 100.0 * all[0].residual_rms,
+        residual_rms_after_pct: 100.0 * all[1].residual_rms,
+        lines: lines_out,
+        backend: engine.name(),
+        elapsed_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn std_dev(x: &[f64]) -> f64 {
+    if x.len() < 2 {
+        return f64::NAN;
+    }
+    let m = x.iter().sum::<f64>() / x.len() as f64;
+    (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+}
+
+/// Per ping, the mean residual of the mid-outer beams under candidate `alpha`, starboard
+/// minus port (a roll-like error has opposite signs on the two sides).
+pub fn side_series(p: &PreparedLine, alpha: f64) -> Vec<f64> {
+    let inp = &p.input;
+    let sc = engine::measured_sin_cos(&inp.measured);
+    (0..inp.ping_count())
+        .map(|i| {
+            let coef =
+                engine::candidate_coefficients(sc[i], alpha.sin(), alpha.cos(), inp.lever_arm_m);
+            let (mut sum, mut n) = (0.0, 0usize);
+            for j in inp.ping_offsets[i]..inp.ping_offsets[i + 1] {
+                let side = p.diagnosis_side[j];
+                if side == 0.0 {
+                    continue;
+                }
+                let mut e = inp.eps0[j];
+                for k in 0..BASIS {
+                    e += (coef[k] - inp.base[i][k]) * inp.basis[k][j];
+                }
+                sum += side * e;
+                n += 1;
+            }
+            if n > 0 {
+                sum / n as f64
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_crossing_interpolates_the_falling_crossing() {
+        let a = [-2.0, -1.0, 0.0, 1.0, 2.0];
+        let s: Vec<f64> = a
+            .iter()
+            .map(|x: &f64| (0.3f64 - x).to_radians().sin())
+            .collect();
+        let z = zero_crossing(&a, &s).unwrap();
+        assert!((z - 0.3).abs() < 1e-4, "{z}");
+        // A rising crossing is not a solution.
+        let rising: Vec<f64> = s.iter().map(|v| -v).collect();
+        assert!(zero_crossing(&a, &rising).is_none());
+    }
+
+    #[test]
+    fn regression_recovers_known_slopes() {
+        let mut r = RegressorSums::default();
+        let mut s = CandidateSums::default();
+        for i in 0..1000 {
+            let gp = ((i * 37) % 101) as f64 / 100.0 - 0.5;
+            let gr = ((i * 53) % 97) as f64 / 97.0 - 0.5;
+            let e = 0.01 + 0.03 * gp - 0.02 * gr;
+            r += RegressorSums {
+                n: 1.0,
+                gp,
+                gr,
+                gp2: gp * gp,
+                gr2: gr * gr,
+                gpgr: gp * gr,
+            };
+            s += CandidateSums {
+                eps: e,
+                eps2: e * e,
+                eps_gp: e * gp,
+                eps_gr: e * gr,
+            };
+        }
+        let f = regress(&r, &s).unwrap();
+        assert!(
+            (f.slope_pitch - 0.03).abs() < 1e-12
+                && (f.slope_roll + 0.02).abs() < 1e-12
+                && (f.intercept - 0.01).abs() < 1e-12
+        );
+        assert!(f.residual_rms < 1e-9);
+    }
+
+    #[test]
+    fn candidate_grid_includes_both_ends() {
+        let c = EstimateConfig::default().candidates_deg();
+        assert_eq!(c.len(), 1001);
+        assert!((c[0] + 5.0).abs() < 1e-12 && (c[1000] - 5.0).abs() < 1e-9 && c[500].abs() < 1e-9);
+    }
+}

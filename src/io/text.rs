@@ -1,0 +1,1123 @@
+//! ## Plain-text line format (v1)
+//!
+//! One survey line is one `.csv` file (UTF-8, LF or CRLF line ends), one row per beam,
+//! cells separated by commas (no quoting: no cell holds a comma).
+//!
+//! **Metadata.** Optional lines starting with `#` may come before the header row:
+//!
+//! - `# mrualign line v1`: the format and its version (any other version is an error);
+//! - `# name: <line name>`: the line's name (else the name is the file's stem);
+//! - `# lever_arm_m: dx,dy,dz`: the lever arm the sonar applied, from the MRU to the
+//!   transducer, x forward, y starboard, z down, metres (else 0,0,0).
+//!
+//! Other `#` lines are ignored. Comment lines may appear only before the header; blank lines
+//! are ignored anywhere.
+//!
+//! **Header row.** Column names, in any order, each at most once, spelled exactly:
+//!
+//! `ping,time_s,roll_deg,pitch_deg,heave_m,heading_deg,latitude_deg,longitude_deg,beam,along_m,across_m,depth_m,valid,beam_angle_deg,travel_time_s`
+//!
+//! | column | unit | required | when absent or empty |
+//! | --- | --- | --- | --- |
+//! | `ping` | ping number (any number) | yes | |
+//! | `time_s` | seconds from any fixed epoch | yes | |
+//! | `roll_deg` | degrees, positive starboard down | yes | |
+//! | `pitch_deg` | degrees, positive bow up | yes | |
+//! | `heave_m` | metres at the MRU, positive up | yes | |
+//! | `heading_deg` | degrees clockwise from north | no | 0 |
+//! | `latitude_deg`, `longitude_deg` | degrees | no | position not known |
+//! | `beam` | beam number within the ping | no | informational: not read; written as the 0-based index |
+//! | `along_m` | metres from the transducer, positive forward | no | 0 |
+//! | `across_m` | metres from the transducer, positive to starboard | yes | |
+//! | `depth_m` | metres, positive down (heave and induced heave removed) | yes | |
+//! | `valid` | `1`/`0` or `true`/`false` | no | 1 (valid) |
+//! | `beam_angle_deg` | degrees in the transducer frame, positive to starboard | no | not known |
+//! | `travel_time_s` | two-way travel time, seconds | no | not known |
+//!
+//! Any other column name is an error.
+//!
+//! **Pings.** Consecutive rows with the same `ping` value are the beams of one ping, in
+//! order. The per-ping columns (`time_s`, `roll_deg`, `pitch_deg`, `heave_m`, `heading_deg`,
+//! `latitude_deg`, `longitude_deg`) must hold the same value on every row of a ping. A
+//! `ping` value that reappears after another ping is an error. A file with a header and no
+//! rows is a line with no pings.
+//!
+//! **Numbers.** Anything Rust's `f64` parser accepts (`12`, `-0.5`, `1e-3`); surrounding
+//! spaces are ignored. NaN and infinities are errors. In an optional column an empty cell
+//! means "not known"; such a column must be filled on every row or empty on every row (an
+//! all-empty column is as if absent).
+//!
+//! **Writing.** Columns are written in the header order above; `latitude_deg`,
+//! `longitude_deg`, `beam_angle_deg` and `travel_time_s` only when the line has them.
+//! Distances and heave with 4 decimals (0.1 mm), angles with 6, times with 4, latitude and
+//! longitude with 8, travel times with 7; `ping` and `beam` as 0-based indices. A ping with
+//! no beams cannot be written; the lever arm is written in full (shortest round-trip form).
+//!
+//! Errors in a file name the file, the 1-based line number in the file and the column (or
+//! metadata key); a file without a header row, and I/O errors, name the file.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::fs;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+
+use crate::survey::{Beams, Line, Pings};
+
+/// An error reading or writing a line in the text format.
+#[derive(Debug, thiserror::Error)]
+pub enum TextError {
+    /// The file could not be read or written.
+    #[error("{file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: io::Error,
+    },
+    /// A row, cell, header or metadata line is wrong. `row` is the 1-based line number in
+    /// the file; `column` the column (or metadata key) at fault.
+    #[error("{file}: line {row}, column `{column}`: {message}")]
+    Parse {
+        file: String,
+        row: usize,
+        column: String,
+        message: String,
+    },
+    /// The file holds no header row (it is empty or holds only comment and blank lines).
+    #[error("{file}: no header row (the file is empty or holds only comment lines)")]
+    NoHeader { file: String },
+    /// The line cannot be written: its arrays do not fit together, or a value cannot be
+    /// written in this format.
+    #[error("{file}: cannot write the line: {message}")]
+    Unwritable { file: String, message: String },
+}
+
+/// Column names, in the order they are written.
+const COLUMNS: [&str; 15] = [
+    "ping",
+    "time_s",
+    "roll_deg",
+    "pitch_deg",
+    "heave_m",
+    "heading_deg",
+    "latitude_deg",
+    "longitude_deg",
+    "beam",
+    "along_m",
+    "across_m",
+    "depth_m",
+    "valid",
+    "beam_angle_deg",
+    "travel_time_s",
+];
+
+const PING: usize = 0;
+const TIME: usize = 1;
+const ROLL: usize = 2;
+const PITCH: usize = 3;
+const HEAVE: usize = 4;
+const HEADING: usize = 5;
+const LAT: usize = 6;
+const LON: usize = 7;
+const ALONG: usize = 9;
+const ACROSS: usize = 10;
+const DEPTH: usize = 11;
+const VALID: usize = 12;
+const ANGLE: usize = 13;
+const TRAVEL: usize = 14;
+
+const REQUIRED: [usize; 7] = [PING, TIME, ROLL, PITCH, HEAVE, ACROSS, DEPTH];
+/// Columns that hold one value per ping.
+const PER_PING: [usize; 7] = [TIME, ROLL, PITCH, HEAVE, HEADING, LAT, LON];
+/// Optional columns: filled on every row or empty on every row.
+const OPTIONAL: [usize; 7] = [HEADING, LAT, LON, ALONG, VALID, ANGLE, TRAVEL];
+
+/// Reads a line from a file in the text format.
+pub fn read_line(path: &Path) -> Result<Line, TextError> {
+    let file = path.display().to_string();
+    let text = fs::read_to_string(path).map_err(|source| TextError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    parse_line(&text, &file)
+}
+
+/// Parses a line in the text format. `file_name` names the file in errors, and its stem is
+/// the line's name unless a `# name:` line gives one.
+pub fn parse_line(text: &str, file_name: &str) -> Result<Line, TextError> {
+    Parser {
+        file: file_name,
+        presence: [None; 15],
+    }
+    .parse(text)
+}
+
+/// Writes a line to `path` in the text format, atomically: the text goes to a temporary
+/// file in the same directory, which is then renamed over `path`. On any error no file is
+/// left behind and an existing file at `path` is unchanged.
+pub fn write_line(path: &Path, line: &Line) -> Result<(), TextError> {
+    let file = path.display().to_string();
+    check_writable(line).map_err(|message| TextError::Unwritable {
+        file: file.clone(),
+        message,
+    })?;
+    let io_err = |source| TextError::Io {
+        file: file.clone(),
+        source,
+    };
+    super::write_atomic_with(path, |out| format_line(line, out)).map_err(io_err)
+}
+
+/// Formats a line in the text format. Fails with [`io::ErrorKind::InvalidInput`] when the
+/// line's shape check fails or a value cannot be written (see [`write_line`]).
+pub fn format_line(line: &Line, out: &mut impl Write) -> io::Result<()> {
+    check_writable(line).map_err(|m| io::Error::new(io::ErrorKind::InvalidInput, m))?;
+    let mut w = BufWriter::with_capacity(1 << 16, out);
+    writeln!(w, "# mrualign line v1")?;
+    if !line.name.is_empty() {
+        writeln!(w, "# name: {}", line.name)?;
+    }
+    let [dx, dy, dz] = line.lever_arm_m;
+    writeln!(w, "# lever_arm_m: {dx},{dy},{dz}")?;
+
+    let p = &line.pings;
+    let b = &line.beams;
+    let header: Vec<&str> = COLUMNS
+        .iter()
+        .copied()
+        .filter(|&c| match c {
+            "latitude_deg" => p.latitude_deg.is_some(),
+            "longitude_deg" => p.longitude_deg.is_some(),
+            "beam_angle_deg" => b.beam_angle_deg.is_some(),
+            "travel_time_s" => b.travel_time_s.is_some(),
+            _ => true,
+        })
+        .collect();
+    writeln!(w, "{}", header.join(","))?;
+
+    let mut prefix = String::with_capacity(128);
+    let mut row = String::with_capacity(128);
+    for i in 0..line.ping_count() {
+        prefix.clear();
+        // Writing to a String cannot fail.
+        let _ = write!(
+            prefix,
+            "{i},{:.4},{:.6},{:.6},{:.4},{:.6}",
+            p.time_s[i],
+            p.roll[i].to_degrees(),
+            p.pitch[i].to_degrees(),
+            p.heave_m[i],
+            p.heading[i].to_degrees()
+        );
+        if let Some(lat) = &p.latitude_deg {
+            let _ = write!(prefix, ",{:.8}", lat[i]);
+        }
+        if let Some(lon) = &p.longitude_deg {
+            let _ = write!(prefix, ",{:.8}", lon[i]);
+        }
+        for (k, j) in line.beam_range(i).enumerate() {
+            row.clear();
+            row.push_str(&prefix);
+            let _ = write!(
+                row,
+                ",{k},{:.4},{:.4},{:.4},{}",
+                b.along_m[j],
+                b.across_m[j],
+                b.depth_m[j],
+                if b.valid[j] { 1 } else { 0 }
+            );
+            if let Some(a) = &b.beam_angle_deg {
+                let _ = write!(row, ",{:.6}", a[j]);
+            }
+            if let Some(t) = &b.travel_time_s {
+                let _ = write!(row, ",{:.7}", t[j]);
+            }
+            row.push('\n');
+            w.write_all(row.as_bytes())?;
+        }
+    }
+    w.flush()
+}
+
+/// Checks that `line` can be written and read back: shape, finite values, no ping without
+/// beams, a name on one line.
+fn check_writable(line: &Line) -> Result<(), String> {
+    line.check_shape()?;
+    if line.name.contains(['\n', '\r']) {
+        return Err("the line's name holds a line break".into());
+    }
+    if line.lever_arm_m.iter().any(|v| !v.is_finite()) {
+        return Err("lever_arm_m holds a value that is not finite".into());
+    }
+    if let Some(i) = line.ping_offsets.windows(2).position(|w| w[0] == w[1]) {
+        return Err(format!(
+            "ping {i} has no beams (the text format holds one row per beam)"
+        ));
+    }
+    let p = &line.pings;
+    let b = &line.beams;
+    let arrays: [(&str, Option<&Vec<f64>>); 12] = [
+        ("time_s", Some(&p.time_s)),
+        ("roll", Some(&p.roll)),
+        ("pitch", Some(&p.pitch)),
+        ("heave_m", Some(&p.heave_m)),
+        ("heading", Some(&p.heading)),
+        ("latitude_deg", p.latitude_deg.as_ref()),
+        ("longitude_deg", p.longitude_deg.as_ref()),
+        ("along_m", Some(&b.along_m)),
+        ("across_m", Some(&b.across_m)),
+        ("depth_m", Some(&b.depth_m)),
+        ("beam_angle_deg", b.beam_angle_deg.as_ref()),
+        ("travel_time_s", b.travel_time_s.as_ref()),
+    ];
+    for (name, values) in arrays {
+        if let Some(values) = values {
+            if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+                return Err(format!("{name}[{k}] is {}, not finite", values[k]));
+            }
+        }
+    }
+    Ok(())
+}
+
+struct Parser<'f> {
+    file: &'f str,
+    /// For each optional column: whether its first row had a value, and that row.
+    presence: [Option<(bool, usize)>; 15],
+}
+
+/// The ping being read: its `ping` cell, first row and per-ping cells of that row.
+struct Current<'t> {
+    ping_text: &'t str,
+    ping_value: f64,
+    first_row: usize,
+    cells: [&'t str; 15],
+}
+
+impl<'f> Parser<'f> {
+    fn err(&self, row: usize, column: &str, message: impl Into<String>) -> TextError {
+        TextError::Parse {
+            file: self.file.to_string(),
+            row,
+            column: column.to_string(),
+            message: message.into(),
+        }
+    }
+
+    fn number(&self, row: usize, col: usize, cell: &str) -> Result<f64, TextError> {
+        if cell.is_empty() {
+            return Err(self.err(row, COLUMNS[col], "empty cell in a required column"));
+        }
+        let v: f64 = cell
+            .parse()
+            .map_err(|_| self.err(row, COLUMNS[col], format!("`{cell}` is not a number")))?;
+        if !v.is_finite() {
+            return Err(self.err(
+                row,
+                COLUMNS[col],
+                format!("`{cell}` is not a finite number"),
+            ));
+        }
+        Ok(v)
+    }
+
+    fn optional_number(
+        &self,
+        row: usize,
+        col: usize,
+        cell: &str,
+    ) -> Result<Option<f64>, TextError> {
+        if cell.is_empty() {
+            Ok(None)
+        } else {
+            self.number(row, col, cell).map(Some)
+        }
+    }
+
+    /// Records whether optional column `col` has a value on `row`; errors if an earlier row
+    /// disagreed.
+    fn presence(&mut self, row: usize, col: usize, filled: bool) -> Result<(), TextError> {
+        match self.presence[col] {
+            None => {
+                self.presence[col] = Some((filled, row));
+                Ok(())
+            }
+            Some((f, _)) if f == filled => Ok(()),
+            Some((_, first)) => Err(self.err(
+                row,
+                COLUMNS[col],
+                if filled {
+                    format!("a value here, but the cell is empty on line {first}: the column must be filled on every row or on none")
+                } else {
+                    format!("empty here, but a value is given on line {first}: the column must be filled on every row or on none")
+                },
+            )),
+        }
+    }
+
+    fn filled(&self, col: usize) -> bool {
+        matches!(self.presence[col], Some((true, _)))
+    }
+
+    fn parse(mut self, text: &str) -> Result<Line, TextError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut rows = text
+            .split('\n')
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
+            .filter(|(_, l)| !l.trim().is_empty());
+
+        // Metadata and header.
+        let mut name: Option<String> = None;
+        let mut lever_arm: Option<[f64; 3]> = None;
+        let (header_row, header) = loop {
+            let Some((row, l)) = rows.next() else {
+                return Err(TextError::NoHeader {
+                    file: self.file.to_string(),
+                });
+            };
+            let Some(comment) = l.trim_start().strip_prefix('#') else {
+                break (row, l);
+            };
+            let comment = comment.trim();
+            if let Some(version) = comment.strip_prefix("mrualign line") {
+                let version = version.trim();
+                if version != "v1" {
+                    return Err(self.err(
+                        row,
+                        "version",
+                        format!("unsupported format version `{version}` (this reads v1)"),
+                    ));
+                }
+            } else if let Some((key, value)) = comment.split_once(':') {
+                match key.trim() {
+                    "name" => {
+                        if name.is_some() {
+                            return Err(self.err(row, "name", "a second `# name:` line"));
+                        }
+                        name = Some(value.trim().to_string());
+                    }
+                    "lever_arm_m" => {
+                        if lever_arm.is_some() {
+                            return Err(self.err(
+                                row,
+                                "lever_arm_m",
+                                "a second `# lever_arm_m:` line",
+                            ));
+                        }
+                        lever_arm = Some(self.lever_arm(row, value)?);
+                    }
+                    _ => {}
+                }
+            }
+        };
+
+        // Header: cell position of each known column.
+        let mut position: [Option<usize>; 15] = [None; 15];
+        let mut n_cells = 0;
+        for (k, name) in header.split(',').enumerate() {
+            n_cells += 1;
+            let name = name.trim();
+            let Some(col) = COLUMNS.iter().position(|&c| c == name) else {
+                let shown = if name.is_empty() {
+                    format!("(cell {})", k + 1)
+                } else {
+                    name.to_string()
+                };
+                return Err(self.err(
+                    header_row,
+                    &shown,
+                    format!(
+                        "unknown column name (the columns are: {})",
+                        COLUMNS.join(",")
+                    ),
+                ));
+            };
+            if position[col].is_some() {
+                return Err(self.err(header_row, name, "the column appears twice in the header"));
+            }
+            position[col] = Some(k);
+        }
+        for col in REQUIRED {
+            if position[col].is_none() {
+                return Err(self.err(
+                    header_row,
+                    COLUMNS[col],
+                    "required column missing from the header",
+                ));
+            }
+        }
+        let present: Vec<usize> = (0..15).filter(|&c| position[c].is_some()).collect();
+        let per_ping: Vec<usize> = PER_PING
+            .iter()
+            .copied()
+            .filter(|&c| position[c].is_some())
+            .collect();
+        let optional: Vec<usize> = OPTIONAL
+            .iter()
+            .copied()
+            .filter(|&c| position[c].is_some())
+            .collect();
+        let first_column = COLUMNS[(0..15).find(|&c| position[c] == Some(0)).unwrap_or(PING)];
+
+        let mut pings = Pings::default();
+        let mut lat = Vec::new();
+        let mut lon = Vec::new();
+        let mut beams = Beams::default();
+        let mut angle = Vec::new();
+        let mut travel = Vec::new();
+        let mut ping_offsets = vec![0usize];
+        let mut seen: HashSet<u64> = HashSet::new();
+        let mut current: Option<Current> = None;
+        let mut split: Vec<&str> = Vec::with_capacity(n_cells);
+
+        for (row, l) in rows {
+            if l.trim_start().starts_with('#') {
+                return Err(self.err(
+                    row,
+                    first_column,
+                    "a comment line after the header (comments may appear only before it)",
+                ));
+            }
+            split.clear();
+            split.extend(l.split(',').map(str::trim));
+            if split.len() != n_cells {
+                let column = if split.len() < n_cells {
+                    COLUMNS[(0..15)
+                        .find(|&c| position[c] == Some(split.len()))
+                        .unwrap_or(PING)]
+                } else {
+                    COLUMNS[(0..15)
+                        .find(|&c| position[c] == Some(n_cells - 1))
+                        .unwrap_or(PING)]
+                };
+                return Err(self.err(
+                    row,
+                    column,
+                    format!(
+                        "{} cells on this row, {n_cells} columns in the header (line {header_row})",
+                        split.len()
+                    ),
+                ));
+            }
+            let mut cells: [&str; 15] = [""; 15];
+            for &c in &present {
+                cells[c] = split[position[c].unwrap_or(0)];
+            }
+            for &c in &optional {
+                self.presence(row, c, !cells[c].is_empty())?;
+            }
+
+            // Which ping this row belongs to.
+            let ping_text = cells[PING];
+            let same = match &current {
+                Some(cur) if cur.ping_text == ping_text => true,
+                Some(cur) => self.number(row, PING, ping_text)? == cur.ping_value,
+                None => false,
+            };
+            if same {
+                let cur = current.as_ref().expect("a current ping");
+                for &c in &per_ping {
+                    let (here, first) = (cells[c], cur.cells[c]);
+                    if here == first {
+                        continue;
+                    }
+                    let (a, b) = if REQUIRED.contains(&c) {
+                        (
+                            Some(self.number(row, c, here)?),
+                            Some(self.number(cur.first_row, c, first)?),
+                        )
+                    } else {
+                        (
+                            self.optional_number(row, c, here)?,
+                            self.optional_number(cur.first_row, c, first)?,
+                        )
+                    };
+                    if a != b {
+                        return Err(self.err(
+                            row,
+                            COLUMNS[c],
+                            format!(
+                                "`{here}` differs from `{first}` on line {} within ping `{}` (a per-ping value must be the same on every row of its ping)",
+                                cur.first_row, cur.ping_text
+                            ),
+                        ));
+                    }
+                }
+            } else {
+                let value = self.number(row, PING, ping_text)?;
+                let key = if value == 0.0 { 0 } else { value.to_bits() };
+                if !seen.insert(key) {
+                    return Err(self.err(
+                        row,
+                        "ping",
+                        format!("ping `{ping_text}` appears again after another ping (rows of a ping must be consecutive)"),
+                    ));
+                }
+                if current.is_some() {
+                    ping_offsets.push(beams.depth_m.len());
+                }
+                pings.time_s.push(self.number(row, TIME, cells[TIME])?);
+                pings
+                    .roll
+                    .push(self.number(row, ROLL, cells[ROLL])?.to_radians());
+                pings
+                    .pitch
+                    .push(self.number(row, PITCH, cells[PITCH])?.to_radians());
+                pings.heave_m.push(self.number(row, HEAVE, cells[HEAVE])?);
+                let heading = self.optional_number(row, HEADING, cells[HEADING])?;
+                pings.heading.push(heading.unwrap_or(0.0).to_radians());
+                if let Some(v) = self.optional_number(row, LAT, cells[LAT])? {
+                    lat.push(v);
+                }
+                if let Some(v) = self.optional_number(row, LON, cells[LON])? {
+                    lon.push(v);
+                }
+                current = Some(Current {
+                    ping_text,
+                    ping_value: value,
+                    first_row: row,
+                    cells,
+                });
+            }
+
+            // The beam.
+            let along = self.optional_number(row, ALONG, cells[ALONG])?;
+            beams.along_m.push(along.unwrap_or(0.0));
+            beams
+                .across_m
+                .push(self.number(row, ACROSS, cells[ACROSS])?);
+            beams.depth_m.push(self.number(row, DEPTH, cells[DEPTH])?);
+            let valid = match cells[VALID] {
+                "" | "1" => true,
+                "0" => false,
+                s if s.eq_ignore_ascii_case("true") => true,
+                s if s.eq_ignore_ascii_case("false") => false,
+                s => {
+                    return Err(self.err(row, "valid", format!("`{s}` is not 1, 0, true or false")))
+                }
+            };
+            beams.valid.push(valid);
+            if let Some(v) = self.optional_number(row, ANGLE, cells[ANGLE])? {
+                angle.push(v);
+            }
+            if let Some(v) = self.optional_number(row, TRAVEL, cells[TRAVEL])? {
+                travel.push(v);
+            }
+        }
+        if current.is_some() {
+            ping_offsets.push(beams.depth_m.len());
+        }
+        pings.latitude_deg = self.filled(LAT).then_some(lat);
+        pings.longitude_deg = self.filled(LON).then_some(lon);
+        beams.beam_angle_deg = self.filled(ANGLE).then_some(angle);
+        beams.travel_time_s = self.filled(TRAVEL).then_some(travel);
+
+        let name = match name {
+            Some(n) if !n.is_empty() => n,
+            _ => Path::new(self.file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        };
+        let line = Line {
+            name,
+            lever_arm_m: lever_arm.unwrap_or([0.0; 3]),
+            pings,
+            ping_offsets,
+            beams,
+        };
+        debug_assert_eq!(line.check_shape(), Ok(()));
+        Ok(line)
+    }
+
+    fn lever_arm(&self, row: usize, value: &str) -> Result<[f64; 3], TextError> {
+        let parts: Vec<&str> = value.split(',').map(str::trim).collect();
+        let bad = |m: String| self.err(row, "lever_arm_m", m);
+        if parts.len() != 3 {
+            return Err(bad(format!(
+                "`{}` is not three numbers dx,dy,dz",
+                value.trim()
+            )));
+        }
+        let mut out = [0.0; 3];
+        for (o, p) in out.iter_mut().zip(&parts) {
+            let v: f64 = p
+                .parse()
+                .map_err(|_| bad(format!("`{p}` is not a number")))?;
+            if !v.is_finite() {
+                return Err(bad(format!("`{p}` is not a finite number")));
+            }
+            *o = v;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const REQ_HEADER: &str = "ping,time_s,roll_deg,pitch_deg,heave_m,across_m,depth_m";
+
+    /// A line of 4 pings with 3, 1, 4 and 2 beams and every optional array present.
+    fn full_line() -> Line {
+        let beams_per_ping = [3usize, 1, 4, 2];
+        let mut line = Line {
+            name: "EM2040 line 0007".into(),
+            lever_arm_m: [1.234567891, -0.5, 2.0e-3],
+            ..Line::default()
+        };
+        line.ping_offsets.push(0);
+        let mut lat = Vec::new();
+        let mut lon = Vec::new();
+        let mut angle = Vec::new();
+        let mut travel = Vec::new();
+        let mut j = 0usize;
+        for (i, &n) in beams_per_ping.iter().enumerate() {
+            let x = i as f64;
+            line.pings.time_s.push(1_700_000_000.123_456 + 0.25 * x);
+            line.pings.roll.push((-2.5 + 1.7 * x).to_radians());
+            line.pings.pitch.push((0.75 - 0.3 * x).to_radians());
+            line.pings.heave_m.push(-0.123_456 + 0.05 * x);
+            line.pings.heading.push((350.0 + 7.3 * x).to_radians());
+            lat.push(59.123_456_789 + 1e-5 * x);
+            lon.push(-10.987_654_321 - 1e-5 * x);
+            for k in 0..n {
+                let y = j as f64;
+                line.beams.along_m.push(0.01 * y - 0.02);
+                line.beams.across_m.push(-60.0 + 13.333_333 * k as f64);
+                line.beams.depth_m.push(40.0 + 0.123_456_7 * y);
+                line.beams.valid.push(j % 3 != 1);
+                angle.push(-65.0 + 21.666_666_7 * k as f64);
+                travel.push(0.053_123_456_7 + 1e-4 * y);
+                j += 1;
+            }
+            line.ping_offsets.push(j);
+        }
+        line.pings.latitude_deg = Some(lat);
+        line.pings.longitude_deg = Some(lon);
+        line.beams.beam_angle_deg = Some(angle);
+        line.beams.travel_time_s = Some(travel);
+        line.check_shape().unwrap();
+        line
+    }
+
+    fn assert_close(name: &str, a: &[f64], b: &[f64], tol: f64) {
+        assert_eq!(a.len(), b.len(), "{name}: lengths");
+        for (k, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= tol,
+                "{name}[{k}]: {x} vs {y} (tolerance {tol})"
+            );
+        }
+    }
+
+    fn assert_opt_close(name: &str, a: &Option<Vec<f64>>, b: &Option<Vec<f64>>, tol: f64) {
+        match (a, b) {
+            (Some(a), Some(b)) => assert_close(name, a, b, tol),
+            (None, None) => {}
+            _ => panic!("{name}: {a:?} vs {b:?}"),
+        }
+    }
+
+    /// Asserts `got` equals `want` within the written precision.
+    fn assert_line_close(got: &Line, want: &Line) {
+        // Half the last written decimal, plus room for rounding of large values.
+        let dist = 0.5e-4 + 1e-9;
+        let ang = (0.5e-6 + 1e-9_f64).to_radians();
+        assert_eq!(got.name, want.name);
+        assert_eq!(got.lever_arm_m, want.lever_arm_m);
+        assert_eq!(got.ping_offsets, want.ping_offsets);
+        assert_eq!(got.beams.valid, want.beams.valid);
+        let (g, w) = (&got.pings, &want.pings);
+        assert_close("time_s", &g.time_s, &w.time_s, 0.5e-4 + 1e-6);
+        assert_close("roll", &g.roll, &w.roll, ang);
+        assert_close("pitch", &g.pitch, &w.pitch, ang);
+        assert_close("heave_m", &g.heave_m, &w.heave_m, dist);
+        assert_close("heading", &g.heading, &w.heading, ang);
+        assert_opt_close(
+            "latitude_deg",
+            &g.latitude_deg,
+            &w.latitude_deg,
+            0.5e-8 + 1e-12,
+        );
+        assert_opt_close(
+            "longitude_deg",
+            &g.longitude_deg,
+            &w.longitude_deg,
+            0.5e-8 + 1e-12,
+        );
+        let (g, w) = (&got.beams, &want.beams);
+        assert_close("along_m", &g.along_m, &w.along_m, dist);
+        assert_close("across_m", &g.across_m, &w.across_m, dist);
+        assert_close("depth_m", &g.depth_m, &w.depth_m, dist);
+        assert_opt_close(
+            "beam_angle_deg",
+            &g.beam_angle_deg,
+            &w.beam_angle_deg,
+            0.5e-6 + 1e-9,
+        );
+        assert_opt_close(
+            "travel_time_s",
+            &g.travel_time_s,
+            &w.travel_time_s,
+            0.5e-7 + 1e-12,
+        );
+    }
+
+    fn parse_err(text: &str) -> (usize, String, String) {
+        match parse_line(text, "dir/bad.csv") {
+            Err(e @ TextError::Parse { .. }) => {
+                let shown = e.to_string();
+                assert!(shown.starts_with("dir/bad.csv: line "), "{shown}");
+                let TextError::Parse { row, column, .. } = e else {
+                    unreachable!()
+                };
+                assert!(
+                    shown.contains(&format!("line {row}, column `{column}`")),
+                    "{shown}"
+                );
+                (row, column, shown)
+            }
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn round_trip_with_every_optional_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("line.csv");
+        let line = full_line();
+        write_line(&path, &line).unwrap();
+        let text = fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("# mrualign line v1\n# name: EM2040 line 0007\n"));
+        assert!(
+            text.contains(&format!("\n{}\n", COLUMNS.join(","))),
+            "{text}"
+        );
+        assert_eq!(text.lines().count(), 3 + 1 + line.beam_count());
+        let back = read_line(&path).unwrap();
+        assert_line_close(&back, &line);
+        // Only the target is left in the directory: no temporary file.
+        let names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("line.csv")]);
+    }
+
+    #[test]
+    fn round_trip_with_no_optional_column() {
+        let mut line = full_line();
+        line.name = String::new();
+        line.lever_arm_m = [0.0; 3];
+        line.pings.latitude_deg = None;
+        line.pings.longitude_deg = None;
+        line.beams.beam_angle_deg = None;
+        line.beams.travel_time_s = None;
+        let mut out = Vec::new();
+        format_line(&line, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
+        assert_eq!(
+            header,
+            "ping,time_s,roll_deg,pitch_deg,heave_m,heading_deg,beam,along_m,across_m,depth_m,valid"
+        );
+        let back = parse_line(&text, "/data/survey/0007_20240501.csv").unwrap();
+        line.name = "0007_20240501".into(); // the file stem, as no `# name:` was written
+        assert_line_close(&back, &line);
+        assert!(back.pings.latitude_deg.is_none() && back.pings.longitude_deg.is_none());
+        assert!(back.beams.beam_angle_deg.is_none() && back.beams.travel_time_s.is_none());
+    }
+
+    #[test]
+    fn written_precision() {
+        let mut out = Vec::new();
+        format_line(&full_line(), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let row = text.lines().nth(4).unwrap();
+        assert_eq!(
+            row,
+            "0,1700000000.1235,-2.500000,0.750000,-0.1235,350.000000,59.12345679,-10.98765432,0,-0.0200,-60.0000,40.0000,1,-65.000000,0.0531235"
+        );
+        assert!(
+            text.contains("\n# lever_arm_m: 1.234567891,-0.5,0.002\n"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn header_in_another_order_and_optional_columns_by_default() {
+        let text = "\
+# some tool's comment, ignored
+# lever_arm_m: 0.1, -0.2 ,0.3
+depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
+20.5,1,-3.25,0.1,17,2,-1,100.0
+21.5,false,3.25,0.1,17,2,-1,100
+22,TRUE,0,-0.2,18,1,90,100.5
+";
+        let line = parse_line(text, "x/a.b.csv").unwrap();
+        assert_eq!(line.name, "a.b");
+        assert_eq!(line.lever_arm_m, [0.1, -0.2, 0.3]);
+        assert_eq!(line.ping_offsets, vec![0, 2, 3]);
+        assert_eq!(line.pings.time_s, vec![100.0, 100.5]);
+        assert_close(
+            "roll",
+            &line.pings.roll,
+            &[-1f64.to_radians(), std::f64::consts::FRAC_PI_2],
+            1e-15,
+        );
+        assert_close(
+            "pitch",
+            &line.pings.pitch,
+            &[2f64.to_radians(), 1f64.to_radians()],
+            1e-15,
+        );
+        assert_eq!(line.pings.heave_m, vec![0.1, -0.2]);
+        assert_eq!(line.pings.heading, vec![0.0, 0.0]);
+        assert_eq!(line.beams.across_m, vec![-3.25, 3.25, 0.0]);
+        assert_eq!(line.beams.depth_m, vec![20.5, 21.5, 22.0]);
+        assert_eq!(line.beams.along_m, vec![0.0; 3]);
+        assert_eq!(line.beams.valid, vec![true, false, true]);
+        assert!(line.pings.latitude_deg.is_none());
+        assert!(line.beams.travel_time_s.is_none());
+        assert_eq!(line.check_shape(), Ok(()));
+    }
+
+    #[test]
+    fn empty_optional_columns_are_absent_and_crlf_is_read() {
+        let text = "# name:  my line \r\nping,time_s,roll_deg,pitch_deg,heave_m,heading_deg,latitude_deg,longitude_deg,beam,along_m,across_m,depth_m,valid,beam_angle_deg,travel_time_s\r\n\
+                    1,0,0,0,0,,,,7,,1,10,,,\r\n\r\n1,0,0,0,0,,,,8,,2,11,,,\r\n";
+        let line = parse_line(text, "f.csv").unwrap();
+        assert_eq!(line.name, "my line");
+        assert_eq!(line.ping_offsets, vec![0, 2]);
+        assert_eq!(line.pings.heading, vec![0.0]);
+        assert_eq!(line.beams.along_m, vec![0.0, 0.0]);
+        assert_eq!(line.beams.valid, vec![true, true]);
+        assert!(line.pings.latitude_deg.is_none() && line.pings.longitude_deg.is_none());
+        assert!(line.beams.beam_angle_deg.is_none() && line.beams.travel_time_s.is_none());
+    }
+
+    #[test]
+    fn error_missing_required_column() {
+        let text =
+            "# mrualign line v1\nping,time_s,roll_deg,heave_m,across_m,depth_m\n0,0,0,0,1,2\n";
+        let (row, column, shown) = parse_err(text);
+        assert_eq!((row, column.as_str()), (2, "pitch_deg"));
+        assert!(shown.contains("required column missing"), "{shown}");
+    }
+
+    #[test]
+    fn error_unknown_or_duplicate_column() {
+        let (row, column, _) = parse_err(&format!("{REQ_HEADER},depth\n"));
+        assert_eq!((row, column.as_str()), (1, "depth"));
+        let (row, column, shown) = parse_err(&format!("{REQ_HEADER},time_s\n"));
+        assert_eq!((row, column.as_str()), (1, "time_s"));
+        assert!(shown.contains("twice"), "{shown}");
+    }
+
+    #[test]
+    fn error_non_number_cell_names_row_and_column() {
+        let text = format!("# c\n{REQ_HEADER}\n0,0,0,0,0,1,2\n0,0,0,0,0,1,2.x\n");
+        let (row, column, shown) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (4, "depth_m"));
+        assert!(shown.contains("`2.x` is not a number"), "{shown}");
+        assert_eq!(
+            shown,
+            "dir/bad.csv: line 4, column `depth_m`: `2.x` is not a number"
+        );
+    }
+
+    #[test]
+    fn error_non_finite_and_empty_required_cells() {
+        let (row, column, shown) = parse_err(&format!("{REQ_HEADER}\n0,0,NaN,0,0,1,2\n"));
+        assert_eq!((row, column.as_str()), (2, "roll_deg"));
+        assert!(shown.contains("not a finite number"), "{shown}");
+        let (row, column, _) = parse_err(&format!("{REQ_HEADER}\n0,0,0,0,0,inf,2\n"));
+        assert_eq!((row, column.as_str()), (2, "across_m"));
+        let (row, column, shown) = parse_err(&format!("{REQ_HEADER}\n0,0,0,0,0,,2\n"));
+        assert_eq!((row, column.as_str()), (2, "across_m"));
+        assert!(shown.contains("empty cell"), "{shown}");
+        let (row, column, _) =
+            parse_err(&format!("{REQ_HEADER},travel_time_s\n0,0,0,0,0,1,2,inf\n"));
+        assert_eq!((row, column.as_str()), (2, "travel_time_s"));
+        let (row, column, _) = parse_err(&format!("{REQ_HEADER},valid\n0,0,0,0,0,1,2,yes\n"));
+        assert_eq!((row, column.as_str()), (2, "valid"));
+        let (row, column, _) = parse_err(&format!("{REQ_HEADER}\n0,0,0,0,0,1\n"));
+        assert_eq!((row, column.as_str()), (2, "depth_m"));
+    }
+
+    #[test]
+    fn error_per_ping_value_differs_within_ping() {
+        // The same value written differently is the same value.
+        let ok = format!("{REQ_HEADER},heading_deg\n5,1.5,0,0,0,1,2,90\n5.0,1.50,0,0,0,1,2,9e1\n");
+        assert_eq!(parse_line(&ok, "ok.csv").unwrap().ping_offsets, vec![0, 2]);
+        let text = format!("{REQ_HEADER},heading_deg\n5,1.5,0,0,0,1,2,90\n5,1.5,0,0,0,1,2,90\n5,1.5,0,0,0,1,2,91\n");
+        let (row, column, shown) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (4, "heading_deg"));
+        assert!(
+            shown.contains("within ping `5`") && shown.contains("line 2"),
+            "{shown}"
+        );
+        let text = format!("{REQ_HEADER}\n5,1.5,0,0,0,1,2\n5,1.5,0.1,0,0,1,2\n");
+        let (row, column, _) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (3, "roll_deg"));
+    }
+
+    #[test]
+    fn error_reappearing_ping() {
+        let text = format!("{REQ_HEADER}\n1,0,0,0,0,1,2\n2,1,0,0,0,1,2\n1,0,0,0,0,1,2\n");
+        let (row, column, shown) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (4, "ping"));
+        assert!(shown.contains("appears again"), "{shown}");
+    }
+
+    #[test]
+    fn error_mixed_latitude_presence() {
+        let text = format!(
+            "{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,59,10\n2,1,0,0,0,1,2,,10\n"
+        );
+        let (row, column, shown) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (3, "latitude_deg"));
+        assert!(shown.contains("line 2"), "{shown}");
+        let text = format!(
+            "{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,,\n1,0,0,0,0,1,2,,\n2,1,0,0,0,1,2,59,10\n"
+        );
+        let (row, column, _) = parse_err(&text);
+        assert_eq!((row, column.as_str()), (4, "latitude_deg"));
+    }
+
+    #[test]
+    fn error_comment_after_header_and_bad_metadata() {
+        let (row, column, shown) = parse_err(&format!("{REQ_HEADER}\n0,0,0,0,0,1,2\n# late\n"));
+        assert_eq!((row, column.as_str()), (3, "ping"));
+        assert!(shown.contains("comment"), "{shown}");
+        let (row, column, _) = parse_err(&format!("# lever_arm_m: 1,2\n{REQ_HEADER}\n"));
+        assert_eq!((row, column.as_str()), (1, "lever_arm_m"));
+        let (row, column, _) = parse_err(&format!("#\n# mrualign line v2\n{REQ_HEADER}\n"));
+        assert_eq!((row, column.as_str()), (2, "version"));
+    }
+
+    #[test]
+    fn error_empty_file() {
+        for text in ["", "\n\n", "# mrualign line v1\n# name: x\n"] {
+            match parse_line(text, "empty.csv") {
+                Err(e @ TextError::NoHeader { .. }) => {
+                    assert!(e.to_string().starts_with("empty.csv: no header row"))
+                }
+                other => panic!("expected NoHeader, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn header_only_is_a_line_with_no_pings() {
+        let line = parse_line(
+            &format!("# name: nothing\n{REQ_HEADER},latitude_deg\n"),
+            "h.csv",
+        )
+        .unwrap();
+        assert_eq!(line.name, "nothing");
+        assert_eq!(line.ping_count(), 0);
+        assert_eq!(line.beam_count(), 0);
+        assert_eq!(line.ping_offsets, vec![0]);
+        assert!(line.pings.latitude_deg.is_none());
+        assert_eq!(line.check_shape(), Ok(()));
+        // And it writes and reads back the same.
+        let mut out = Vec::new();
+        format_line(&line, &mut out).unwrap();
+        assert_eq!(
+            parse_line(std::str::from_utf8(&out).unwrap(), "h.csv").unwrap(),
+            line
+        );
+    }
+
+    #[test]
+    fn io_error_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("absent.csv");
+        let e = read_line(&path).unwrap_err();
+        assert!(matches!(e, TextError::Io { .. }), "{e:?}");
+        assert!(
+            e.to_string().starts_with(&path.display().to_string()),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn atomic_write_into_missing_directory_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("no_such_dir");
+        let path = missing.join("line.csv");
+        let e = write_line(&path, &full_line()).unwrap_err();
+        assert!(matches!(e, TextError::Io { .. }), "{e:?}");
+        assert!(e.to_string().contains("line.csv"), "{e}");
+        assert!(!path.exists() && !missing.exists());
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn atomic_write_with_bad_shape_leaves_nothing_and_keeps_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("line.csv");
+        let mut bad = full_line();
+        bad.beams.depth_m.pop();
+        let e = write_line(&path, &bad).unwrap_err();
+        assert!(matches!(e, TextError::Unwritable { .. }), "{e:?}");
+        assert!(!path.exists());
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
+
+        // Over an existing file: the old content stays.
+        fs::write(&path, "old").unwrap();
+        let mut bad = full_line();
+        bad.pings.roll.push(0.0);
+        assert!(matches!(
+            write_line(&path, &bad),
+            Err(TextError::Unwritable { .. })
+        ));
+        assert_eq!(fs::read_to_string(&path).unwrap(), "old");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+        // A good write replaces it.
+        write_line(&path, &full_line()).unwrap();
+        assert_line_close(&read_line(&path).unwrap(), &full_line());
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn unwritable_values_are_refused() {
+        let mut out = Vec::new();
+        let mut line = full_line();
+        line.beams.depth_m[2] = f64::NAN;
+        let e = format_line(&line, &mut out).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidInput);
+        assert!(e.to_string().contains("depth_m[2]"), "{e}");
+        assert!(out.is_empty());
+
+        // A ping without beams cannot be held by one row per beam.
+        let mut line = full_line();
+        line.ping_offsets.insert(1, 0);
+        for v in [
+            &mut line.pings.time_s,
+            &mut line.pings.roll,
+            &mut line.pings.pitch,
+        ] {
+            v.insert(0, 0.0);
+        }
+        for v in [&mut line.pings.heave_m, &mut line.pings.heading] {
+            v.insert(0, 0.0);
+        }
+        for v in [&mut line.pings.latitude_deg, &mut line.pings.longitude_deg] {
+            v.as_mut().unwrap().insert(0, 0.0);
+        }
+        assert_eq!(line.check_shape(), Ok(()));
+        let dir = tempfile::tempdir().unwrap();
+        let e = write_line(&dir.path().join("l.csv"), &line).unwrap_err();
+        assert!(e.to_string().contains("ping 0 has no beams"), "{e}");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
+
+        let mut line = full_line();
+        line.name = "two\nlines".into();
+        assert!(format_line(&line, &mut Vec::new()).is_err());
+    }
+}

@@ -2,21 +2,12 @@
 //! geometry of `numpy_grid.py` (beams over ±60° in 75 m of water, roll 10 s / 5°, pitch
 //! 20 s / 5°, a ping every 0.5 s) turned into the engine's linear residual model.
 
-use crate::engine::{candidate_coefficients, measured_sin_cos, EngineInput, BASIS};
+use crate::engine::{candidate_coefficients, measured_sin_cos, BeamValues, EngineInput};
 use crate::geometry::RollPitch;
 
 pub fn synthetic_input(pings: usize, beams: usize) -> EngineInput {
-    let n = pings * beams;
-    let mut input = EngineInput {
-        ping_offsets: (0..=pings).map(|p| p * beams).collect(),
-        eps0: Vec::with_capacity(n),
-        basis: std::array::from_fn(|_| Vec::with_capacity(n)),
-        g_pitch: Vec::with_capacity(n),
-        g_roll: Vec::with_capacity(n),
-        measured: Vec::with_capacity(pings),
-        base: Vec::with_capacity(pings),
-        lever_arm_m: [6.0, -3.0, 4.0],
-    };
+    let lever = [6.0, -3.0, 4.0];
+    let mut input = EngineInput::new(lever);
     let depth = 75.0;
     for p in 0..pings {
         let t = p as f64 * 0.5;
@@ -24,35 +15,21 @@ pub fn synthetic_input(pings: usize, beams: usize) -> EngineInput {
             5.0 * (2.0 * std::f64::consts::PI * t / 10.0).sin(),
             5.0 * (2.0 * std::f64::consts::PI * t / 20.0).sin(),
         );
-        input.measured.push(m);
         for b in 0..beams {
             let theta = (-60.0 + 120.0 * b as f64 / (beams.max(2) - 1) as f64).to_radians();
             let l = depth / theta.cos();
             let inv = 1.0 / depth;
             let v = [0.0, l * theta.sin(), l * theta.cos()];
             let slope = 0.01;
-            let u = [
-                v[0] * inv,
-                v[1] * inv,
-                v[2] * inv,
-                -slope * v[1] * inv,
-                -slope * v[2] * inv,
-                -inv,
-            ];
-            for k in 0..BASIS {
-                input.basis[k].push(u[k]);
-            }
-            input
-                .eps0
-                .push(1e-3 * ((p * 31 + b * 17) % 13) as f64 / 13.0);
-            input.g_pitch.push(theta.tan() * m.pitch.sin());
-            input.g_roll.push(theta.tan() * m.roll.sin());
+            let u = [v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv];
+            input.push_beam(BeamValues {
+                eps0: 1e-3 * ((p * 31 + b * 17) % 13) as f64 / 13.0,
+                u,
+                g_pitch: theta.tan() * m.pitch.sin(),
+                g_roll: theta.tan() * m.roll.sin(),
+            });
         }
+        input.end_ping(m, candidate_coefficients(measured_sin_cos(&[m])[0], 0.0, 1.0, lever));
     }
-    let sc = measured_sin_cos(&input.measured);
-    input.base = sc
-        .iter()
-        .map(|s| candidate_coefficients(*s, 0.0, 1.0, input.lever_arm_m))
-        .collect();
     input
 }

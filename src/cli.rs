@@ -42,25 +42,16 @@ pub enum Command {
 
 /// Parses "a,b,c" into three numbers.
 fn parse_triplet(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("`{s}`: {e}"))?;
-    v.try_into()
-        .map_err(|_| format!("`{s}`: expected three numbers DX,DY,DZ"))
+    let v: Vec<f64> =
+        s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("`{s}`: {e}"))?;
+    v.try_into().map_err(|_| format!("`{s}`: expected three numbers DX,DY,DZ"))
 }
 
 /// Parses "min:max:step" (degrees).
 fn parse_range(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> = s
-        .split(':')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("`{s}`: {e}"))?;
-    let r: [f64; 3] = v
-        .try_into()
-        .map_err(|_| format!("`{s}`: expected MIN:MAX:STEP in degrees"))?;
+    let v: Vec<f64> =
+        s.split(':').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("`{s}`: {e}"))?;
+    let r: [f64; 3] = v.try_into().map_err(|_| format!("`{s}`: expected MIN:MAX:STEP in degrees"))?;
     if !(r[2] > 0.0 && r[1] > r[0]) {
         return Err(format!("`{s}`: need MIN < MAX and STEP > 0"));
     }
@@ -212,24 +203,14 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn read_line(path: &Path) -> Result<Line> {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .as_deref()
-    {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
         Some("csv") | Some("txt") => Ok(io::text::read_line(path)?),
         _ => bail!("{}: unknown format (expected .csv)", path.display()),
     }
 }
 
 fn write_line(path: &Path, line: &Line) -> Result<()> {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .as_deref()
-    {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
         Some("csv") | Some("txt") => Ok(io::text::write_line(path, line)?),
         _ => bail!("{}: unknown output format (expected .csv)", path.display()),
     }
@@ -243,11 +224,7 @@ fn expand_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
                 .with_context(|| format!("{}: cannot list the folder", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.extension()
-                        .and_then(|e| e.to_str())
-                        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
-                })
+                .filter(|f| f.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")))
                 .collect();
             found.sort();
             if found.is_empty() {
@@ -263,17 +240,14 @@ fn expand_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)? + "\n";
-    io::write_atomic(path, text.as_bytes())
-        .with_context(|| format!("{}: cannot write", path.display()))
+    io::write_atomic(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
 }
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.
 fn progress_bar(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
     pb.set_style(
-        ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} {elapsed}")
-            .unwrap()
-            .progress_chars("=> "),
+        ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} {elapsed}").unwrap().progress_chars("=> "),
     );
     pb.set_message(what.to_string());
     pb
@@ -299,8 +273,8 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
 }
 
 fn estimate_config(a: &EstimateArgs) -> Result<EstimateConfig> {
-    let wavelet = Wavelet::from_name(&a.wavelet)
-        .with_context(|| format!("unknown wavelet `{}` (db1…db8)", a.wavelet))?;
+    let wavelet =
+        Wavelet::from_name(&a.wavelet).with_context(|| format!("unknown wavelet `{}` (db1…db8)", a.wavelet))?;
     Ok(EstimateConfig {
         alpha_min_deg: a.alpha_range[0],
         alpha_max_deg: a.alpha_range[1],
@@ -325,17 +299,10 @@ fn run_estimate(lines: &[Line], cfg: &EstimateConfig, engine: &dyn Engine) -> Re
 }
 
 fn print_estimate(e: &Estimate) {
-    println!(
-        "α = {:.4}° ± {:.4}° (1σ, block bootstrap), z = {:.1}",
-        e.alpha_deg, e.alpha_stderr_deg, e.alpha_z
-    );
+    println!("α = {:.4}° ± {:.4}° (1σ, block bootstrap), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, e.alpha_z);
     println!(
         "misalignment {}; diagnosis: {}",
-        if e.misalignment_significant {
-            "significant"
-        } else {
-            "not significant"
-        },
+        if e.misalignment_significant { "significant" } else { "not significant" },
         e.diagnosis.as_str()
     );
     let per = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1} s"));
@@ -347,28 +314,21 @@ fn print_estimate(e: &Estimate) {
     );
     println!(
         "slope on tanθ·sin p′: {:.5} → {:.5}; on tanθ·sin r′: {:.5} → {:.5}; residual RMS {:.3}% → {:.3}% of depth",
-        e.slope_pitch_before, e.slope_pitch_after, e.slope_roll_before, e.slope_roll_after, e.residual_rms_before_pct, e.residual_rms_after_pct
+        e.slope_pitch_before,
+        e.slope_pitch_after,
+        e.slope_roll_before,
+        e.slope_roll_after,
+        e.residual_rms_before_pct,
+        e.residual_rms_after_pct
     );
     println!(
         "{} beams of {} pings, {} candidates, wavelet {} level {}, {} iterations, {} in {:.2} s",
-        e.beams_used,
-        e.pings,
-        e.candidates,
-        e.wavelet,
-        e.wavelet_levels,
-        e.iterations,
-        e.backend,
-        e.elapsed_s
+        e.beams_used, e.pings, e.candidates, e.wavelet, e.wavelet_levels, e.iterations, e.backend, e.elapsed_s
     );
     if e.lines.len() > 1 {
         for l in &e.lines {
             let f = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.4}"));
-            println!(
-                "  {}: α = {}° ± {}°",
-                l.file,
-                f(l.alpha_deg),
-                f(l.alpha_stderr_deg)
-            );
+            println!("  {}: α = {}° ± {}°", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
         }
     }
 }
@@ -395,14 +355,8 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
 
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {
     let line = read_line(&a.file)?;
-    let fixed = correct::correct_line(
-        &line,
-        &Correction {
-            alpha_deg: a.alpha_deg,
-            lever_arm_m: a.lever,
-        },
-    )
-    .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+    let fixed = correct::correct_line(&line, &Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever })
+        .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
     write_line(&a.out, &fixed)?;
     println!(
         "corrected {} beams of {} pings with α = {}° → {}",
@@ -441,9 +395,8 @@ struct BenchRow {
 fn bench_cmd(a: &BenchArgs) -> Result<()> {
     let engine = a.backend.engine()?;
     let input = crate::bench::synthetic_input(a.pings, a.beams);
-    let alphas: Vec<f64> = (0..a.candidates)
-        .map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians())
-        .collect();
+    let alphas: Vec<f64> =
+        (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();
     let mut times = Vec::new();
     let pb = progress_bar(a.repeat as u64, "benchmarking");
     for _ in 0..a.repeat.max(1) {
@@ -484,38 +437,23 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
 }
 
 fn demo(a: &DemoArgs) -> Result<()> {
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let cfg = SimConfig {
-        alpha_deg: a.alpha_deg,
-        terrain: a.terrain,
-        seed: a.seed,
-        ..Default::default()
-    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let cfg = SimConfig { alpha_deg: a.alpha_deg, terrain: a.terrain, seed: a.seed, ..Default::default() };
     println!(
         "simulating {} pings × {} beams, {} m deep, α = {}°, lever arm {:?} m, terrain {:?} …",
         cfg.pings, cfg.beams, cfg.depth_m, cfg.alpha_deg, cfg.lever_arm_m, cfg.terrain
     );
     let s = sim::simulate(&cfg);
-    let (rec_path, truth_path, fixed_path) = (
-        a.out.join("recorded.csv"),
-        a.out.join("truth.csv"),
-        a.out.join("corrected.csv"),
-    );
+    let (rec_path, truth_path, fixed_path) =
+        (a.out.join("recorded.csv"), a.out.join("truth.csv"), a.out.join("corrected.csv"));
     write_line(&rec_path, &s.recorded)?;
     write_line(&truth_path, &s.truth)?;
     let est_cfg = EstimateConfig::default();
     let e = run_estimate(std::slice::from_ref(&s.recorded), &est_cfg, &CpuEngine)?;
     print_estimate(&e);
     write_json(&a.out.join("estimate.json"), &e)?;
-    let fixed = correct::correct_line(
-        &s.recorded,
-        &Correction {
-            alpha_deg: e.alpha_deg,
-            lever_arm_m: None,
-        },
-    )
-    .map_err(anyhow::Error::msg)?;
+    let fixed = correct::correct_line(&s.recorded, &Correction { alpha_deg: e.alpha_deg, lever_arm_m: None })
+        .map_err(anyhow::Error::msg)?;
     write_line(&fixed_path, &fixed)?;
     let before = correct::diff_lines(&s.recorded, &s.truth).map_err(anyhow::Error::msg)?;
     let after = correct::diff_lines(&fixed, &s.truth).map_err(anyhow::Error::msg)?;

@@ -33,11 +33,7 @@ pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
             if !b.valid[j] {
                 continue;
             }
-            let rec = BeamPosition {
-                along_m: b.along_m[j],
-                across_m: b.across_m[j],
-                depth_m: b.depth_m[j],
-            };
+            let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
             let v = geometry::back_compute(rec, measured, heave, line.lever_arm_m);
             let new = geometry::georeference(v, vessel, heave, lever_new);
             out.beams.along_m[j] = new.along_m;
@@ -83,12 +79,7 @@ pub fn diff_lines(a: &Line, b: &Line) -> Result<DepthDiff, String> {
         max = max.max(d.abs());
     }
     let k = n.max(1) as f64;
-    Ok(DepthDiff {
-        beams_compared: n,
-        rms_m: (ss / k).sqrt(),
-        max_abs_m: max,
-        rms_pct_depth: (ss_pct / k).sqrt(),
-    })
+    Ok(DepthDiff { beams_compared: n, rms_m: (ss / k).sqrt(), max_abs_m: max, rms_pct_depth: (ss_pct / k).sqrt() })
 }
 
 #[cfg(test)]
@@ -98,18 +89,8 @@ mod tests {
 
     #[test]
     fn the_true_alpha_gives_the_truth_back() {
-        let s = simulate(&SimConfig {
-            pings: 200,
-            ..Default::default()
-        });
-        let fixed = correct_line(
-            &s.recorded,
-            &Correction {
-                alpha_deg: 2.0,
-                lever_arm_m: None,
-            },
-        )
-        .unwrap();
+        let s = simulate(&SimConfig { pings: 200, ..Default::default() });
+        let fixed = correct_line(&s.recorded, &Correction { alpha_deg: 2.0, lever_arm_m: None }).unwrap();
         let d = diff_lines(&fixed, &s.truth).unwrap();
         assert!(d.max_abs_m < 1e-9, "{d:?}");
         let before = diff_lines(&s.recorded, &s.truth).unwrap();
@@ -122,35 +103,15 @@ mod tests {
 
     #[test]
     fn zero_alpha_changes_nothing_and_rejected_beams_are_untouched() {
-        let s = simulate(&SimConfig {
-            pings: 50,
-            ..Default::default()
-        });
-        let same = correct_line(
-            &s.recorded,
-            &Correction {
-                alpha_deg: 0.0,
-                lever_arm_m: None,
-            },
-        )
-        .unwrap();
+        let s = simulate(&SimConfig { pings: 50, ..Default::default() });
+        let same = correct_line(&s.recorded, &Correction { alpha_deg: 0.0, lever_arm_m: None }).unwrap();
         assert!(diff_lines(&same, &s.recorded).unwrap().max_abs_m < 1e-9);
-        let moved = correct_line(
-            &s.recorded,
-            &Correction {
-                alpha_deg: 3.0,
-                lever_arm_m: Some([0.0; 3]),
-            },
-        )
-        .unwrap();
+        let moved = correct_line(&s.recorded, &Correction { alpha_deg: 3.0, lever_arm_m: Some([0.0; 3]) }).unwrap();
         let mut rejected = 0;
         for j in 0..s.recorded.beam_count() {
             if !s.recorded.beams.valid[j] {
                 rejected += 1;
-                assert_eq!(
-                    moved.beams.depth_m[j].to_bits(),
-                    s.recorded.beams.depth_m[j].to_bits()
-                );
+                assert_eq!(moved.beams.depth_m[j].to_bits(), s.recorded.beams.depth_m[j].to_bits());
             }
         }
         assert!(rejected > 0, "the simulation flags some beams");
@@ -158,14 +119,8 @@ mod tests {
 
     #[test]
     fn diff_refuses_lines_of_other_shapes() {
-        let a = simulate(&SimConfig {
-            pings: 10,
-            ..Default::default()
-        });
-        let b = simulate(&SimConfig {
-            pings: 11,
-            ..Default::default()
-        });
+        let a = simulate(&SimConfig { pings: 10, ..Default::default() });
+        let b = simulate(&SimConfig { pings: 11, ..Default::default() });
         assert!(diff_lines(&a.recorded, &b.recorded).is_err());
     }
 }

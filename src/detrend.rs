@@ -22,11 +22,7 @@ pub struct AcrossGrid {
 impl AcrossGrid {
     /// A grid over the span of the beams, with as many columns as the median ping has beams
     /// (so the grid is about as fine as the beams near nadir, finer than them outside).
-    pub fn for_pings(
-        ping_offsets: &[usize],
-        across_m: &[f64],
-        valid: &[bool],
-    ) -> Option<AcrossGrid> {
+    pub fn for_pings(ping_offsets: &[usize], across_m: &[f64], valid: &[bool]) -> Option<AcrossGrid> {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut counts = Vec::new();
         for w in ping_offsets.windows(2) {
@@ -47,11 +43,7 @@ impl AcrossGrid {
         let median = counts[counts.len() / 2].max(2);
         let columns = median.clamp(8, 4096);
         let spacing_m = (hi - lo) / (columns - 1) as f64;
-        Some(AcrossGrid {
-            y0_m: lo,
-            spacing_m,
-            columns,
-        })
+        Some(AcrossGrid { y0_m: lo, spacing_m, columns })
     }
 }
 
@@ -115,21 +107,13 @@ pub struct Resampler {
 }
 
 impl Resampler {
-    pub fn new(
-        grid: AcrossGrid,
-        ping_offsets: &[usize],
-        across_m: &[f64],
-        valid: &[bool],
-    ) -> Resampler {
+    pub fn new(grid: AcrossGrid, ping_offsets: &[usize], across_m: &[f64], valid: &[bool]) -> Resampler {
         let pings = ping_offsets.len().saturating_sub(1);
         let mut cells = vec![None; grid.columns * pings];
         let mut order: Vec<usize> = Vec::new();
         for p in 0..pings {
             order.clear();
-            order.extend(
-                (ping_offsets[p]..ping_offsets[p + 1])
-                    .filter(|&j| valid[j] && across_m[j].is_finite()),
-            );
+            order.extend((ping_offsets[p]..ping_offsets[p + 1]).filter(|&j| valid[j] && across_m[j].is_finite()));
             order.sort_by(|&a, &b| across_m[a].total_cmp(&across_m[b]));
             if order.len() < 2 {
                 continue;
@@ -145,39 +129,22 @@ impl Resampler {
                 }
                 let (a, b) = (order[s], order[s + 1]);
                 let (ya, yb) = (across_m[a], across_m[b]);
-                let w = if yb > ya {
-                    ((y - ya) / (yb - ya)).clamp(0.0, 1.0)
-                } else {
-                    0.5
-                };
+                let w = if yb > ya { ((y - ya) / (yb - ya)).clamp(0.0, 1.0) } else { 0.5 };
                 cells[k * pings + p] = Some((a as u32, b as u32, w));
             }
         }
         let coverage = (0..grid.columns)
             .map(|k| {
-                cells[k * pings..(k + 1) * pings]
-                    .iter()
-                    .filter(|c| c.is_some())
-                    .count() as f64
-                    / pings.max(1) as f64
+                cells[k * pings..(k + 1) * pings].iter().filter(|c| c.is_some()).count() as f64 / pings.max(1) as f64
             })
             .collect();
-        Resampler {
-            grid,
-            pings,
-            cells,
-            coverage,
-        }
+        Resampler { grid, pings, cells, coverage }
     }
 
     /// The trend surface of per-beam `values` (bridged gaps, wavelet approximation per column).
     pub fn trend(&self, values: &[f64], cfg: &DetrendConfig) -> TrendSurface {
         let pings = self.pings;
-        let usable: Vec<bool> = self
-            .coverage
-            .iter()
-            .map(|&c| c >= cfg.min_coverage && pings > 0)
-            .collect();
+        let usable: Vec<bool> = self.coverage.iter().map(|&c| c >= cfg.min_coverage && pings > 0).collect();
         let columns: Vec<Vec<f64>> = (0..self.grid.columns)
             .into_par_iter()
             .map(|k| {
@@ -200,24 +167,14 @@ impl Resampler {
                 wavelet::approximation(&series, cfg.wavelet, cfg.level)
             })
             .collect();
-        TrendSurface {
-            grid: self.grid,
-            pings,
-            values: columns.concat(),
-            usable,
-        }
+        TrendSurface { grid: self.grid, pings, values: columns.concat(), usable }
     }
 }
 
 /// The wavelet level of eq. 11–12: the smallest n with (f_s/2)/2ⁿ < f_a, f_a the lowest
 /// attitude frequency; clamped to 1..=max level of a series of `pings` samples.
 /// Returns (n, (f_s/2)/2ⁿ: the highest frequency the trend keeps).
-pub fn wavelet_level(
-    ping_rate_hz: f64,
-    lowest_attitude_hz: f64,
-    pings: usize,
-    wavelet: Wavelet,
-) -> (usize, f64) {
+pub fn wavelet_level(ping_rate_hz: f64, lowest_attitude_hz: f64, pings: usize, wavelet: Wavelet) -> (usize, f64) {
     let nyquist = ping_rate_hz / 2.0; // eq. 11
     let mut n = 1;
     while nyquist / 2f64.powi(n as i32) >= lowest_attitude_hz && n < 30 {
@@ -236,24 +193,15 @@ mod tests {
         // 2 Hz pings (ω = 1 Hz), pitch down to 0.045 Hz: 1/2⁵ = 0.031 < 0.045 < 1/2⁴.
         assert_eq!(wavelet_level(2.0, 0.045, 2400, Wavelet::Db4).0, 5);
         // The level never exceeds what the series can hold.
-        assert_eq!(
-            wavelet_level(2.0, 0.001, 100, Wavelet::Db4).0,
-            wavelet::max_level(100, Wavelet::Db4)
-        );
+        assert_eq!(wavelet_level(2.0, 0.001, 100, Wavelet::Db4).0, wavelet::max_level(100, Wavelet::Db4));
         assert_eq!(wavelet_level(0.17, 0.1, 50, Wavelet::Db4).0, 1);
     }
 
     /// Pings of 21 beams from −100 to 100 m across, shifted by `shift(p)`.
     fn geometry(pings: usize, shift: impl Fn(usize) -> f64) -> (Vec<usize>, Vec<f64>, Vec<bool>) {
         let offsets: Vec<usize> = (0..=pings).map(|p| p * 21).collect();
-        let across: Vec<f64> = (0..pings)
-            .flat_map(|_| (0..21).map(move |b| -100.0 + 10.0 * b as f64))
-            .collect();
-        let across = across
-            .iter()
-            .enumerate()
-            .map(|(j, y)| y + shift(j / 21))
-            .collect();
+        let across: Vec<f64> = (0..pings).flat_map(|_| (0..21).map(move |b| -100.0 + 10.0 * b as f64)).collect();
+        let across = across.iter().enumerate().map(|(j, y)| y + shift(j / 21)).collect();
         (offsets, across, vec![true; pings * 21])
     }
 
@@ -264,11 +212,7 @@ mod tests {
         let depth: Vec<f64> = across.iter().map(|y| 50.0 + 0.02 * y).collect();
         let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
         let r = Resampler::new(grid, &off, &across, &valid);
-        let cfg = DetrendConfig {
-            wavelet: Wavelet::Db4,
-            level: 4,
-            min_coverage: 0.5,
-        };
+        let cfg = DetrendConfig { wavelet: Wavelet::Db4, level: 4, min_coverage: 0.5 };
         let t = r.trend(&depth, &cfg);
         for p in [0, 17, 128, 255] {
             for j in off[p]..off[p + 1] {
@@ -299,14 +243,7 @@ mod tests {
             .collect();
         let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
         let r = Resampler::new(grid, &off, &across, &valid);
-        let t = r.trend(
-            &depth,
-            &DetrendConfig {
-                wavelet: Wavelet::Db4,
-                level: 5,
-                min_coverage: 0.5,
-            },
-        );
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5 });
         // At 100 m across the 40-ping error is 1 m and the terrain 2 m: the trend must follow
         // the terrain and drop the error (a trend that kept either would be ~1 m off).
         let mut worst = 0.0f64;
@@ -329,14 +266,7 @@ mod tests {
         }
         let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
         let r = Resampler::new(grid, &off, &across, &valid);
-        let t = r.trend(
-            &depth,
-            &DetrendConfig {
-                wavelet: Wavelet::Db4,
-                level: 3,
-                min_coverage: 0.5,
-            },
-        );
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5 });
         let (v, _) = t.at(3, 0.0).unwrap();
         assert!((v - 40.0).abs() < 1e-9, "{v}");
     }

@@ -15,7 +15,7 @@
 //! `significance_z` standard errors.
 
 use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
-use crate::engine::{self, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
+use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
@@ -65,12 +65,8 @@ impl Default for EstimateConfig {
 impl EstimateConfig {
     /// The candidate grid, degrees: min, min + step, …, max (max included within 1e-9).
     pub fn candidates_deg(&self) -> Vec<f64> {
-        let n = ((self.alpha_max_deg - self.alpha_min_deg) / self.alpha_step_deg + 1e-9).floor()
-            as usize
-            + 1;
-        (0..n)
-            .map(|i| self.alpha_min_deg + i as f64 * self.alpha_step_deg)
-            .collect()
+        let n = ((self.alpha_max_deg - self.alpha_min_deg) / self.alpha_step_deg + 1e-9).floor() as usize + 1;
+        (0..n).map(|i| self.alpha_min_deg + i as f64 * self.alpha_step_deg).collect()
     }
 }
 
@@ -78,9 +74,7 @@ impl EstimateConfig {
 pub enum EstimateError {
     #[error("line {line}: {message}")]
     BadLine { line: String, message: String },
-    #[error(
-        "the candidate range is empty or not increasing (min {min}°, max {max}°, step {step}°)"
-    )]
+    #[error("the candidate range is empty or not increasing (min {min}°, max {max}°, step {step}°)")]
     BadRange { min: f64, max: f64, step: f64 },
     #[error("the slope on tanθ·sin p′ does not cross zero between {min}° and {max}°: widen --alpha-range")]
     NoCrossing { min: f64, max: f64 },
@@ -110,65 +104,37 @@ pub struct LineGeometry<'a> {
 
 impl<'a> LineGeometry<'a> {
     pub fn new(line: &'a Line, lever_arm_m: Option<[f64; 3]>) -> Result<Self, EstimateError> {
-        line.check_shape()
-            .map_err(|message| EstimateError::BadLine {
-                line: line.name.clone(),
-                message,
-            })?;
+        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         let ping_rate_hz = line.ping_rate_hz().ok_or_else(|| EstimateError::BadLine {
             line: line.name.clone(),
             message: "fewer than two pings with increasing times".into(),
         })?;
-        let measured: Vec<RollPitch> = (0..line.ping_count())
-            .map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i]))
-            .collect();
+        let measured: Vec<RollPitch> =
+            (0..line.ping_count()).map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
         let mut vectors = vec![[f64::NAN; 3]; line.beam_count()];
         let mut valid = vec![false; line.beam_count()];
         for p in 0..line.ping_count() {
             for j in line.beam_range(p) {
                 let b = &line.beams;
-                if !(b.valid[j]
-                    && b.depth_m[j].is_finite()
-                    && b.across_m[j].is_finite()
-                    && b.along_m[j].is_finite())
-                {
+                if !(b.valid[j] && b.depth_m[j].is_finite() && b.across_m[j].is_finite() && b.along_m[j].is_finite()) {
                     continue;
                 }
-                let rec = BeamPosition {
-                    along_m: b.along_m[j],
-                    across_m: b.across_m[j],
-                    depth_m: b.depth_m[j],
-                };
-                let v = geometry::back_compute(
-                    rec,
-                    measured[p],
-                    line.pings.heave_m[p],
-                    line.lever_arm_m,
-                );
+                let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
+                let v = geometry::back_compute(rec, measured[p], line.pings.heave_m[p], line.lever_arm_m);
                 if v.z > 0.0 {
                     vectors[j] = [v.x, v.y, v.z];
                     valid[j] = true;
                 }
             }
         }
-        Ok(Self {
-            line,
-            measured,
-            vectors,
-            valid,
-            lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m),
-            ping_rate_hz,
-        })
+        Ok(Self { line, measured, vectors, valid, lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m), ping_rate_hz })
     }
 
     /// The lowest attitude frequency (f_a of eq. 12) and the roll and pitch spectra.
     pub fn attitude_spectra(&self) -> (spectrum::Spectrum, spectrum::Spectrum) {
         let roll: Vec<f64> = self.measured.iter().map(|m| m.roll.sin()).collect();
         let pitch: Vec<f64> = self.measured.iter().map(|m| m.pitch.sin()).collect();
-        (
-            spectrum::periodogram(&roll, self.ping_rate_hz),
-            spectrum::periodogram(&pitch, self.ping_rate_hz),
-        )
+        (spectrum::periodogram(&roll, self.ping_rate_hz), spectrum::periodogram(&pitch, self.ping_rate_hz))
     }
 
     /// Everything the engine needs under base candidate `base_alpha` (radians).
@@ -203,21 +169,13 @@ impl<'a> LineGeometry<'a> {
             }
         }
         let grid = AcrossGrid::for_pings(&line.ping_offsets, &across, &self.valid);
-        let mut input = EngineInput {
-            ping_offsets: vec![0],
-            measured: self.measured.clone(),
-            base,
-            lever_arm_m: self.lever_arm_m,
-            ..Default::default()
-        };
+        let mut input = EngineInput::new(self.lever_arm_m);
         let mut diagnosis_side = Vec::new();
         let Some(grid) = grid else {
-            input.ping_offsets = vec![0; p_count + 1];
-            return PreparedLine {
-                input,
-                diagnosis_side,
-                ping_rate_hz: self.ping_rate_hz,
-            };
+            for p in 0..p_count {
+                input.end_ping(self.measured[p], base[p]);
+            }
+            return PreparedLine { input, diagnosis_side, ping_rate_hz: self.ping_rate_hz };
         };
         let resampler = Resampler::new(grid, &line.ping_offsets, &across, &self.valid);
         let trend = resampler.trend(&depth, detrend_cfg);
@@ -254,11 +212,9 @@ impl<'a> LineGeometry<'a> {
                 if !self.valid[j] {
                     continue;
                 }
-                let (Some((t0, slope)), Some((tgp, _)), Some((tgr, _))) = (
-                    trend.at(p, across[j]),
-                    trend_gp.at(p, across[j]),
-                    trend_gr.at(p, across[j]),
-                ) else {
+                let (Some((t0, slope)), Some((tgp, _)), Some((tgr, _))) =
+                    (trend.at(p, across[j]), trend_gp.at(p, across[j]), trend_gr.at(p, across[j]))
+                else {
                     continue;
                 };
                 if !(t0 > 0.0) {
@@ -266,31 +222,19 @@ impl<'a> LineGeometry<'a> {
                 }
                 let inv = 1.0 / t0;
                 let v = self.vectors[j];
-                input.eps0.push((depth[j] - t0) * inv);
-                let u = [
-                    v[0] * inv,
-                    v[1] * inv,
-                    v[2] * inv,
-                    -slope * v[1] * inv,
-                    -slope * v[2] * inv,
-                    -inv,
-                ];
-                for k in 0..BASIS {
-                    input.basis[k].push(u[k]);
-                }
-                input.g_pitch.push(g_p[j] - tgp);
-                input.g_roll.push(g_r[j] - tgr);
+                input.push_beam(BeamValues {
+                    eps0: (depth[j] - t0) * inv,
+                    u: [v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv],
+                    g_pitch: g_p[j] - tgp,
+                    g_roll: g_r[j] - tgr,
+                });
                 let theta = (across[j] / vertical[j]).abs().atan();
                 let mid_outer = theta >= 0.5 * theta_max && theta <= 0.9 * theta_max;
                 diagnosis_side.push(if mid_outer { across[j].signum() } else { 0.0 });
             }
-            input.ping_offsets.push(input.eps0.len());
+            input.end_ping(self.measured[p], base[p]);
         }
-        PreparedLine {
-            input,
-            diagnosis_side,
-            ping_rate_hz: self.ping_rate_hz,
-        }
+        PreparedLine { input, diagnosis_side, ping_rate_hz: self.ping_rate_hz }
     }
 }
 
@@ -409,10 +353,8 @@ pub fn estimate(
             step: cfg.alpha_step_deg,
         });
     }
-    let geoms: Vec<LineGeometry> = lines
-        .iter()
-        .map(|l| LineGeometry::new(l, cfg.lever_arm_m))
-        .collect::<Result<_, _>>()?;
+    let geoms: Vec<LineGeometry> =
+        lines.iter().map(|l| LineGeometry::new(l, cfg.lever_arm_m)).collect::<Result<_, _>>()?;
     if geoms.is_empty() {
         return Err(EstimateError::NoBeams("no lines".into()));
     }
@@ -425,15 +367,10 @@ pub fn estimate(
         .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
         .fold(f64::INFINITY, f64::min);
     let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
-    let (auto_level, _) =
-        detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
+    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
     let level = cfg.level.unwrap_or(auto_level);
     let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
-    let detrend_cfg = DetrendConfig {
-        wavelet: cfg.wavelet,
-        level,
-        min_coverage: cfg.min_coverage,
-    };
+    let detrend_cfg = DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage };
 
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
@@ -442,10 +379,7 @@ pub fn estimate(
     let mut prepared: Vec<PreparedLine>;
     loop {
         progress("detrending", history.len(), cfg.max_iterations);
-        prepared = geoms
-            .iter()
-            .map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg))
-            .collect();
+        prepared = geoms.iter().map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg)).collect();
         let beams: usize = prepared.iter().map(|p| p.input.beam_count()).sum();
         if beams < 10 {
             return Err(EstimateError::NoBeams(format!(
@@ -462,14 +396,9 @@ pub fn estimate(
             }
             reg += engine::regressor_sums(&p.input, usize::MAX)[0];
         }
-        let slopes: Vec<f64> = totals
-            .iter()
-            .map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch))
-            .collect();
-        let alpha_hat = zero_crossing(&alphas_deg, &slopes).ok_or(EstimateError::NoCrossing {
-            min: cfg.alpha_min_deg,
-            max: cfg.alpha_max_deg,
-        })?;
+        let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        let alpha_hat = zero_crossing(&alphas_deg, &slopes)
+            .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
         history.push(alpha_hat);
         let moved = (alpha_hat - base_deg).abs();
         base_deg = alpha_hat;
@@ -484,23 +413,18 @@ pub fn estimate(
     let h = 0.2f64;
     let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
-    let longest_period = [
-        roll_spec.peak_period_s(pmin, pmax),
-        pitch_spec.peak_period_s(pmin, pmax),
-    ]
-    .into_iter()
-    .flatten()
-    .fold(0.0f64, f64::max)
-    .max(pmin);
+    let longest_period = [roll_spec.peak_period_s(pmin, pmax), pitch_spec.peak_period_s(pmin, pmax)]
+        .into_iter()
+        .flatten()
+        .fold(0.0f64, f64::max)
+        .max(pmin);
     let mut block_reg: Vec<RegressorSums> = Vec::new();
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let mut block_pings_used = 0;
     for p in &prepared {
         let pings = p.input.ping_count();
-        let block_pings = ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize)
-            .min(pings / 10)
-            .max(1);
+        let block_pings = ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(pings / 10).max(1);
         block_pings_used = block_pings_used.max(block_pings);
         let sums = engine.sweep(&p.input, &probe, block_pings);
         let reg = engine::regressor_sums(&p.input, block_pings);
@@ -547,8 +471,7 @@ pub fn estimate(
         }
         (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
     };
-    let all = fit(&mut (0..block_reg.len()))
-        .ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
+    let all = fit(&mut (0..block_reg.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
     let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
     let alpha_se = alpha_se.unwrap_or(f64::NAN);
     let lines_out: Vec<LineEstimate> = prepared
@@ -627,17 +550,17 @@ pub fn side_series(p: &PreparedLine, alpha: f64) -> Vec<f64> {
     let sc = engine::measured_sin_cos(&inp.measured);
     (0..inp.ping_count())
         .map(|i| {
-            let coef =
-                engine::candidate_coefficients(sc[i], alpha.sin(), alpha.cos(), inp.lever_arm_m);
+            let coef = engine::candidate_coefficients(sc[i], alpha.sin(), alpha.cos(), inp.lever_arm_m);
             let (mut sum, mut n) = (0.0, 0usize);
-            for j in inp.ping_offsets[i]..inp.ping_offsets[i + 1] {
-                let side = p.diagnosis_side[j];
+            for b in 0..inp.beams_in_ping(i) {
+                let side = p.diagnosis_side[inp.ping_offsets[i] + b];
                 if side == 0.0 {
                     continue;
                 }
-                let mut e = inp.eps0[j];
+                let v = inp.beam(i, b);
+                let mut e = v.eps0;
                 for k in 0..BASIS {
-                    e += (coef[k] - inp.base[i][k]) * inp.basis[k][j];
+                    e += (coef[k] - inp.base[i][k]) * v.u[k];
                 }
                 sum += side * e;
                 n += 1;
@@ -658,10 +581,7 @@ mod tests {
     #[test]
     fn zero_crossing_interpolates_the_falling_crossing() {
         let a = [-2.0, -1.0, 0.0, 1.0, 2.0];
-        let s: Vec<f64> = a
-            .iter()
-            .map(|x: &f64| (0.3f64 - x).to_radians().sin())
-            .collect();
+        let s: Vec<f64> = a.iter().map(|x: &f64| (0.3f64 - x).to_radians().sin()).collect();
         let z = zero_crossing(&a, &s).unwrap();
         assert!((z - 0.3).abs() < 1e-4, "{z}");
         // A rising crossing is not a solution.
@@ -677,20 +597,8 @@ mod tests {
             let gp = ((i * 37) % 101) as f64 / 100.0 - 0.5;
             let gr = ((i * 53) % 97) as f64 / 97.0 - 0.5;
             let e = 0.01 + 0.03 * gp - 0.02 * gr;
-            r += RegressorSums {
-                n: 1.0,
-                gp,
-                gr,
-                gp2: gp * gp,
-                gr2: gr * gr,
-                gpgr: gp * gr,
-            };
-            s += CandidateSums {
-                eps: e,
-                eps2: e * e,
-                eps_gp: e * gp,
-                eps_gr: e * gr,
-            };
+            r += RegressorSums { n: 1.0, gp, gr, gp2: gp * gp, gr2: gr * gr, gpgr: gp * gr };
+            s += CandidateSums { eps: e, eps2: e * e, eps_gp: e * gp, eps_gr: e * gr };
         }
         let f = regress(&r, &s).unwrap();
         assert!(

@@ -42,10 +42,7 @@ pub fn level_rotation(att: RollPitch) -> Matrix3<f64> {
 
 /// Roll and pitch of a rotation matrix (Tate–Bryant, from its last row).
 fn roll_pitch_of_last_row(m20: f64, m21: f64, m22: f64) -> RollPitch {
-    RollPitch {
-        roll: m21.atan2(m22),
-        pitch: (-m20).clamp(-1.0, 1.0).asin(),
-    }
+    RollPitch { roll: m21.atan2(m22), pitch: (-m20).clamp(-1.0, 1.0).asin() }
 }
 
 /// Exact model, vessel → MRU: the roll and pitch an MRU turned by `alpha` about z measures
@@ -80,10 +77,7 @@ pub fn vessel_from_mru_fast(measured: RollPitch, sin_alpha: f64, cos_alpha: f64)
 pub fn mru_from_vessel_first_order(vessel: RollPitch, alpha: f64) -> RollPitch {
     let (sa, ca) = alpha.sin_cos();
     let (sr, sp) = (vessel.roll.sin(), vessel.pitch.sin());
-    RollPitch {
-        roll: (sa * sp + ca * sr).clamp(-1.0, 1.0).asin(),
-        pitch: (ca * sp - sa * sr).clamp(-1.0, 1.0).asin(),
-    }
+    RollPitch { roll: (sa * sp + ca * sr).clamp(-1.0, 1.0).asin(), pitch: (ca * sp - sa * sr).clamp(-1.0, 1.0).asin() }
 }
 
 /// Induced heave (eq. 5), metres, positive up: the vertical displacement of a transducer at
@@ -118,42 +112,22 @@ pub fn transducer_vector(range_m: f64, theta: f64, theta_fwd: f64) -> Vector3<f6
 /// heave `heave_m` (at the MRU, positive up) and lever arm `lever_arm_m`:
 /// z′ = (A(p, r)·v)_z − δm − δi. With v = (0, L sin θ, L cos θ) the depth is eq. 9,
 /// z′ = L cos p cos(θ − r) − δm − dx sin p + dy sin r cos p − dz (1 − cos r cos p).
-pub fn georeference(
-    v: Vector3<f64>,
-    att: RollPitch,
-    heave_m: f64,
-    lever_arm_m: [f64; 3],
-) -> BeamPosition {
+pub fn georeference(v: Vector3<f64>, att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> BeamPosition {
     let w = level_rotation(att) * v;
-    BeamPosition {
-        along_m: w.x,
-        across_m: w.y,
-        depth_m: w.z - heave_m - induced_heave_m(lever_arm_m, att),
-    }
+    BeamPosition { along_m: w.x, across_m: w.y, depth_m: w.z - heave_m - induced_heave_m(lever_arm_m, att) }
 }
 
 /// Paper §2.3 step 2: the transducer-frame straight-ray vector of a recorded beam (an
 /// equivalent single sound speed), from the attitude, heave and lever arm the sonar applied:
 /// v = A(p′, r′)ᵀ·(along, across, depth + δm + δi(p′, r′)).
-pub fn back_compute(
-    beam: BeamPosition,
-    att: RollPitch,
-    heave_m: f64,
-    lever_arm_m: [f64; 3],
-) -> Vector3<f64> {
+pub fn back_compute(beam: BeamPosition, att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> Vector3<f64> {
     let vertical = beam.depth_m + heave_m + induced_heave_m(lever_arm_m, att);
     level_rotation(att).transpose() * Vector3::new(beam.along_m, beam.across_m, vertical)
 }
 
 /// Depth error from misalignment (eq. 10): eq. 9 at the measured attitude minus eq. 9 at the
 /// vessel's, for a beam of slant range `range_m` at transducer angle `theta`.
-pub fn depth_error_m(
-    range_m: f64,
-    theta: f64,
-    vessel: RollPitch,
-    measured: RollPitch,
-    lever_arm_m: [f64; 3],
-) -> f64 {
+pub fn depth_error_m(range_m: f64, theta: f64, vessel: RollPitch, measured: RollPitch, lever_arm_m: [f64; 3]) -> f64 {
     let eq9 = |att: RollPitch| {
         let [dx, dy, dz] = lever_arm_m;
         let (sr, cr) = att.roll.sin_cos();
@@ -198,16 +172,9 @@ mod tests {
     fn paper_numbers_alpha3_p5_r8() {
         // Paper §1: α = 3°, p = 5°, r = 8° gives r′ = 8.25°, p′ = 4.57°.
         let vessel = RollPitch::from_deg(8.0, 5.0);
-        for m in [
-            mru_from_vessel(vessel, 3.0 * DEG),
-            mru_from_vessel_first_order(vessel, 3.0 * DEG),
-        ] {
+        for m in [mru_from_vessel(vessel, 3.0 * DEG), mru_from_vessel_first_order(vessel, 3.0 * DEG)] {
             assert!((m.roll / DEG - 8.25).abs() < 0.01, "r' = {}", m.roll / DEG);
-            assert!(
-                (m.pitch / DEG - 4.57).abs() < 0.01,
-                "p' = {}",
-                m.pitch / DEG
-            );
+            assert!((m.pitch / DEG - 4.57).abs() < 0.01, "p' = {}", m.pitch / DEG);
         }
     }
 
@@ -225,24 +192,13 @@ mod tests {
 
     #[test]
     fn exact_model_round_trips() {
-        for &(r, p, a) in &[
-            (8.0, 5.0, 3.0),
-            (-12.0, 7.0, -4.0),
-            (0.0, 0.0, 1.0),
-            (25.0, -15.0, 10.0),
-        ] {
+        for &(r, p, a) in &[(8.0, 5.0, 3.0), (-12.0, 7.0, -4.0), (0.0, 0.0, 1.0), (25.0, -15.0, 10.0)] {
             let vessel = RollPitch::from_deg(r, p);
             let back = vessel_from_mru(mru_from_vessel(vessel, a * DEG), a * DEG);
-            assert!(
-                (back.roll - vessel.roll).abs() < 1e-12
-                    && (back.pitch - vessel.pitch).abs() < 1e-12
-            );
+            assert!((back.roll - vessel.roll).abs() < 1e-12 && (back.pitch - vessel.pitch).abs() < 1e-12);
             let measured = vessel;
             let fwd = mru_from_vessel(vessel_from_mru(measured, a * DEG), a * DEG);
-            assert!(
-                (fwd.roll - measured.roll).abs() < 1e-12
-                    && (fwd.pitch - measured.pitch).abs() < 1e-12
-            );
+            assert!((fwd.roll - measured.roll).abs() < 1e-12 && (fwd.pitch - measured.pitch).abs() < 1e-12);
         }
     }
 
@@ -281,27 +237,15 @@ mod tests {
     #[test]
     fn back_compute_then_georeference_gives_the_beam_back() {
         let lever = [6.0, -3.0, 4.0];
-        for &(r, p, th, fwd) in &[
-            (5.0, 3.0, 70.0, 0.0),
-            (-4.0, -5.0, -60.0, 1.0),
-            (0.0, 0.0, 0.0, 0.0),
-        ] {
+        for &(r, p, th, fwd) in &[(5.0, 3.0, 70.0, 0.0), (-4.0, -5.0, -60.0, 1.0), (0.0, 0.0, 0.0, 0.0)] {
             let att = RollPitch::from_deg(r, p);
-            let rec = georeference(
-                transducer_vector(250.0, th * DEG, fwd * DEG),
-                att,
-                -0.7,
-                lever,
-            );
+            let rec = georeference(transducer_vector(250.0, th * DEG, fwd * DEG), att, -0.7, lever);
             let v = back_compute(rec, att, -0.7, lever);
             let again = georeference(v, att, -0.7, lever);
             assert!((again.depth_m - rec.depth_m).abs() < 1e-9);
             assert!((again.across_m - rec.across_m).abs() < 1e-9);
             assert!((again.along_m - rec.along_m).abs() < 1e-9);
-            assert!(
-                (v.norm() - 250.0).abs() < 1e-9,
-                "straight-ray vector keeps the slant range"
-            );
+            assert!((v.norm() - 250.0).abs() < 1e-9, "straight-ray vector keeps the slant range");
         }
     }
 
@@ -315,11 +259,7 @@ mod tests {
         let e = depth_error_m(l, theta, vessel, measured, [0.0; 3]);
         let z = l * theta.cos();
         let predicted = theta.tan() * a.sin() * (5.0 * DEG).sin();
-        assert!(
-            ((e / z) - predicted).abs() < 0.05 * predicted.abs(),
-            "{} vs {predicted}",
-            e / z
-        );
+        assert!(((e / z) - predicted).abs() < 0.05 * predicted.abs(), "{} vs {predicted}", e / z);
     }
 
     #[test]
@@ -329,9 +269,7 @@ mod tests {
         let v = transducer_vector(90.0, -40.0 * DEG, 0.5 * DEG);
         let c = PingCoefficients::new(att, lever);
         let b = georeference(v, att, 0.2, lever);
-        let depth = c.depth_row[0] * v.x + c.depth_row[1] * v.y + c.depth_row[2] * v.z
-            - 0.2
-            - c.induced_heave_m;
+        let depth = c.depth_row[0] * v.x + c.depth_row[1] * v.y + c.depth_row[2] * v.z - 0.2 - c.induced_heave_m;
         let across = c.across_row[0] * v.y + c.across_row[1] * v.z;
         assert!((depth - b.depth_m).abs() < 1e-12 && (across - b.across_m).abs() < 1e-12);
     }

@@ -9,8 +9,7 @@ fn main() -> std::process::ExitCode {
         Err(e) => {
             // A closed pipe (`mrualign … | head`) is not an error.
             if e.chain().any(|c| {
-                c.downcast_ref::<std::io::Error>()
-                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+                c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
             }) {
                 return std::process::ExitCode::SUCCESS;
             }

@@ -105,11 +105,7 @@ impl NarrowBand {
                 let f = f64::max(spread.sample(rng), 0.5) / period_s;
                 // Rayleigh-distributed amplitudes, as in a random-phase sea.
                 let u: f64 = rng.gen_range(1e-12..1.0);
-                (
-                    2.0 * PI * f,
-                    (-2.0 * u.ln()).sqrt(),
-                    rng.gen_range(0.0..2.0 * PI),
-                )
+                (2.0 * PI * f, (-2.0 * u.ln()).sqrt(), rng.gen_range(0.0..2.0 * PI))
             })
             .collect();
         let var: f64 = components.iter().map(|c| c.1 * c.1 / 2.0).sum();
@@ -121,10 +117,7 @@ impl NarrowBand {
     }
 
     fn at(&self, t: f64) -> f64 {
-        self.components
-            .iter()
-            .map(|&(w, a, ph)| a * (w * t + ph).sin())
-            .sum()
+        self.components.iter().map(|&(w, a, ph)| a * (w * t + ph).sin()).sum()
     }
 }
 
@@ -151,16 +144,8 @@ fn seafloor_depth_m(terrain: Terrain, depth_m: f64, along_m: f64, across_m: f64)
 /// Simulates one line.
 pub fn simulate(cfg: &SimConfig) -> Simulated {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let roll_sea = NarrowBand::new(
-        &mut rng,
-        cfg.roll_period_s,
-        cfg.roll_amplitude_deg.to_radians(),
-    );
-    let pitch_sea = NarrowBand::new(
-        &mut rng,
-        cfg.pitch_period_s,
-        cfg.pitch_amplitude_deg.to_radians(),
-    );
+    let roll_sea = NarrowBand::new(&mut rng, cfg.roll_period_s, cfg.roll_amplitude_deg.to_radians());
+    let pitch_sea = NarrowBand::new(&mut rng, cfg.pitch_period_s, cfg.pitch_amplitude_deg.to_radians());
     let heave_sea = NarrowBand::new(&mut rng, cfg.heave_period_s, cfg.heave_amplitude_m);
     let yaw_sea = NarrowBand::new(&mut rng, 30.0, 1f64.to_radians());
     // Roll–pitch coupling: each carries a tenth of the other, rescaled to its amplitude.
@@ -200,21 +185,13 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         let x: Vec<f64> = times.iter().map(|&t| f(t)).collect();
         let mean = x.iter().sum::<f64>() / p.max(1) as f64;
         let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / p.max(1) as f64).sqrt();
-        let scale = if sd > 0.0 {
-            amplitude / (2f64.sqrt() * sd)
-        } else {
-            0.0
-        };
+        let scale = if sd > 0.0 { amplitude / (2f64.sqrt() * sd) } else { 0.0 };
         x.iter().map(|v| (v - mean) * scale).collect()
     };
-    let roll_series = series(
-        &|t| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t)),
-        cfg.roll_amplitude_deg.to_radians(),
-    );
-    let pitch_series = series(
-        &|t| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t)),
-        cfg.pitch_amplitude_deg.to_radians(),
-    );
+    let roll_series =
+        series(&|t| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t)), cfg.roll_amplitude_deg.to_radians());
+    let pitch_series =
+        series(&|t| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t)), cfg.pitch_amplitude_deg.to_radians());
     let heave_series = series(&|t| heave_sea.at(t), cfg.heave_amplitude_m);
 
     for i in 0..p {
@@ -234,16 +211,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         rec_pings.pitch.push(measured.pitch);
         rec_pings.heave_m.push(heave_m);
         rec_pings.heading.push(heading.rem_euclid(2.0 * PI));
-        rec_pings
-            .latitude_deg
-            .as_mut()
-            .unwrap()
-            .push(lat0 + north / metres_per_deg_lat);
-        rec_pings
-            .longitude_deg
-            .as_mut()
-            .unwrap()
-            .push(lon0 + east / metres_per_deg_lon);
+        rec_pings.latitude_deg.as_mut().unwrap().push(lat0 + north / metres_per_deg_lat);
+        rec_pings.longitude_deg.as_mut().unwrap().push(lon0 + east / metres_per_deg_lon);
         truth_roll.push(vessel.roll);
         truth_pitch.push(vessel.pitch);
         vessel_attitude.push(vessel);
@@ -274,16 +243,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
                 beams.across_m.push(pos.across_m);
                 beams.depth_m.push(pos.depth_m);
                 beams.valid.push(valid);
-                beams
-                    .beam_angle_deg
-                    .as_mut()
-                    .unwrap()
-                    .push(theta.to_degrees());
-                beams
-                    .travel_time_s
-                    .as_mut()
-                    .unwrap()
-                    .push(2.0 * measured_range / 1500.0);
+                beams.beam_angle_deg.as_mut().unwrap().push(theta.to_degrees());
+                beams.travel_time_s.as_mut().unwrap().push(2.0 * measured_range / 1500.0);
             }
         }
         ping_offsets.push(rec.depth_m.len());
@@ -299,19 +260,11 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     let truth = Line {
         name: format!("sim-truth-seed{}", cfg.seed),
         lever_arm_m: cfg.lever_arm_m,
-        pings: Pings {
-            roll: truth_roll,
-            pitch: truth_pitch,
-            ..rec_pings
-        },
+        pings: Pings { roll: truth_roll, pitch: truth_pitch, ..rec_pings },
         ping_offsets,
         beams: truth,
     };
-    Simulated {
-        recorded,
-        truth,
-        vessel_attitude,
-    }
+    Simulated { recorded, truth, vessel_attitude }
 }
 
 #[cfg(test)]
@@ -319,11 +272,7 @@ mod tests {
     use super::*;
 
     fn small(alpha_deg: f64) -> SimConfig {
-        SimConfig {
-            pings: 400,
-            alpha_deg,
-            ..Default::default()
-        }
+        SimConfig { pings: 400, alpha_deg, ..Default::default() }
     }
 
     #[test]
@@ -331,10 +280,7 @@ mod tests {
         let a = simulate(&small(2.0));
         let b = simulate(&small(2.0));
         assert!(a.recorded == b.recorded, "the same seed gave two surveys");
-        let c = simulate(&SimConfig {
-            seed: 7,
-            ..small(2.0)
-        });
+        let c = simulate(&SimConfig { seed: 7, ..small(2.0) });
         assert_ne!(a.recorded.beams.depth_m, c.recorded.beams.depth_m);
         a.recorded.check_shape().unwrap();
         a.truth.check_shape().unwrap();
@@ -343,37 +289,20 @@ mod tests {
     #[test]
     fn zero_alpha_records_the_truth() {
         let s = simulate(&small(0.0));
-        let worst = s
-            .recorded
-            .beams
-            .depth_m
-            .iter()
-            .zip(&s.truth.beams.depth_m)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let worst =
+            s.recorded.beams.depth_m.iter().zip(&s.truth.beams.depth_m).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-9, "recorded and truth differ by {worst} m");
     }
 
     #[test]
     fn attitude_has_the_requested_periods_and_amplitudes() {
-        let s = simulate(&SimConfig {
-            pings: 4800,
-            ..Default::default()
-        });
+        let s = simulate(&SimConfig { pings: 4800, ..Default::default() });
         let std = |x: &[f64]| {
             let m = x.iter().sum::<f64>() / x.len() as f64;
             (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
         };
-        let roll: Vec<f64> = s
-            .vessel_attitude
-            .iter()
-            .map(|a| a.roll.to_degrees())
-            .collect();
-        let pitch: Vec<f64> = s
-            .vessel_attitude
-            .iter()
-            .map(|a| a.pitch.to_degrees())
-            .collect();
+        let roll: Vec<f64> = s.vessel_attitude.iter().map(|a| a.roll.to_degrees()).collect();
+        let pitch: Vec<f64> = s.vessel_attitude.iter().map(|a| a.pitch.to_degrees()).collect();
         // Equivalent sine amplitude √2·σ of 5°.
         for x in [&roll, &pitch] {
             let amp = std(x) * 2f64.sqrt();
@@ -384,16 +313,8 @@ mod tests {
             let ups = x.windows(2).filter(|w| w[0] < 0.0 && w[1] >= 0.0).count();
             x.len() as f64 * 0.5 / ups as f64
         };
-        assert!(
-            (period(&roll) - 10.0).abs() < 1.5,
-            "roll period {}",
-            period(&roll)
-        );
-        assert!(
-            (period(&pitch) - 20.0).abs() < 3.0,
-            "pitch period {}",
-            period(&pitch)
-        );
+        assert!((period(&roll) - 10.0).abs() < 1.5, "roll period {}", period(&roll));
+        assert!((period(&pitch) - 20.0).abs() < 3.0, "pitch period {}", period(&pitch));
     }
 
     #[test]
@@ -413,16 +334,12 @@ mod tests {
             let r = line.beam_range(i);
             let b = r.start + 110; // a starboard mid-outer beam
             let e = (line.beams.depth_m[b] - s.truth.beams.depth_m[b]) / s.truth.beams.depth_m[b];
-            let g = (s.truth.beams.across_m[b] / (s.truth.beams.depth_m[b]))
-                * line.pings.pitch[i].sin();
+            let g = (s.truth.beams.across_m[b] / (s.truth.beams.depth_m[b])) * line.pings.pitch[i].sin();
             num += e * g;
             den += g * g;
         }
         let k = num / den;
-        assert!(
-            (k - 2f64.to_radians().sin()).abs() < 0.1 * 2f64.to_radians().sin(),
-            "slope {k}"
-        );
+        assert!((k - 2f64.to_radians().sin()).abs() < 0.1 * 2f64.to_radians().sin(), "slope {k}");
     }
 
     #[test]

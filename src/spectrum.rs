@@ -29,33 +29,22 @@ pub struct Spectrum {
 
 /// Hann window, periodic form (as scipy's get_window('hann', N)).
 fn hann(n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
-        .collect()
+    (0..n).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos()).collect()
 }
 
 /// The periodogram of `x` sampled at `sample_rate_hz` (see the module comment).
 pub fn periodogram(x: &[f64], sample_rate_hz: f64) -> Spectrum {
     let n = x.len();
     if n < 2 {
-        return Spectrum {
-            freq_hz: vec![],
-            power: vec![],
-        };
+        return Spectrum { freq_hz: vec![], power: vec![] };
     }
     let mean = x.iter().sum::<f64>() / n as f64;
     let w = hann(n);
-    let mut buf: Vec<Complex<f64>> = x
-        .iter()
-        .zip(&w)
-        .map(|(v, w)| Complex::new((v - mean) * w, 0.0))
-        .collect();
+    let mut buf: Vec<Complex<f64>> = x.iter().zip(&w).map(|(v, w)| Complex::new((v - mean) * w, 0.0)).collect();
     FftPlanner::new().plan_fft_forward(n).process(&mut buf);
     let scale = 1.0 / (sample_rate_hz * w.iter().map(|v| v * v).sum::<f64>());
     let m = n / 2 + 1;
-    let freq_hz = (0..m)
-        .map(|k| k as f64 * sample_rate_hz / n as f64)
-        .collect();
+    let freq_hz = (0..m).map(|k| k as f64 * sample_rate_hz / n as f64).collect();
     let power = (0..m)
         .map(|k| {
             let edge = k == 0 || (n % 2 == 0 && k == n / 2);
@@ -76,15 +65,11 @@ impl Spectrum {
                 self.power[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
             })
             .collect();
-        Spectrum {
-            freq_hz: self.freq_hz.clone(),
-            power,
-        }
+        Spectrum { freq_hz: self.freq_hz.clone(), power }
     }
 
     fn indices_in(&self, f_lo: f64, f_hi: f64) -> impl Iterator<Item = usize> + '_ {
-        (0..self.freq_hz.len())
-            .filter(move |&k| self.freq_hz[k] >= f_lo && self.freq_hz[k] <= f_hi && k > 0)
+        (0..self.freq_hz.len()).filter(move |&k| self.freq_hz[k] >= f_lo && self.freq_hz[k] <= f_hi && k > 0)
     }
 
     /// The peak period between `min_period_s` and `max_period_s`: the power-weighted centroid
@@ -92,9 +77,7 @@ impl Spectrum {
     pub fn peak_period_s(&self, min_period_s: f64, max_period_s: f64) -> Option<f64> {
         let s = self.smoothed(2);
         let (f_lo, f_hi) = (1.0 / max_period_s, 1.0 / min_period_s);
-        let k_max = s
-            .indices_in(f_lo, f_hi)
-            .max_by(|&a, &b| s.power[a].total_cmp(&s.power[b]))?;
+        let k_max = s.indices_in(f_lo, f_hi).max_by(|&a, &b| s.power[a].total_cmp(&s.power[b]))?;
         let half = s.power[k_max] / 2.0;
         if !(half > 0.0) {
             return None;
@@ -106,9 +89,7 @@ impl Spectrum {
         while hi + 1 < s.power.len() && s.power[hi + 1] >= half {
             hi += 1;
         }
-        let (num, den) = (lo..=hi).fold((0.0, 0.0), |(n, d), k| {
-            (n + s.freq_hz[k] * s.power[k], d + s.power[k])
-        });
+        let (num, den) = (lo..=hi).fold((0.0, 0.0), |(n, d), k| (n + s.freq_hz[k] * s.power[k], d + s.power[k]));
         (den > 0.0).then(|| den / num)
     }
 
@@ -116,9 +97,8 @@ impl Spectrum {
     /// frequency at which the attitude still holds energy (f_a of eq. 12).
     pub fn lower_half_power_hz(&self, min_period_s: f64, max_period_s: f64) -> Option<f64> {
         let s = self.smoothed(2);
-        let k_max = s
-            .indices_in(1.0 / max_period_s, 1.0 / min_period_s)
-            .max_by(|&a, &b| s.power[a].total_cmp(&s.power[b]))?;
+        let k_max =
+            s.indices_in(1.0 / max_period_s, 1.0 / min_period_s).max_by(|&a, &b| s.power[a].total_cmp(&s.power[b]))?;
         let half = s.power[k_max] / 2.0;
         let mut k = k_max;
         while k > 1 && s.power[k - 1] >= half {
@@ -129,12 +109,8 @@ impl Spectrum {
 
     /// Mean power in the band `f_center`·(1 ± `BAND_HALF_WIDTH`).
     pub fn band_power(&self, f_center: f64) -> f64 {
-        let ks: Vec<usize> = self
-            .indices_in(
-                f_center * (1.0 - BAND_HALF_WIDTH),
-                f_center * (1.0 + BAND_HALF_WIDTH),
-            )
-            .collect();
+        let ks: Vec<usize> =
+            self.indices_in(f_center * (1.0 - BAND_HALF_WIDTH), f_center * (1.0 + BAND_HALF_WIDTH)).collect();
         if ks.is_empty() {
             return 0.0;
         }
@@ -187,11 +163,7 @@ pub struct SpectralEvidence {
 pub const WAVE_PERIOD_RANGE_S: (f64, f64) = (2.0, 60.0);
 
 /// The paper's §2.2 diagnosis from the spectra of the residual, roll and pitch series.
-pub fn diagnose(
-    residual: &Spectrum,
-    roll: &Spectrum,
-    pitch: &Spectrum,
-) -> (Diagnosis, SpectralEvidence) {
+pub fn diagnose(residual: &Spectrum, roll: &Spectrum, pitch: &Spectrum) -> (Diagnosis, SpectralEvidence) {
     let (pmin, pmax) = WAVE_PERIOD_RANGE_S;
     let roll_period_s = roll.peak_period_s(pmin, pmax);
     let pitch_period_s = pitch.peak_period_s(pmin, pmax);
@@ -243,11 +215,7 @@ mod tests {
                     re += (v - mean) * w[j] * ph.cos();
                     im += (v - mean) * w[j] * ph.sin();
                 }
-                let c = if k == 0 || (n % 2 == 0 && k == n / 2) {
-                    1.0
-                } else {
-                    2.0
-                };
+                let c = if k == 0 || (n % 2 == 0 && k == n / 2) { 1.0 } else { 2.0 };
                 c * (re * re + im * im) / (fs * s2)
             })
             .collect()
@@ -256,9 +224,7 @@ mod tests {
     #[test]
     fn fft_matches_the_oracle() {
         for n in [2usize, 7, 64, 101, 250] {
-            let x: Vec<f64> = (0..n)
-                .map(|i| ((i * 7919) % 101) as f64 / 10.0 + (i as f64 * 0.3).sin())
-                .collect();
+            let x: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 10.0 + (i as f64 * 0.3).sin()).collect();
             let s = periodogram(&x, 2.0);
             let o = periodogram_oracle(&x, 2.0);
             assert_eq!(s.power.len(), o.len());
@@ -273,28 +239,20 @@ mod tests {
     fn parseval_for_the_hann_density() {
         // Σ P Δf equals the window-weighted variance Σ w²(x − x̄)² / Σ w².
         let n = 512;
-        let x: Vec<f64> = (0..n)
-            .map(|i| (i as f64 * 0.37).sin() * 2.0 + ((i * 31) % 17) as f64 * 0.1)
-            .collect();
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 2.0 + ((i * 31) % 17) as f64 * 0.1).collect();
         let s = periodogram(&x, 2.0);
         let df = 2.0 / n as f64;
         let total: f64 = s.power.iter().sum::<f64>() * df;
         let mean = x.iter().sum::<f64>() / n as f64;
         let w = hann(n);
-        let var = x
-            .iter()
-            .zip(&w)
-            .map(|(v, w)| (w * (v - mean)).powi(2))
-            .sum::<f64>()
-            / w.iter().map(|v| v * v).sum::<f64>();
+        let var =
+            x.iter().zip(&w).map(|(v, w)| (w * (v - mean)).powi(2)).sum::<f64>() / w.iter().map(|v| v * v).sum::<f64>();
         assert!((total - var).abs() < 1e-9 * var, "{total} vs {var}");
     }
 
     #[test]
     fn peak_period_of_a_sine() {
-        let x: Vec<f64> = (0..2400)
-            .map(|i| (2.0 * std::f64::consts::PI * i as f64 * 0.5 / 20.0).sin())
-            .collect();
+        let x: Vec<f64> = (0..2400).map(|i| (2.0 * std::f64::consts::PI * i as f64 * 0.5 / 20.0).sin()).collect();
         let s = periodogram(&x, 2.0);
         let t = s.peak_period_s(2.0, 60.0).unwrap();
         assert!((t - 20.0).abs() < 0.2, "{t}");
@@ -306,28 +264,19 @@ mod tests {
     fn diagnosis_follows_the_peaks() {
         let fs = 2.0;
         let sine = |period: f64, amp: f64| -> Vec<f64> {
-            (0..2400)
-                .map(|i| amp * (2.0 * std::f64::consts::PI * i as f64 / fs / period).sin())
-                .collect()
+            (0..2400).map(|i| amp * (2.0 * std::f64::consts::PI * i as f64 / fs / period).sin()).collect()
         };
         let mut state = 42u64;
         let noise: Vec<f64> = (0..2400)
             .map(|_| {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
             })
             .collect();
         let roll = periodogram(&sine(10.0, 1.0), fs);
         let pitch = periodogram(&sine(20.0, 1.0), fs);
-        let mix = |a: &[f64], b: &[f64]| -> Vec<f64> {
-            a.iter()
-                .zip(b)
-                .zip(&noise)
-                .map(|((x, y), n)| x + y + n)
-                .collect()
-        };
+        let mix =
+            |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).zip(&noise).map(|((x, y), n)| x + y + n).collect() };
         let zero = vec![0.0; 2400];
         let cases = [
             (mix(&sine(20.0, 1.0), &zero), Diagnosis::Misalignment),

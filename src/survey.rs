@@ -92,10 +92,7 @@ impl Line {
                 return Err(format!("{name} has {len} values for {p} pings"));
             }
         }
-        for (name, v) in [
-            ("latitude_deg", &self.pings.latitude_deg),
-            ("longitude_deg", &self.pings.longitude_deg),
-        ] {
+        for (name, v) in [("latitude_deg", &self.pings.latitude_deg), ("longitude_deg", &self.pings.longitude_deg)] {
             if let Some(v) = v {
                 if v.len() != p {
                     return Err(format!("{name} has {} values for {p} pings", v.len()));
@@ -103,10 +100,7 @@ impl Line {
             }
         }
         if self.ping_offsets.len() != p + 1 {
-            return Err(format!(
-                "ping_offsets has {} entries for {p} pings",
-                self.ping_offsets.len()
-            ));
+            return Err(format!("ping_offsets has {} entries for {p} pings", self.ping_offsets.len()));
         }
         if self.ping_offsets.first() != Some(&0) || self.ping_offsets.last() != Some(&b) {
             return Err("ping_offsets do not span the beams".into());
@@ -124,10 +118,8 @@ impl Line {
                 return Err(format!("{name} has {len} values for {b} beams"));
             }
         }
-        for (name, v) in [
-            ("beam_angle_deg", &self.beams.beam_angle_deg),
-            ("travel_time_s", &self.beams.travel_time_s),
-        ] {
+        for (name, v) in [("beam_angle_deg", &self.beams.beam_angle_deg), ("travel_time_s", &self.beams.travel_time_s)]
+        {
             if let Some(v) = v {
                 if v.len() != b {
                     return Err(format!("{name} has {} values for {b} beams", v.len()));
@@ -135,10 +127,7 @@ impl Line {
             }
         }
         if self.beams.along_m.len() != b {
-            return Err(format!(
-                "along_m has {} values for {b} beams",
-                self.beams.along_m.len()
-            ));
+            return Err(format!("along_m has {} values for {b} beams", self.beams.along_m.len()));
         }
         Ok(())
     }
@@ -149,11 +138,7 @@ impl Line {
         if t.len() < 2 {
             return None;
         }
-        let mut dt: Vec<f64> = t
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .filter(|d| *d > 0.0)
-            .collect();
+        let mut dt: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
         if dt.is_empty() {
             return None;
         }

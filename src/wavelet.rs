@@ -63,12 +63,7 @@ const MAX_FILTER_LEN: usize = 16;
 // (db1's value is the f64 nearest 1/sqrt(2), std's FRAC_1_SQRT_2; kept as printed.)
 #[allow(clippy::approx_constant)]
 const DB1_DEC_LO: [f64; 2] = [0.7071067811865476, 0.7071067811865476];
-const DB2_DEC_LO: [f64; 4] = [
-    -0.12940952255126037,
-    0.2241438680420134,
-    0.8365163037378079,
-    0.48296291314453416,
-];
+const DB2_DEC_LO: [f64; 4] = [-0.12940952255126037, 0.2241438680420134, 0.8365163037378079, 0.48296291314453416];
 const DB3_DEC_LO: [f64; 6] = [
     0.03522629188570953,
     -0.08544127388202666,
@@ -167,9 +162,7 @@ impl Wavelet {
         if name.eq_ignore_ascii_case("haar") {
             return Some(Wavelet::Db1);
         }
-        Wavelet::ALL
-            .into_iter()
-            .find(|w| w.name().eq_ignore_ascii_case(name))
+        Wavelet::ALL.into_iter().find(|w| w.name().eq_ignore_ascii_case(name))
     }
 
     /// The pywt name: `"db1"`..`"db8"`.
@@ -495,11 +488,7 @@ pub fn approximation(x: &[f64], wavelet: Wavelet, level: usize) -> Vec<f64> {
 /// # Panics
 /// If `values` and `valid` differ in length (a caller bug).
 pub fn bridge_gaps(values: &mut [f64], valid: &[bool]) -> usize {
-    assert_eq!(
-        values.len(),
-        valid.len(),
-        "bridge_gaps: values and valid must have the same length"
-    );
+    assert_eq!(values.len(), valid.len(), "bridge_gaps: values and valid must have the same length");
     let count = valid.iter().filter(|&&v| v).count();
     if count == 0 {
         return 0;
@@ -556,10 +545,7 @@ mod tests {
 
     fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         assert_eq!(a.len(), b.len());
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
     }
 
     #[test]
@@ -584,10 +570,7 @@ mod tests {
             let hi = w.dec_hi();
             let f = lo.len();
             let sum: f64 = lo.iter().sum();
-            assert!(
-                (sum - std::f64::consts::SQRT_2).abs() < 1e-12,
-                "{w}: sum {sum}"
-            );
+            assert!((sum - std::f64::consts::SQRT_2).abs() < 1e-12, "{w}: sum {sum}");
             let energy: f64 = lo.iter().map(|c| c * c).sum();
             assert!((energy - 1.0).abs() < 1e-12, "{w}: energy {energy}");
             // Orthogonal to its even shifts.
@@ -646,10 +629,7 @@ mod tests {
             let (a, d) = dwt(&random_series(n, 3), Wavelet::Db8);
             assert_eq!((a.len(), d.len()), (expected, expected), "n {n}");
         }
-        let lens: Vec<usize> = wavedec(&random_series(5, 4), Wavelet::Db4, 6)
-            .iter()
-            .map(Vec::len)
-            .collect();
+        let lens: Vec<usize> = wavedec(&random_series(5, 4), Wavelet::Db4, 6).iter().map(Vec::len).collect();
         assert_eq!(lens, vec![6, 6, 6, 6, 6, 6, 6]);
     }
 
@@ -669,23 +649,12 @@ mod tests {
     #[test]
     fn perfect_reconstruction_on_random_input() {
         for w in Wavelet::ALL {
-            for (n, seed) in [
-                (1, 1),
-                (2, 2),
-                (5, 3),
-                (31, 4),
-                (64, 5),
-                (257, 6),
-                (1000, 7),
-            ] {
+            for (n, seed) in [(1, 1), (2, 2), (5, 3), (31, 4), (64, 5), (257, 6), (1000, 7)] {
                 let x = random_series(n, seed);
                 let (a, d) = dwt(&x, w);
                 let one = idwt(&a, &d, w);
                 assert!(one.len() == n || one.len() == n + 1, "{w} n {n}");
-                assert!(
-                    max_abs_diff(&one[..n], &x) < 1e-10,
-                    "{w} n {n} single level"
-                );
+                assert!(max_abs_diff(&one[..n], &x) < 1e-10, "{w} n {n} single level");
                 for level in [1, 3, max_level(n, w), max_level(n, w) + 2] {
                     let c = wavedec(&x, w, level);
                     assert_eq!(c.len(), level + 1);
@@ -772,10 +741,7 @@ mod tests {
         assert_eq!(idwt(&a, &[], Wavelet::Db2), idwt(&a, &zeros, Wavelet::Db2));
         assert_eq!(idwt(&[], &d, Wavelet::Db2), idwt(&zeros, &d, Wavelet::Db2));
         // Mismatched bands are cut to the shorter one.
-        assert_eq!(
-            idwt(&a, &d[..d.len() - 1], Wavelet::Db2),
-            idwt(&a[..a.len() - 1], &d[..d.len() - 1], Wavelet::Db2)
-        );
+        assert_eq!(idwt(&a, &d[..d.len() - 1], Wavelet::Db2), idwt(&a[..a.len() - 1], &d[..d.len() - 1], Wavelet::Db2));
     }
 
     #[test]

@@ -18,10 +18,7 @@ fn floats(v: &Value, what: &str) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("{what}: not an array"))
         .iter()
-        .map(|x| {
-            x.as_f64()
-                .unwrap_or_else(|| panic!("{what}: not a number: {x}"))
-        })
+        .map(|x| x.as_f64().unwrap_or_else(|| panic!("{what}: not a number: {x}")))
         .collect()
 }
 
@@ -29,11 +26,7 @@ fn floats(v: &Value, what: &str) -> Vec<f64> {
 /// that differs.
 fn check(case: &str, what: &str, got: &[f64], expected: &[f64], tol: f64) -> Result<(), String> {
     if got.len() != expected.len() {
-        return Err(format!(
-            "{case}: {what}: length {} but pywt has {}",
-            got.len(),
-            expected.len()
-        ));
+        return Err(format!("{case}: {what}: length {} but pywt has {}", got.len(), expected.len()));
     }
     match got.iter().zip(expected).position(|(g, e)| {
         let diff = (g - e).abs();
@@ -64,8 +57,7 @@ fn matches_pywt_fixtures() {
     for case in cases {
         let name = case["name"].as_str().expect("name");
         let wname = case["wavelet"].as_str().expect("wavelet");
-        let wavelet =
-            Wavelet::from_name(wname).unwrap_or_else(|| panic!("{name}: unknown wavelet {wname}"));
+        let wavelet = Wavelet::from_name(wname).unwrap_or_else(|| panic!("{name}: unknown wavelet {wname}"));
         let level = case["level"].as_u64().expect("level") as usize;
         let input = case["input"].as_str().expect("input");
         let x = floats(&inputs[input], input);
@@ -81,27 +73,15 @@ fn matches_pywt_fixtures() {
         let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1.0);
         let tol = TOLERANCE * scale;
 
-        let expected_coeffs: Vec<Vec<f64>> = case["wavedec"]
-            .as_array()
-            .expect("wavedec")
-            .iter()
-            .map(|c| floats(c, "wavedec"))
-            .collect();
+        let expected_coeffs: Vec<Vec<f64>> =
+            case["wavedec"].as_array().expect("wavedec").iter().map(|c| floats(c, "wavedec")).collect();
         let coeffs = wavedec(&x, wavelet, level);
         if coeffs.len() != expected_coeffs.len() {
-            failures.push(format!(
-                "{name}: wavedec gave {} arrays, pywt {}",
-                coeffs.len(),
-                expected_coeffs.len()
-            ));
+            failures.push(format!("{name}: wavedec gave {} arrays, pywt {}", coeffs.len(), expected_coeffs.len()));
             continue;
         }
         for (k, (got, expected)) in coeffs.iter().zip(&expected_coeffs).enumerate() {
-            let what = if k == 0 {
-                format!("wavedec cA{level}")
-            } else {
-                format!("wavedec cD{}", level + 1 - k)
-            };
+            let what = if k == 0 { format!("wavedec cA{level}") } else { format!("wavedec cD{}", level + 1 - k) };
             if let Err(e) = check(name, &what, got, expected, tol) {
                 failures.push(e);
             }
@@ -120,10 +100,7 @@ fn matches_pywt_fixtures() {
             failures.push(e);
         }
     }
-    assert!(
-        over_max_level > 0,
-        "the fixtures should include levels above max_level"
-    );
+    assert!(over_max_level > 0, "the fixtures should include levels above max_level");
     assert!(
         failures.is_empty(),
         "{} mismatches against pywt {version} ({} cases):\n{}",

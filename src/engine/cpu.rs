@@ -6,13 +6,14 @@
 //! The beam loop keeps four independent lanes of each sum so that it vectorises; on x86-64
 //! with AVX2 and FMA a second copy of the kernel is compiled for those and chosen at run time.
 
-use super::{candidate_coefficients, measured_sin_cos, CandidateSums, Engine, EngineInput, BASIS};
+use super::{candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineInput, BASIS, LANES};
 use rayon::prelude::*;
 
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CpuEngine;
 
-const LANES: usize = 4;
+/// Candidates evaluated per pass over a ping's beams.
+const CANDIDATES_PER_PASS: usize = 2;
 
 #[inline(always)]
 fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
@@ -23,56 +24,35 @@ fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
-/// One ping under one candidate: ε = ε0 + Σ Δₖuₖ for every beam, and the sums.
+/// One ping under `C` candidates at once (each beam's values are loaded once for all `C`):
+/// ε = ε0 + Σ Δₖuₖ for every beam, and the sums.
 #[inline(always)]
-fn ping_sums<const FMA: bool>(
-    input: &EngineInput,
-    lo: usize,
-    hi: usize,
-    d: &[f64; BASIS],
-) -> CandidateSums {
-    let eps0 = &input.eps0[lo..hi];
-    let u: [&[f64]; BASIS] = std::array::from_fn(|k| &input.basis[k][lo..hi]);
-    let gp = &input.g_pitch[lo..hi];
-    let gr = &input.g_roll[lo..hi];
-    let n = hi - lo;
-    let mut se = [0.0f64; LANES];
-    let mut see = [0.0f64; LANES];
-    let mut sgp = [0.0f64; LANES];
-    let mut sgr = [0.0f64; LANES];
-    let full = n / LANES * LANES;
-    let mut i = 0;
-    while i < full {
-        for l in 0..LANES {
-            let j = i + l;
-            let mut e = eps0[j];
-            for k in 0..BASIS {
-                e = madd::<FMA>(d[k], u[k][j], e);
+fn ping_sums<const FMA: bool, const C: usize>(groups: &[BeamGroup], d: &[[f64; BASIS]; C]) -> [CandidateSums; C] {
+    let mut se = [[0.0f64; LANES]; C];
+    let mut see = [[0.0f64; LANES]; C];
+    let mut sgp = [[0.0f64; LANES]; C];
+    let mut sgr = [[0.0f64; LANES]; C];
+    for g in groups {
+        for c in 0..C {
+            for l in 0..LANES {
+                let mut e = g.eps0[l];
+                for k in 0..BASIS {
+                    e = madd::<FMA>(d[c][k], g.u[k][l], e);
+                }
+                se[c][l] += e;
+                see[c][l] = madd::<FMA>(e, e, see[c][l]);
+                sgp[c][l] = madd::<FMA>(e, g.g_pitch[l], sgp[c][l]);
+                sgr[c][l] = madd::<FMA>(e, g.g_roll[l], sgr[c][l]);
             }
-            se[l] += e;
-            see[l] = madd::<FMA>(e, e, see[l]);
-            sgp[l] = madd::<FMA>(e, gp[j], sgp[l]);
-            sgr[l] = madd::<FMA>(e, gr[j], sgr[l]);
         }
-        i += LANES;
-    }
-    for j in full..n {
-        let mut e = eps0[j];
-        for k in 0..BASIS {
-            e = madd::<FMA>(d[k], u[k][j], e);
-        }
-        se[0] += e;
-        see[0] = madd::<FMA>(e, e, see[0]);
-        sgp[0] = madd::<FMA>(e, gp[j], sgp[0]);
-        sgr[0] = madd::<FMA>(e, gr[j], sgr[0]);
     }
     let sum = |a: [f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
-    CandidateSums {
-        eps: sum(se),
-        eps2: sum(see),
-        eps_gp: sum(sgp),
-        eps_gr: sum(sgr),
-    }
+    std::array::from_fn(|c| CandidateSums {
+        eps: sum(se[c]),
+        eps2: sum(see[c]),
+        eps_gp: sum(sgp[c]),
+        eps_gr: sum(sgr[c]),
+    })
 }
 
 /// Pings `p_lo..p_hi` under every candidate, added into `out[candidate]`.
@@ -86,15 +66,28 @@ fn chunk_sums<const FMA: bool>(
     out: &mut [CandidateSums],
 ) {
     for p in p_lo..p_hi {
-        let (lo, hi) = (input.ping_offsets[p], input.ping_offsets[p + 1]);
-        if lo == hi {
+        let groups = &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]];
+        if groups.is_empty() {
             continue;
         }
         let base = &input.base[p];
-        for (c, &(sa, ca)) in alpha_sc.iter().enumerate() {
+        let delta = |c: usize| -> [f64; BASIS] {
+            let (sa, ca) = alpha_sc[c];
             let coef = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
-            let d: [f64; BASIS] = std::array::from_fn(|k| coef[k] - base[k]);
-            out[c] += ping_sums::<FMA>(input, lo, hi, &d);
+            std::array::from_fn(|k| coef[k] - base[k])
+        };
+        let k = alpha_sc.len();
+        let mut c = 0;
+        while c + CANDIDATES_PER_PASS <= k {
+            let d: [[f64; BASIS]; CANDIDATES_PER_PASS] = std::array::from_fn(|i| delta(c + i));
+            let s = ping_sums::<FMA, CANDIDATES_PER_PASS>(groups, &d);
+            for i in 0..CANDIDATES_PER_PASS {
+                out[c + i] += s[i];
+            }
+            c += CANDIDATES_PER_PASS;
+        }
+        for c in c..k {
+            out[c] += ping_sums::<FMA, 1>(groups, &[delta(c)])[0];
         }
     }
 }
@@ -145,9 +138,7 @@ impl Engine for CpuEngine {
         let tasks: Vec<(usize, usize, usize)> = (0..blocks)
             .flat_map(|b| {
                 let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
-                (lo..hi)
-                    .step_by(target)
-                    .map(move |s| (b, s, (s + target).min(hi)))
+                (lo..hi).step_by(target).map(move |s| (b, s, (s + target).min(hi)))
             })
             .collect();
         let partials: Vec<Vec<CandidateSums>> = tasks
@@ -171,35 +162,30 @@ impl Engine for CpuEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::BeamValues;
     use crate::geometry::RollPitch;
 
-    /// A small random input.
-    fn input(pings: usize, beams: usize) -> EngineInput {
+    /// A small random input with `beams(p)` beams in ping p.
+    fn input(pings: usize, beams: impl Fn(usize) -> usize) -> EngineInput {
         let mut state = 12345u64;
         let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
-        let n = pings * beams;
-        let mut inp = EngineInput {
-            ping_offsets: (0..=pings).map(|i| i * beams).collect(),
-            eps0: (0..n).map(|_| next() * 0.01).collect(),
-            basis: std::array::from_fn(|_| (0..n).map(|_| next() * 2.0).collect()),
-            g_pitch: (0..n).map(|_| next() * 0.2).collect(),
-            g_roll: (0..n).map(|_| next() * 0.2).collect(),
-            measured: (0..pings)
-                .map(|_| RollPitch::new(next() * 0.2, next() * 0.2))
-                .collect(),
-            base: vec![],
-            lever_arm_m: [6.0, -3.0, 4.0],
-        };
-        let sc = measured_sin_cos(&inp.measured);
-        inp.base = sc
-            .iter()
-            .map(|s| candidate_coefficients(*s, 0.0, 1.0, inp.lever_arm_m))
-            .collect();
+        let lever = [6.0, -3.0, 4.0];
+        let mut inp = EngineInput::new(lever);
+        for p in 0..pings {
+            for _ in 0..beams(p) {
+                inp.push_beam(BeamValues {
+                    eps0: next() * 0.01,
+                    u: std::array::from_fn(|_| next() * 2.0),
+                    g_pitch: next() * 0.2,
+                    g_roll: next() * 0.2,
+                });
+            }
+            let m = RollPitch::new(next() * 0.2, next() * 0.2);
+            inp.end_ping(m, candidate_coefficients(measured_sin_cos(&[m])[0], 0.0, 1.0, lever));
+        }
         inp
     }
 
@@ -209,17 +195,13 @@ mod tests {
         let mut s = CandidateSums::default();
         for p in 0..input.ping_count() {
             let coef = candidate_coefficients(sc[p], alpha.sin(), alpha.cos(), input.lever_arm_m);
-            for j in input.ping_offsets[p]..input.ping_offsets[p + 1] {
-                let mut e = input.eps0[j];
+            for b in 0..input.beams_in_ping(p) {
+                let v = input.beam(p, b);
+                let mut e = v.eps0;
                 for k in 0..BASIS {
-                    e += (coef[k] - input.base[p][k]) * input.basis[k][j];
+                    e += (coef[k] - input.base[p][k]) * v.u[k];
                 }
-                s += CandidateSums {
-                    eps: e,
-                    eps2: e * e,
-                    eps_gp: e * input.g_pitch[j],
-                    eps_gr: e * input.g_roll[j],
-                };
+                s += CandidateSums { eps: e, eps2: e * e, eps_gp: e * v.g_pitch, eps_gr: e * v.g_roll };
             }
         }
         s
@@ -227,7 +209,7 @@ mod tests {
 
     #[test]
     fn sweep_matches_the_oracle_per_block() {
-        let inp = input(37, 11);
+        let inp = input(37, |p| 11 + p % 5);
         let alphas = [-0.05, 0.0, 0.013, 0.08];
         let got = CpuEngine.sweep(&inp, &alphas, 10);
         assert_eq!(got.len(), alphas.len() * 4);
@@ -235,26 +217,21 @@ mod tests {
         for (c, &a) in alphas.iter().enumerate() {
             let want = oracle(&inp, a);
             let t = totals[c];
-            for (x, y) in [
-                (t.eps, want.eps),
-                (t.eps2, want.eps2),
-                (t.eps_gp, want.eps_gp),
-                (t.eps_gr, want.eps_gr),
-            ] {
-                assert!(
-                    (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
-                    "candidate {c}: {x} vs {y}"
-                );
+            for (x, y) in [(t.eps, want.eps), (t.eps2, want.eps2), (t.eps_gp, want.eps_gp), (t.eps_gr, want.eps_gr)] {
+                assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "candidate {c}: {x} vs {y}");
             }
         }
         // At the base candidate (α = 0) Δ vanishes and ε = ε0.
-        let want: f64 = inp.eps0.iter().sum();
+        let want: f64 = (0..inp.ping_count())
+            .flat_map(|p| (0..inp.beams_in_ping(p)).map(move |b| (p, b)))
+            .map(|(p, b)| inp.beam(p, b).eps0)
+            .sum();
         assert!((totals[1].eps - want).abs() < 1e-12);
     }
 
     #[test]
     fn blocks_add_up_to_one_block() {
-        let inp = input(50, 7);
+        let inp = input(50, |_| 7);
         let alphas = [0.01, -0.02];
         let one = CpuEngine.sweep(&inp, &alphas, 1000);
         let many = super::super::total_per_candidate(&CpuEngine.sweep(&inp, &alphas, 3), 2);
@@ -266,8 +243,7 @@ mod tests {
 
     #[test]
     fn empty_pings_and_no_candidates() {
-        let mut inp = input(5, 3);
-        inp.ping_offsets = vec![0, 0, 3, 3, 15, 15];
+        let inp = input(5, |p| [0, 3, 0, 12, 0][p]);
         assert_eq!(CpuEngine.sweep(&inp, &[0.01], 2).len(), 3);
         assert!(CpuEngine.sweep(&inp, &[], 2).is_empty());
     }

@@ -20,33 +20,116 @@ use crate::geometry::RollPitch;
 /// Number of per-ping coefficients (and per-beam basis values) of the linear residual model.
 pub const BASIS: usize = 6;
 
+/// Beams side by side in fours (one lane each), so that an engine's loads are whole vectors.
+/// A ping's last group is padded with zero lanes, which add nothing to any sum (ε = 0 and
+/// g = 0 there).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct BeamGroup {
+    /// Residual under the base candidate, as a fraction of depth.
+    pub eps0: [f64; LANES],
+    /// Basis values uₖ (see the module comment).
+    pub u: [[f64; LANES]; BASIS],
+    /// Detrended regressors tanθ·sin p′ and tanθ·sin r′.
+    pub g_pitch: [f64; LANES],
+    pub g_roll: [f64; LANES],
+}
+
+/// Beams per [`BeamGroup`].
+pub const LANES: usize = 4;
+
+/// One beam's values.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BeamValues {
+    pub eps0: f64,
+    pub u: [f64; BASIS],
+    pub g_pitch: f64,
+    pub g_roll: f64,
+}
+
 /// What an engine evaluates: the beams used for estimation of one line (or one chunk of a
 /// line), grouped by ping, with their base residual, basis values and detrended regressors.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct EngineInput {
-    /// Beams of ping `i` are `ping_offsets[i]..ping_offsets[i + 1]` of every per-beam array.
+    /// Beams of ping `i` are `ping_offsets[i]..ping_offsets[i + 1]` (real beams, no padding).
     pub ping_offsets: Vec<usize>,
-    /// Residual under the base candidate, as a fraction of depth.
-    pub eps0: Vec<f64>,
-    /// Basis values uₖ (see the module comment), one array per k.
-    pub basis: [Vec<f64>; BASIS],
-    /// Detrended regressors tanθ·sin p′ and tanθ·sin r′.
-    pub g_pitch: Vec<f64>,
-    pub g_roll: Vec<f64>,
+    /// Groups of ping `i` are `groups[group_offsets[i]..group_offsets[i + 1]]`.
+    pub group_offsets: Vec<usize>,
+    pub groups: Vec<BeamGroup>,
     /// Per ping: the attitude the sonar applied (the MRU's measurement).
     pub measured: Vec<RollPitch>,
     /// Per ping: the base candidate's coefficients.
     pub base: Vec<[f64; BASIS]>,
     /// Lever arm used to re-georeference (eq. 5).
     pub lever_arm_m: [f64; 3],
+    /// Beams pushed into the ping not yet closed.
+    open_beams: usize,
 }
 
 impl EngineInput {
-    pub fn ping_count(&self) -> usize {
-        self.ping_offsets.len().saturating_sub(1)
+    /// An input with no pings yet; add beams with [`push_beam`](Self::push_beam) and close
+    /// each ping with [`end_ping`](Self::end_ping).
+    pub fn new(lever_arm_m: [f64; 3]) -> Self {
+        Self {
+            ping_offsets: vec![0],
+            group_offsets: vec![0],
+            groups: vec![],
+            measured: vec![],
+            base: vec![],
+            lever_arm_m,
+            open_beams: 0,
+        }
     }
+
+    pub fn push_beam(&mut self, b: BeamValues) {
+        let lane = self.open_beams % LANES;
+        if lane == 0 {
+            self.groups.push(BeamGroup::default());
+        }
+        let g = self.groups.last_mut().unwrap();
+        g.eps0[lane] = b.eps0;
+        for k in 0..BASIS {
+            g.u[k][lane] = b.u[k];
+        }
+        g.g_pitch[lane] = b.g_pitch;
+        g.g_roll[lane] = b.g_roll;
+        self.open_beams += 1;
+    }
+
+    /// Closes the current ping: its attitude as measured and its base coefficients.
+    pub fn end_ping(&mut self, measured: RollPitch, base: [f64; BASIS]) {
+        let n = self.beam_count();
+        self.ping_offsets.push(n);
+        self.open_beams = 0;
+        self.group_offsets.push(self.groups.len());
+        self.measured.push(measured);
+        self.base.push(base);
+    }
+
+    pub fn ping_count(&self) -> usize {
+        self.ping_offsets.len() - 1
+    }
+
+    /// Beams pushed so far (closed pings and the open one).
     pub fn beam_count(&self) -> usize {
-        self.eps0.len()
+        self.ping_offsets[self.ping_offsets.len() - 1] + self.open_beams
+    }
+
+    /// Beam `b` of ping `p`.
+    pub fn beam(&self, p: usize, b: usize) -> BeamValues {
+        let g = &self.groups[self.group_offsets[p] + b / LANES];
+        let l = b % LANES;
+        BeamValues {
+            eps0: g.eps0[l],
+            u: std::array::from_fn(|k| g.u[k][l]),
+            g_pitch: g.g_pitch[l],
+            g_roll: g.g_roll[l],
+        }
+    }
+
+    /// Beams in ping `p`.
+    pub fn beams_in_ping(&self, p: usize) -> usize {
+        self.ping_offsets[p + 1] - self.ping_offsets[p]
     }
 }
 
@@ -133,19 +216,19 @@ pub fn regressor_sums(input: &EngineInput, block_pings: usize) -> Vec<RegressorS
     let block_pings = block_pings.max(1);
     (0..p.div_ceil(block_pings))
         .map(|b| {
-            let lo = input.ping_offsets[b * block_pings];
-            let hi = input.ping_offsets[((b + 1) * block_pings).min(p)];
-            let mut s = RegressorSums::default();
-            for i in lo..hi {
-                let (gp, gr) = (input.g_pitch[i], input.g_roll[i]);
-                s += RegressorSums {
-                    n: 1.0,
-                    gp,
-                    gr,
-                    gp2: gp * gp,
-                    gr2: gr * gr,
-                    gpgr: gp * gr,
-                };
+            let (p_lo, p_hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
+            let mut s =
+                RegressorSums { n: (input.ping_offsets[p_hi] - input.ping_offsets[p_lo]) as f64, ..Default::default() };
+            // Padding lanes hold g = 0 and add nothing.
+            for g in &input.groups[input.group_offsets[p_lo]..input.group_offsets[p_hi]] {
+                for l in 0..LANES {
+                    let (gp, gr) = (g.g_pitch[l], g.g_roll[l]);
+                    s.gp += gp;
+                    s.gr += gr;
+                    s.gp2 += gp * gp;
+                    s.gr2 += gr * gr;
+                    s.gpgr += gp * gr;
+                }
             }
             s
         })
@@ -192,21 +275,10 @@ mod tests {
             let sc = measured_sin_cos(&[m])[0];
             let fast = candidate_coefficients(sc, alpha.sin(), alpha.cos(), lever);
             let c = PingCoefficients::new(geometry::vessel_from_mru(m, alpha), lever);
-            let slow = [
-                c.depth_row[0],
-                c.depth_row[1],
-                c.depth_row[2],
-                c.across_row[0],
-                c.across_row[1],
-                c.induced_heave_m,
-            ];
+            let slow =
+                [c.depth_row[0], c.depth_row[1], c.depth_row[2], c.across_row[0], c.across_row[1], c.induced_heave_m];
             for k in 0..BASIS {
-                assert!(
-                    (fast[k] - slow[k]).abs() < 1e-14,
-                    "k={k}: {} vs {}",
-                    fast[k],
-                    slow[k]
-                );
+                assert!((fast[k] - slow[k]).abs() < 1e-14, "k={k}: {} vs {}", fast[k], slow[k]);
             }
         }
     }

@@ -1,6 +1,7 @@
 //! Readers and writers, one module per format. Conventions are converted at this boundary.
 //! Every writer goes through [`write_atomic_with`]: the output appears whole or not at all.
 
+pub mod gsf;
 pub mod text;
 
 use std::fs::{File, OpenOptions};
@@ -10,17 +11,12 @@ use std::path::{Path, PathBuf};
 /// Writes `path` atomically: `write` fills a temporary file in the same folder, which is
 /// synced and renamed over `path`. On any error the temporary file is removed and an
 /// existing file at `path` is unchanged.
-pub fn write_atomic_with(
-    path: &Path,
-    write: impl FnOnce(&mut File) -> io::Result<()>,
-) -> io::Result<()> {
+pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> io::Result<()>) -> io::Result<()> {
     let (tmp_path, mut tmp) = create_temp(path)?;
-    let result = write(&mut tmp)
-        .and_then(|()| tmp.sync_all())
-        .and_then(|()| {
-            drop(tmp);
-            std::fs::rename(&tmp_path, path)
-        });
+    let result = write(&mut tmp).and_then(|()| tmp.sync_all()).and_then(|()| {
+        drop(tmp);
+        std::fs::rename(&tmp_path, path)
+    });
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp_path);
         return Err(e);
@@ -45,16 +41,11 @@ fn create_temp(target: &Path) -> io::Result<(PathBuf, File)> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))?;
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.subsec_nanos())
-        .unwrap_or(0);
+    let nanos =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     let mut attempt = 0u32;
     loop {
-        let tmp = dir.join(format!(
-            ".{base}.{}.{nanos:x}.{attempt}.tmp",
-            std::process::id()
-        ));
+        let tmp = dir.join(format!(".{base}.{}.{nanos:x}.{attempt}.tmp", std::process::id()));
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(f) => return Ok((tmp, f)),
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempt < 100 => attempt += 1,

@@ -77,12 +77,7 @@ pub enum TextError {
     /// A row, cell, header or metadata line is wrong. `row` is the 1-based line number in
     /// the file; `column` the column (or metadata key) at fault.
     #[error("{file}: line {row}, column `{column}`: {message}")]
-    Parse {
-        file: String,
-        row: usize,
-        column: String,
-        message: String,
-    },
+    Parse { file: String, row: usize, column: String, message: String },
     /// The file holds no header row (it is empty or holds only comment and blank lines).
     #[error("{file}: no header row (the file is empty or holds only comment lines)")]
     NoHeader { file: String },
@@ -135,21 +130,14 @@ const OPTIONAL: [usize; 7] = [HEADING, LAT, LON, ALONG, VALID, ANGLE, TRAVEL];
 /// Reads a line from a file in the text format.
 pub fn read_line(path: &Path) -> Result<Line, TextError> {
     let file = path.display().to_string();
-    let text = fs::read_to_string(path).map_err(|source| TextError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let text = fs::read_to_string(path).map_err(|source| TextError::Io { file: file.clone(), source })?;
     parse_line(&text, &file)
 }
 
 /// Parses a line in the text format. `file_name` names the file in errors, and its stem is
 /// the line's name unless a `# name:` line gives one.
 pub fn parse_line(text: &str, file_name: &str) -> Result<Line, TextError> {
-    Parser {
-        file: file_name,
-        presence: [None; 15],
-    }
-    .parse(text)
+    Parser { file: file_name, presence: [None; 15] }.parse(text)
 }
 
 /// Writes a line to `path` in the text format, atomically: the text goes to a temporary
@@ -157,14 +145,8 @@ pub fn parse_line(text: &str, file_name: &str) -> Result<Line, TextError> {
 /// left behind and an existing file at `path` is unchanged.
 pub fn write_line(path: &Path, line: &Line) -> Result<(), TextError> {
     let file = path.display().to_string();
-    check_writable(line).map_err(|message| TextError::Unwritable {
-        file: file.clone(),
-        message,
-    })?;
-    let io_err = |source| TextError::Io {
-        file: file.clone(),
-        source,
-    };
+    check_writable(line).map_err(|message| TextError::Unwritable { file: file.clone(), message })?;
+    let io_err = |source| TextError::Io { file: file.clone(), source };
     super::write_atomic_with(path, |out| format_line(line, out)).map_err(io_err)
 }
 
@@ -250,9 +232,7 @@ fn check_writable(line: &Line) -> Result<(), String> {
         return Err("lever_arm_m holds a value that is not finite".into());
     }
     if let Some(i) = line.ping_offsets.windows(2).position(|w| w[0] == w[1]) {
-        return Err(format!(
-            "ping {i} has no beams (the text format holds one row per beam)"
-        ));
+        return Err(format!("ping {i} has no beams (the text format holds one row per beam)"));
     }
     let p = &line.pings;
     let b = &line.beams;
@@ -296,37 +276,21 @@ struct Current<'t> {
 
 impl<'f> Parser<'f> {
     fn err(&self, row: usize, column: &str, message: impl Into<String>) -> TextError {
-        TextError::Parse {
-            file: self.file.to_string(),
-            row,
-            column: column.to_string(),
-            message: message.into(),
-        }
+        TextError::Parse { file: self.file.to_string(), row, column: column.to_string(), message: message.into() }
     }
 
     fn number(&self, row: usize, col: usize, cell: &str) -> Result<f64, TextError> {
         if cell.is_empty() {
             return Err(self.err(row, COLUMNS[col], "empty cell in a required column"));
         }
-        let v: f64 = cell
-            .parse()
-            .map_err(|_| self.err(row, COLUMNS[col], format!("`{cell}` is not a number")))?;
+        let v: f64 = cell.parse().map_err(|_| self.err(row, COLUMNS[col], format!("`{cell}` is not a number")))?;
         if !v.is_finite() {
-            return Err(self.err(
-                row,
-                COLUMNS[col],
-                format!("`{cell}` is not a finite number"),
-            ));
+            return Err(self.err(row, COLUMNS[col], format!("`{cell}` is not a finite number")));
         }
         Ok(v)
     }
 
-    fn optional_number(
-        &self,
-        row: usize,
-        col: usize,
-        cell: &str,
-    ) -> Result<Option<f64>, TextError> {
+    fn optional_number(&self, row: usize, col: usize, cell: &str) -> Result<Option<f64>, TextError> {
         if cell.is_empty() {
             Ok(None)
         } else {
@@ -372,9 +336,7 @@ impl<'f> Parser<'f> {
         let mut lever_arm: Option<[f64; 3]> = None;
         let (header_row, header) = loop {
             let Some((row, l)) = rows.next() else {
-                return Err(TextError::NoHeader {
-                    file: self.file.to_string(),
-                });
+                return Err(TextError::NoHeader { file: self.file.to_string() });
             };
             let Some(comment) = l.trim_start().strip_prefix('#') else {
                 break (row, l);
@@ -399,11 +361,7 @@ impl<'f> Parser<'f> {
                     }
                     "lever_arm_m" => {
                         if lever_arm.is_some() {
-                            return Err(self.err(
-                                row,
-                                "lever_arm_m",
-                                "a second `# lever_arm_m:` line",
-                            ));
+                            return Err(self.err(row, "lever_arm_m", "a second `# lever_arm_m:` line"));
                         }
                         lever_arm = Some(self.lever_arm(row, value)?);
                     }
@@ -419,18 +377,11 @@ impl<'f> Parser<'f> {
             n_cells += 1;
             let name = name.trim();
             let Some(col) = COLUMNS.iter().position(|&c| c == name) else {
-                let shown = if name.is_empty() {
-                    format!("(cell {})", k + 1)
-                } else {
-                    name.to_string()
-                };
+                let shown = if name.is_empty() { format!("(cell {})", k + 1) } else { name.to_string() };
                 return Err(self.err(
                     header_row,
                     &shown,
-                    format!(
-                        "unknown column name (the columns are: {})",
-                        COLUMNS.join(",")
-                    ),
+                    format!("unknown column name (the columns are: {})", COLUMNS.join(",")),
                 ));
             };
             if position[col].is_some() {
@@ -440,24 +391,12 @@ impl<'f> Parser<'f> {
         }
         for col in REQUIRED {
             if position[col].is_none() {
-                return Err(self.err(
-                    header_row,
-                    COLUMNS[col],
-                    "required column missing from the header",
-                ));
+                return Err(self.err(header_row, COLUMNS[col], "required column missing from the header"));
             }
         }
         let present: Vec<usize> = (0..15).filter(|&c| position[c].is_some()).collect();
-        let per_ping: Vec<usize> = PER_PING
-            .iter()
-            .copied()
-            .filter(|&c| position[c].is_some())
-            .collect();
-        let optional: Vec<usize> = OPTIONAL
-            .iter()
-            .copied()
-            .filter(|&c| position[c].is_some())
-            .collect();
+        let per_ping: Vec<usize> = PER_PING.iter().copied().filter(|&c| position[c].is_some()).collect();
+        let optional: Vec<usize> = OPTIONAL.iter().copied().filter(|&c| position[c].is_some()).collect();
         let first_column = COLUMNS[(0..15).find(|&c| position[c] == Some(0)).unwrap_or(PING)];
 
         let mut pings = Pings::default();
@@ -483,21 +422,14 @@ impl<'f> Parser<'f> {
             split.extend(l.split(',').map(str::trim));
             if split.len() != n_cells {
                 let column = if split.len() < n_cells {
-                    COLUMNS[(0..15)
-                        .find(|&c| position[c] == Some(split.len()))
-                        .unwrap_or(PING)]
+                    COLUMNS[(0..15).find(|&c| position[c] == Some(split.len())).unwrap_or(PING)]
                 } else {
-                    COLUMNS[(0..15)
-                        .find(|&c| position[c] == Some(n_cells - 1))
-                        .unwrap_or(PING)]
+                    COLUMNS[(0..15).find(|&c| position[c] == Some(n_cells - 1)).unwrap_or(PING)]
                 };
                 return Err(self.err(
                     row,
                     column,
-                    format!(
-                        "{} cells on this row, {n_cells} columns in the header (line {header_row})",
-                        split.len()
-                    ),
+                    format!("{} cells on this row, {n_cells} columns in the header (line {header_row})", split.len()),
                 ));
             }
             let mut cells: [&str; 15] = [""; 15];
@@ -523,15 +455,9 @@ impl<'f> Parser<'f> {
                         continue;
                     }
                     let (a, b) = if REQUIRED.contains(&c) {
-                        (
-                            Some(self.number(row, c, here)?),
-                            Some(self.number(cur.first_row, c, first)?),
-                        )
+                        (Some(self.number(row, c, here)?), Some(self.number(cur.first_row, c, first)?))
                     } else {
-                        (
-                            self.optional_number(row, c, here)?,
-                            self.optional_number(cur.first_row, c, first)?,
-                        )
+                        (self.optional_number(row, c, here)?, self.optional_number(cur.first_row, c, first)?)
                     };
                     if a != b {
                         return Err(self.err(
@@ -551,19 +477,17 @@ impl<'f> Parser<'f> {
                     return Err(self.err(
                         row,
                         "ping",
-                        format!("ping `{ping_text}` appears again after another ping (rows of a ping must be consecutive)"),
+                        format!(
+                            "ping `{ping_text}` appears again after another ping (rows of a ping must be consecutive)"
+                        ),
                     ));
                 }
                 if current.is_some() {
                     ping_offsets.push(beams.depth_m.len());
                 }
                 pings.time_s.push(self.number(row, TIME, cells[TIME])?);
-                pings
-                    .roll
-                    .push(self.number(row, ROLL, cells[ROLL])?.to_radians());
-                pings
-                    .pitch
-                    .push(self.number(row, PITCH, cells[PITCH])?.to_radians());
+                pings.roll.push(self.number(row, ROLL, cells[ROLL])?.to_radians());
+                pings.pitch.push(self.number(row, PITCH, cells[PITCH])?.to_radians());
                 pings.heave_m.push(self.number(row, HEAVE, cells[HEAVE])?);
                 let heading = self.optional_number(row, HEADING, cells[HEADING])?;
                 pings.heading.push(heading.unwrap_or(0.0).to_radians());
@@ -573,29 +497,20 @@ impl<'f> Parser<'f> {
                 if let Some(v) = self.optional_number(row, LON, cells[LON])? {
                     lon.push(v);
                 }
-                current = Some(Current {
-                    ping_text,
-                    ping_value: value,
-                    first_row: row,
-                    cells,
-                });
+                current = Some(Current { ping_text, ping_value: value, first_row: row, cells });
             }
 
             // The beam.
             let along = self.optional_number(row, ALONG, cells[ALONG])?;
             beams.along_m.push(along.unwrap_or(0.0));
-            beams
-                .across_m
-                .push(self.number(row, ACROSS, cells[ACROSS])?);
+            beams.across_m.push(self.number(row, ACROSS, cells[ACROSS])?);
             beams.depth_m.push(self.number(row, DEPTH, cells[DEPTH])?);
             let valid = match cells[VALID] {
                 "" | "1" => true,
                 "0" => false,
                 s if s.eq_ignore_ascii_case("true") => true,
                 s if s.eq_ignore_ascii_case("false") => false,
-                s => {
-                    return Err(self.err(row, "valid", format!("`{s}` is not 1, 0, true or false")))
-                }
+                s => return Err(self.err(row, "valid", format!("`{s}` is not 1, 0, true or false"))),
             };
             beams.valid.push(valid);
             if let Some(v) = self.optional_number(row, ANGLE, cells[ANGLE])? {
@@ -615,18 +530,9 @@ impl<'f> Parser<'f> {
 
         let name = match name {
             Some(n) if !n.is_empty() => n,
-            _ => Path::new(self.file)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            _ => Path::new(self.file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
         };
-        let line = Line {
-            name,
-            lever_arm_m: lever_arm.unwrap_or([0.0; 3]),
-            pings,
-            ping_offsets,
-            beams,
-        };
+        let line = Line { name, lever_arm_m: lever_arm.unwrap_or([0.0; 3]), pings, ping_offsets, beams };
         debug_assert_eq!(line.check_shape(), Ok(()));
         Ok(line)
     }
@@ -635,16 +541,11 @@ impl<'f> Parser<'f> {
         let parts: Vec<&str> = value.split(',').map(str::trim).collect();
         let bad = |m: String| self.err(row, "lever_arm_m", m);
         if parts.len() != 3 {
-            return Err(bad(format!(
-                "`{}` is not three numbers dx,dy,dz",
-                value.trim()
-            )));
+            return Err(bad(format!("`{}` is not three numbers dx,dy,dz", value.trim())));
         }
         let mut out = [0.0; 3];
         for (o, p) in out.iter_mut().zip(&parts) {
-            let v: f64 = p
-                .parse()
-                .map_err(|_| bad(format!("`{p}` is not a number")))?;
+            let v: f64 = p.parse().map_err(|_| bad(format!("`{p}` is not a number")))?;
             if !v.is_finite() {
                 return Err(bad(format!("`{p}` is not a finite number")));
             }
@@ -663,11 +564,8 @@ mod tests {
     /// A line of 4 pings with 3, 1, 4 and 2 beams and every optional array present.
     fn full_line() -> Line {
         let beams_per_ping = [3usize, 1, 4, 2];
-        let mut line = Line {
-            name: "EM2040 line 0007".into(),
-            lever_arm_m: [1.234567891, -0.5, 2.0e-3],
-            ..Line::default()
-        };
+        let mut line =
+            Line { name: "EM2040 line 0007".into(), lever_arm_m: [1.234567891, -0.5, 2.0e-3], ..Line::default() };
         line.ping_offsets.push(0);
         let mut lat = Vec::new();
         let mut lon = Vec::new();
@@ -706,10 +604,7 @@ mod tests {
     fn assert_close(name: &str, a: &[f64], b: &[f64], tol: f64) {
         assert_eq!(a.len(), b.len(), "{name}: lengths");
         for (k, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(
-                (x - y).abs() <= tol,
-                "{name}[{k}]: {x} vs {y} (tolerance {tol})"
-            );
+            assert!((x - y).abs() <= tol, "{name}[{k}]: {x} vs {y} (tolerance {tol})");
         }
     }
 
@@ -736,34 +631,14 @@ mod tests {
         assert_close("pitch", &g.pitch, &w.pitch, ang);
         assert_close("heave_m", &g.heave_m, &w.heave_m, dist);
         assert_close("heading", &g.heading, &w.heading, ang);
-        assert_opt_close(
-            "latitude_deg",
-            &g.latitude_deg,
-            &w.latitude_deg,
-            0.5e-8 + 1e-12,
-        );
-        assert_opt_close(
-            "longitude_deg",
-            &g.longitude_deg,
-            &w.longitude_deg,
-            0.5e-8 + 1e-12,
-        );
+        assert_opt_close("latitude_deg", &g.latitude_deg, &w.latitude_deg, 0.5e-8 + 1e-12);
+        assert_opt_close("longitude_deg", &g.longitude_deg, &w.longitude_deg, 0.5e-8 + 1e-12);
         let (g, w) = (&got.beams, &want.beams);
         assert_close("along_m", &g.along_m, &w.along_m, dist);
         assert_close("across_m", &g.across_m, &w.across_m, dist);
         assert_close("depth_m", &g.depth_m, &w.depth_m, dist);
-        assert_opt_close(
-            "beam_angle_deg",
-            &g.beam_angle_deg,
-            &w.beam_angle_deg,
-            0.5e-6 + 1e-9,
-        );
-        assert_opt_close(
-            "travel_time_s",
-            &g.travel_time_s,
-            &w.travel_time_s,
-            0.5e-7 + 1e-12,
-        );
+        assert_opt_close("beam_angle_deg", &g.beam_angle_deg, &w.beam_angle_deg, 0.5e-6 + 1e-9);
+        assert_opt_close("travel_time_s", &g.travel_time_s, &w.travel_time_s, 0.5e-7 + 1e-12);
     }
 
     fn parse_err(text: &str) -> (usize, String, String) {
@@ -771,13 +646,8 @@ mod tests {
             Err(e @ TextError::Parse { .. }) => {
                 let shown = e.to_string();
                 assert!(shown.starts_with("dir/bad.csv: line "), "{shown}");
-                let TextError::Parse { row, column, .. } = e else {
-                    unreachable!()
-                };
-                assert!(
-                    shown.contains(&format!("line {row}, column `{column}`")),
-                    "{shown}"
-                );
+                let TextError::Parse { row, column, .. } = e else { unreachable!() };
+                assert!(shown.contains(&format!("line {row}, column `{column}`")), "{shown}");
                 (row, column, shown)
             }
             other => panic!("expected a parse error, got {other:?}"),
@@ -792,18 +662,12 @@ mod tests {
         write_line(&path, &line).unwrap();
         let text = fs::read_to_string(&path).unwrap();
         assert!(text.starts_with("# mrualign line v1\n# name: EM2040 line 0007\n"));
-        assert!(
-            text.contains(&format!("\n{}\n", COLUMNS.join(","))),
-            "{text}"
-        );
+        assert!(text.contains(&format!("\n{}\n", COLUMNS.join(","))), "{text}");
         assert_eq!(text.lines().count(), 3 + 1 + line.beam_count());
         let back = read_line(&path).unwrap();
         assert_line_close(&back, &line);
         // Only the target is left in the directory: no temporary file.
-        let names: Vec<_> = fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
+        let names: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![std::ffi::OsString::from("line.csv")]);
     }
 
@@ -820,10 +684,7 @@ mod tests {
         format_line(&line, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
-        assert_eq!(
-            header,
-            "ping,time_s,roll_deg,pitch_deg,heave_m,heading_deg,beam,along_m,across_m,depth_m,valid"
-        );
+        assert_eq!(header, "ping,time_s,roll_deg,pitch_deg,heave_m,heading_deg,beam,along_m,across_m,depth_m,valid");
         let back = parse_line(&text, "/data/survey/0007_20240501.csv").unwrap();
         line.name = "0007_20240501".into(); // the file stem, as no `# name:` was written
         assert_line_close(&back, &line);
@@ -841,10 +702,7 @@ mod tests {
             row,
             "0,1700000000.1235,-2.500000,0.750000,-0.1235,350.000000,59.12345679,-10.98765432,0,-0.0200,-60.0000,40.0000,1,-65.000000,0.0531235"
         );
-        assert!(
-            text.contains("\n# lever_arm_m: 1.234567891,-0.5,0.002\n"),
-            "{text}"
-        );
+        assert!(text.contains("\n# lever_arm_m: 1.234567891,-0.5,0.002\n"), "{text}");
     }
 
     #[test]
@@ -862,18 +720,8 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         assert_eq!(line.lever_arm_m, [0.1, -0.2, 0.3]);
         assert_eq!(line.ping_offsets, vec![0, 2, 3]);
         assert_eq!(line.pings.time_s, vec![100.0, 100.5]);
-        assert_close(
-            "roll",
-            &line.pings.roll,
-            &[-1f64.to_radians(), std::f64::consts::FRAC_PI_2],
-            1e-15,
-        );
-        assert_close(
-            "pitch",
-            &line.pings.pitch,
-            &[2f64.to_radians(), 1f64.to_radians()],
-            1e-15,
-        );
+        assert_close("roll", &line.pings.roll, &[-1f64.to_radians(), std::f64::consts::FRAC_PI_2], 1e-15);
+        assert_close("pitch", &line.pings.pitch, &[2f64.to_radians(), 1f64.to_radians()], 1e-15);
         assert_eq!(line.pings.heave_m, vec![0.1, -0.2]);
         assert_eq!(line.pings.heading, vec![0.0, 0.0]);
         assert_eq!(line.beams.across_m, vec![-3.25, 3.25, 0.0]);
@@ -901,8 +749,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
 
     #[test]
     fn error_missing_required_column() {
-        let text =
-            "# mrualign line v1\nping,time_s,roll_deg,heave_m,across_m,depth_m\n0,0,0,0,1,2\n";
+        let text = "# mrualign line v1\nping,time_s,roll_deg,heave_m,across_m,depth_m\n0,0,0,0,1,2\n";
         let (row, column, shown) = parse_err(text);
         assert_eq!((row, column.as_str()), (2, "pitch_deg"));
         assert!(shown.contains("required column missing"), "{shown}");
@@ -923,10 +770,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         let (row, column, shown) = parse_err(&text);
         assert_eq!((row, column.as_str()), (4, "depth_m"));
         assert!(shown.contains("`2.x` is not a number"), "{shown}");
-        assert_eq!(
-            shown,
-            "dir/bad.csv: line 4, column `depth_m`: `2.x` is not a number"
-        );
+        assert_eq!(shown, "dir/bad.csv: line 4, column `depth_m`: `2.x` is not a number");
     }
 
     #[test]
@@ -939,8 +783,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         let (row, column, shown) = parse_err(&format!("{REQ_HEADER}\n0,0,0,0,0,,2\n"));
         assert_eq!((row, column.as_str()), (2, "across_m"));
         assert!(shown.contains("empty cell"), "{shown}");
-        let (row, column, _) =
-            parse_err(&format!("{REQ_HEADER},travel_time_s\n0,0,0,0,0,1,2,inf\n"));
+        let (row, column, _) = parse_err(&format!("{REQ_HEADER},travel_time_s\n0,0,0,0,0,1,2,inf\n"));
         assert_eq!((row, column.as_str()), (2, "travel_time_s"));
         let (row, column, _) = parse_err(&format!("{REQ_HEADER},valid\n0,0,0,0,0,1,2,yes\n"));
         assert_eq!((row, column.as_str()), (2, "valid"));
@@ -956,10 +799,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         let text = format!("{REQ_HEADER},heading_deg\n5,1.5,0,0,0,1,2,90\n5,1.5,0,0,0,1,2,90\n5,1.5,0,0,0,1,2,91\n");
         let (row, column, shown) = parse_err(&text);
         assert_eq!((row, column.as_str()), (4, "heading_deg"));
-        assert!(
-            shown.contains("within ping `5`") && shown.contains("line 2"),
-            "{shown}"
-        );
+        assert!(shown.contains("within ping `5`") && shown.contains("line 2"), "{shown}");
         let text = format!("{REQ_HEADER}\n5,1.5,0,0,0,1,2\n5,1.5,0.1,0,0,1,2\n");
         let (row, column, _) = parse_err(&text);
         assert_eq!((row, column.as_str()), (3, "roll_deg"));
@@ -975,15 +815,12 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
 
     #[test]
     fn error_mixed_latitude_presence() {
-        let text = format!(
-            "{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,59,10\n2,1,0,0,0,1,2,,10\n"
-        );
+        let text = format!("{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,59,10\n2,1,0,0,0,1,2,,10\n");
         let (row, column, shown) = parse_err(&text);
         assert_eq!((row, column.as_str()), (3, "latitude_deg"));
         assert!(shown.contains("line 2"), "{shown}");
-        let text = format!(
-            "{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,,\n1,0,0,0,0,1,2,,\n2,1,0,0,0,1,2,59,10\n"
-        );
+        let text =
+            format!("{REQ_HEADER},latitude_deg,longitude_deg\n1,0,0,0,0,1,2,,\n1,0,0,0,0,1,2,,\n2,1,0,0,0,1,2,59,10\n");
         let (row, column, _) = parse_err(&text);
         assert_eq!((row, column.as_str()), (4, "latitude_deg"));
     }
@@ -1013,11 +850,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
 
     #[test]
     fn header_only_is_a_line_with_no_pings() {
-        let line = parse_line(
-            &format!("# name: nothing\n{REQ_HEADER},latitude_deg\n"),
-            "h.csv",
-        )
-        .unwrap();
+        let line = parse_line(&format!("# name: nothing\n{REQ_HEADER},latitude_deg\n"), "h.csv").unwrap();
         assert_eq!(line.name, "nothing");
         assert_eq!(line.ping_count(), 0);
         assert_eq!(line.beam_count(), 0);
@@ -1027,10 +860,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         // And it writes and reads back the same.
         let mut out = Vec::new();
         format_line(&line, &mut out).unwrap();
-        assert_eq!(
-            parse_line(std::str::from_utf8(&out).unwrap(), "h.csv").unwrap(),
-            line
-        );
+        assert_eq!(parse_line(std::str::from_utf8(&out).unwrap(), "h.csv").unwrap(), line);
     }
 
     #[test]
@@ -1039,10 +869,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         let path = dir.path().join("absent.csv");
         let e = read_line(&path).unwrap_err();
         assert!(matches!(e, TextError::Io { .. }), "{e:?}");
-        assert!(
-            e.to_string().starts_with(&path.display().to_string()),
-            "{e}"
-        );
+        assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
     }
 
     #[test]
@@ -1072,10 +899,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         fs::write(&path, "old").unwrap();
         let mut bad = full_line();
         bad.pings.roll.push(0.0);
-        assert!(matches!(
-            write_line(&path, &bad),
-            Err(TextError::Unwritable { .. })
-        ));
+        assert!(matches!(write_line(&path, &bad), Err(TextError::Unwritable { .. })));
         assert_eq!(fs::read_to_string(&path).unwrap(), "old");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
         // A good write replaces it.
@@ -1097,11 +921,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         // A ping without beams cannot be held by one row per beam.
         let mut line = full_line();
         line.ping_offsets.insert(1, 0);
-        for v in [
-            &mut line.pings.time_s,
-            &mut line.pings.roll,
-            &mut line.pings.pitch,
-        ] {
+        for v in [&mut line.pings.time_s, &mut line.pings.roll, &mut line.pings.pitch] {
             v.insert(0, 0.0);
         }
         for v in [&mut line.pings.heave_m, &mut line.pings.heading] {

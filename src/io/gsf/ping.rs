@@ -1,0 +1,386 @@
+//! Swath bathymetry ping records (id 2): header, scale factors, beam arrays.
+
+use super::records::{Ctx, Reader};
+use super::subrecord_id as sid;
+use super::{GsfError, Ping, ScaleFactor, ScaleFactors, Subrecord};
+
+/// How one decoded scaled beam array is stored (table 4-3 and sections 4.3.4.4 - 4.3.4.18).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ArraySpec {
+    pub id: u8,
+    pub name: &'static str,
+    /// Allowed bytes per value; the first is the default.
+    pub sizes: &'static [u8],
+    pub signed: bool,
+}
+
+pub(crate) const DEPTH: ArraySpec = ArraySpec { id: sid::DEPTH, name: "depth", sizes: &[2, 4], signed: false };
+pub(crate) const ACROSS: ArraySpec =
+    ArraySpec { id: sid::ACROSS_TRACK, name: "across_track", sizes: &[2, 4], signed: true };
+pub(crate) const ALONG: ArraySpec =
+    ArraySpec { id: sid::ALONG_TRACK, name: "along_track", sizes: &[2, 4], signed: true };
+const TRAVEL: ArraySpec = ArraySpec { id: sid::TRAVEL_TIME, name: "travel_time", sizes: &[2, 4], signed: false };
+const ANGLE: ArraySpec = ArraySpec { id: sid::BEAM_ANGLE, name: "beam_angle", sizes: &[2], signed: true };
+const ANGLE_FWD: ArraySpec =
+    ArraySpec { id: sid::BEAM_ANGLE_FORWARD, name: "beam_angle_forward", sizes: &[2], signed: false };
+
+fn spec_for(id: u8) -> Option<ArraySpec> {
+    [DEPTH, ACROSS, ALONG, TRAVEL, ANGLE, ANGLE_FWD].into_iter().find(|s| s.id == id)
+}
+
+/// Subrecord names for messages (Appendix A.2).
+pub(crate) fn subrecord_name(id: u8) -> String {
+    let known = match id {
+        0 => "unknown (0)",
+        1 => "depth",
+        2 => "across_track",
+        3 => "along_track",
+        4 => "travel_time",
+        5 => "beam_angle",
+        6 => "mean_cal_amplitude",
+        7 => "mean_rel_amplitude",
+        8 => "echo_width",
+        9 => "quality_factor",
+        10 => "receive_heave",
+        11 => "depth_error",
+        12 => "across_track_error",
+        13 => "along_track_error",
+        14 => "nominal_depth",
+        15 => "quality_flags",
+        16 => "beam_flags",
+        17 => "signal_to_noise",
+        18 => "beam_angle_forward",
+        19 => "vertical_error",
+        20 => "horizontal_error",
+        21 => "intensity_series",
+        22 => "sector_number",
+        23 => "detection_info",
+        24 => "incident_beam_adj",
+        25 => "system_cleaning",
+        26 => "doppler_correction",
+        27 => "sonar_vert_uncertainty",
+        100 => "scale_factors",
+        102..=153 | 201..=212 => return format!("sensor_specific ({id})"),
+        _ => return format!("unknown subrecord ({id})"),
+    };
+    known.to_string()
+}
+
+fn defined_in_spec(id: u8) -> bool {
+    matches!(id, 0..=27 | 100 | 102..=153 | 201..=212)
+}
+
+/// Decodes a scale factors subrecord (section 4.3.4.2, figure 4-7) into `table`, replacing
+/// the entries it lists.
+fn decode_scale_factors(content: &[u8], ctx: &Ctx, table: &mut ScaleFactors) -> Result<(), GsfError> {
+    let mut r = Reader::new(content, ctx);
+    let count = r.u32("scale factors count")?;
+    let need = (count as usize).saturating_mul(12);
+    if need > r.remaining() {
+        return Err(GsfError::Overrun {
+            loc: ctx.loc(),
+            field: "scale factors count".into(),
+            detail: format!("{count} entries x 12 bytes = {need} bytes (subrecord content is {} bytes)", content.len()),
+        });
+    }
+    for _ in 0..count {
+        let w = r.u32("scale factor identifier word")?;
+        let multiplier = r.u32("scale factor multiplier")?;
+        let offset = r.i32("scale factor offset")?;
+        let id = (w >> 24) as u8;
+        let compression_flag = ((w >> 16) & 0xFF) as u8;
+        table.insert(id, ScaleFactor { compression_flag, multiplier, offset });
+    }
+    Ok(())
+}
+
+/// Bytes per value of a decoded scaled array, following libgsf: the size the subrecord
+/// length implies (length / beams) when that size is allowed for the array, else the field
+/// size of the compression flag, else the default.
+fn value_width(
+    spec: &ArraySpec,
+    n: usize,
+    len: usize,
+    sf: &ScaleFactor,
+    ctx: &Ctx,
+    warnings: &mut Vec<String>,
+) -> Result<u8, GsfError> {
+    let enc_err =
+        |detail: String| GsfError::UnknownScaleEncoding { loc: ctx.loc(), field: spec.name.to_string(), detail };
+    if sf.compression_flag & 0x0F != 0 {
+        return Err(enc_err(format!(
+            "compression flag {:#04x} asks for compression algorithm {} (none is defined)",
+            sf.compression_flag,
+            sf.compression_flag & 0x0F
+        )));
+    }
+    if sf.multiplier == 0 {
+        return Err(enc_err("scale factor multiplier is 0".into()));
+    }
+    let default = spec.sizes.first().copied().unwrap_or(2);
+    if spec.sizes.len() == 1 {
+        // Fixed-size arrays ignore the field-size bits, as libgsf does.
+        return Ok(default);
+    }
+    let flag_size = sf
+        .field_size()
+        .ok_or_else(|| enc_err(format!("compression flag {:#04x} names no defined field size", sf.compression_flag)))?;
+    if let Some(q) = len.checked_div(n) {
+        if let Ok(k) = u8::try_from(q) {
+            if spec.sizes.contains(&k) {
+                if q * n != len {
+                    warnings.push(format!(
+                        "{}: subrecord {} is {len} bytes, not a multiple of {n} beams; using {k} bytes per beam",
+                        ctx.loc(),
+                        spec.name
+                    ));
+                }
+                return Ok(k);
+            }
+        }
+    }
+    match flag_size {
+        None => Ok(default),
+        Some(k) if spec.sizes.contains(&k) => Ok(k),
+        Some(k) => Err(enc_err(format!(
+            "compression flag {:#04x} names {k}-byte values, not allowed for {}",
+            sf.compression_flag, spec.name
+        ))),
+    }
+}
+
+/// One stored value (`b` is 1, 2 or 4 bytes) as f64.
+fn read_value(b: &[u8], signed: bool) -> f64 {
+    match (b, signed) {
+        (&[x], false) => f64::from(x),
+        (&[x], true) => f64::from(x as i8),
+        (&[x, y], false) => f64::from(u16::from_be_bytes([x, y])),
+        (&[x, y], true) => f64::from(i16::from_be_bytes([x, y])),
+        (&[a, b, c, d], false) => f64::from(u32::from_be_bytes([a, b, c, d])),
+        (&[a, b, c, d], true) => f64::from(i32::from_be_bytes([a, b, c, d])),
+        _ => f64::NAN,
+    }
+}
+
+/// Decodes the first `n` values of a scaled array.
+fn decode_array(
+    content: &[u8],
+    n: usize,
+    width: u8,
+    spec: &ArraySpec,
+    sf: &ScaleFactor,
+    ctx: &Ctx,
+) -> Result<Vec<f64>, GsfError> {
+    let w = usize::from(width);
+    let need = n * w;
+    let bytes = content.get(..need).ok_or_else(|| beam_count_error(ctx, spec.name, n, w, content.len()))?;
+    let m = f64::from(sf.multiplier);
+    let o = f64::from(sf.offset);
+    Ok(bytes.chunks_exact(w).map(|c| read_value(c, spec.signed) / m - o).collect())
+}
+
+fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> GsfError {
+    GsfError::Overrun {
+        loc: ctx.loc(),
+        field: name.to_string(),
+        detail: format!("the ping's beam count {n} x {w} bytes = {} bytes (subrecord holds {len} bytes)", n * w),
+    }
+}
+
+/// Decodes a ping record's data.  `table` holds the scale factors of the file so far.
+pub(crate) fn decode_ping(
+    data: &[u8],
+    ctx: &Ctx,
+    major: u32,
+    table: &mut ScaleFactors,
+    warnings: &mut Vec<String>,
+) -> Result<Ping, GsfError> {
+    let mut r = Reader::new(data, ctx);
+    let time_sec = r.u32("ping time (seconds)")?;
+    let time_nsec = r.u32("ping time (nanoseconds)")?;
+    let longitude = f64::from(r.i32("longitude")?) / 1.0e7;
+    let latitude = f64::from(r.i32("latitude")?) / 1.0e7;
+    let number_beams = r.u16("number of beams")?;
+    let center_beam = r.u16("center beam")?;
+    let ping_flags = r.u16("ping flags")?;
+    let reserved = r.u16("reserved")?;
+    let tide_corrector = f64::from(r.i16("tide corrector")?) / 100.0;
+    let depth_corrector = f64::from(r.i32("depth corrector")?) / 100.0;
+    let heading = f64::from(r.u16("heading")?) / 100.0;
+    let pitch = f64::from(r.i16("pitch")?) / 100.0;
+    let roll = f64::from(r.i16("roll")?) / 100.0;
+    let heave = f64::from(r.i16("heave")?) / 100.0;
+    let course = f64::from(r.u16("course")?) / 100.0;
+    let speed = f64::from(r.u16("speed")?) / 100.0;
+    let (height, separation, gps_tide_corrector) = if major >= 3 {
+        let h = f64::from(r.i32("height")?) / 1000.0;
+        let s = f64::from(r.i32("separation")?) / 1000.0;
+        let g = f64::from(r.i32("GPS tide corrector")?) / 1000.0;
+        r.u16("spare")?;
+        (Some(h), Some(s), Some(g))
+    } else {
+        (None, None, None)
+    };
+
+    let n = usize::from(number_beams);
+    if n == 0 {
+        warnings.push(format!("{}: ping has 0 beams", ctx.loc()));
+    }
+    let mut ping = Ping {
+        record: ctx.record,
+        time_sec,
+        time_nsec,
+        time: f64::from(time_sec) + f64::from(time_nsec) / 1e9,
+        longitude,
+        latitude,
+        number_beams,
+        center_beam,
+        ping_flags,
+        reserved,
+        tide_corrector,
+        depth_corrector,
+        heading,
+        pitch,
+        roll,
+        heave,
+        course,
+        speed,
+        height,
+        separation,
+        gps_tide_corrector,
+        has_scale_factors_subrecord: false,
+        scale_factors: ScaleFactors::new(),
+        depth: None,
+        across_track: None,
+        along_track: None,
+        travel_time: None,
+        beam_angle: None,
+        beam_angle_forward: None,
+        beam_flags: None,
+        subrecords: Vec::new(),
+    };
+
+    // Subrecords follow until fewer than four bytes (padding) remain.
+    while r.remaining() >= 4 {
+        let header_offset = r.pos();
+        let w = r.u32("subrecord identifier")?;
+        let id = (w >> 24) as u8;
+        let declared_size = w & 0x00FF_FFFF;
+        let name = subrecord_name(id);
+        let mut len = declared_size as usize;
+        if id == sid::INTENSITY_SERIES && len >= 4 {
+            // libgsf's encoder writes this subrecord's size including its identifier word.
+            len -= 4;
+        }
+        if len > r.remaining() {
+            return Err(GsfError::Overrun {
+                loc: ctx.loc(),
+                field: format!("subrecord {name} size"),
+                detail: format!(
+                    "size {declared_size} at data byte {header_offset} ({} bytes left in the record data)",
+                    r.remaining()
+                ),
+            });
+        }
+        let content_offset = r.pos();
+        let content = r.take(len, &name)?;
+        let mut sub = Subrecord {
+            id,
+            declared_size,
+            header_offset,
+            content_offset,
+            len,
+            bytes_per_value: None,
+            scale: None,
+            raw: content.to_vec(),
+        };
+        if !defined_in_spec(id) || (id == 0 && len > 0) {
+            warnings.push(format!(
+                "{}: subrecord id {id} ({len} bytes) is not defined by the specification; kept raw",
+                ctx.loc()
+            ));
+        }
+        if id == sid::SCALE_FACTORS {
+            decode_scale_factors(content, ctx, table)?;
+            ping.has_scale_factors_subrecord = true;
+        } else if id == sid::BEAM_FLAGS {
+            let flags = content.get(..n).ok_or_else(|| beam_count_error(ctx, "beam_flags", n, 1, len))?;
+            sub.bytes_per_value = Some(1);
+            if ping.beam_flags.replace(flags.to_vec()).is_some() {
+                warnings.push(format!("{}: a second beam_flags subrecord", ctx.loc()));
+            }
+        } else if let Some(spec) = spec_for(id) {
+            let sf = *table.get(&id).ok_or_else(|| GsfError::Invalid {
+                loc: ctx.loc(),
+                field: spec.name.to_string(),
+                detail: format!("no scale factors for subrecord id {id} have been seen"),
+            })?;
+            let width = value_width(&spec, n, len, &sf, ctx, warnings)?;
+            let values = decode_array(content, n, width, &spec, &sf, ctx)?;
+            sub.bytes_per_value = Some(width);
+            sub.scale = Some(sf);
+            let slot = match id {
+                sid::DEPTH => &mut ping.depth,
+                sid::ACROSS_TRACK => &mut ping.across_track,
+                sid::ALONG_TRACK => &mut ping.along_track,
+                sid::TRAVEL_TIME => &mut ping.travel_time,
+                sid::BEAM_ANGLE => &mut ping.beam_angle,
+                _ => &mut ping.beam_angle_forward,
+            };
+            if slot.replace(values).is_some() {
+                warnings.push(format!("{}: a second {} subrecord", ctx.loc(), spec.name));
+            }
+        }
+        ping.subrecords.push(sub);
+    }
+    ping.scale_factors = table.clone();
+    Ok(ping)
+}
+
+/// Stored integer for a physical value, or why it does not fit.
+pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, String> {
+    let m = f64::from(sf.multiplier);
+    let o = f64::from(sf.offset);
+    let (lo, hi): (i64, i64) = match (width, signed) {
+        (1, false) => (0, i64::from(u8::MAX)),
+        (1, true) => (i64::from(i8::MIN), i64::from(i8::MAX)),
+        (2, false) => (0, i64::from(u16::MAX)),
+        (2, true) => (i64::from(i16::MIN), i64::from(i16::MAX)),
+        (_, false) => (0, i64::from(u32::MAX)),
+        (_, true) => (i64::from(i32::MIN), i64::from(i32::MAX)),
+    };
+    let range = || {
+        format!(
+            "the {width}-byte {} field with multiplier {} and offset {} holds {} .. {}",
+            if signed { "signed" } else { "unsigned" },
+            sf.multiplier,
+            sf.offset,
+            lo as f64 / m - o,
+            hi as f64 / m - o
+        )
+    };
+    if !v.is_finite() {
+        return Err(format!("value {v} is not finite"));
+    }
+    let raw = ((v + o) * m).round();
+    if raw < lo as f64 || raw > hi as f64 {
+        return Err(format!("value {v} does not fit: {}", range()));
+    }
+    Ok(raw as i64)
+}
+
+/// Writes a stored integer big-endian into `out`, which must be `width` bytes long (other
+/// lengths are left untouched).
+pub(crate) fn put_value(out: &mut [u8], raw: i64, width: u8) {
+    let be = (raw as u32).to_be_bytes();
+    let bytes = match width {
+        1 => be.get(3..),
+        2 => be.get(2..),
+        _ => be.get(..),
+    };
+    if let Some(bytes) = bytes {
+        if out.len() == bytes.len() {
+            out.copy_from_slice(bytes);
+        }
+    }
+}

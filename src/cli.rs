@@ -13,6 +13,15 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
+/// Prints a line to stdout, returning the error (a closed pipe among them) instead of
+/// panicking as `println!` does.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)?
+    }};
+}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "mrualign",
@@ -259,7 +268,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     if let Some(t) = &a.truth {
         write_line(t, &s.truth)?;
     }
-    println!(
+    say!(
         "simulated {} pings × {} beams, α = {}°, lever arm {:?} m, terrain {:?}, seed {} → {}",
         a.pings,
         a.beams,
@@ -298,21 +307,21 @@ fn run_estimate(lines: &[Line], cfg: &EstimateConfig, engine: &dyn Engine) -> Re
     Ok(e?)
 }
 
-fn print_estimate(e: &Estimate) {
-    println!("α = {:.4}° ± {:.4}° (1σ, block bootstrap), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, e.alpha_z);
-    println!(
+fn print_estimate(e: &Estimate) -> Result<()> {
+    say!("α = {:.4}° ± {:.4}° (1σ, block bootstrap), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, e.alpha_z);
+    say!(
         "misalignment {}; diagnosis: {}",
         if e.misalignment_significant { "significant" } else { "not significant" },
         e.diagnosis.as_str()
     );
     let per = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1} s"));
-    println!(
+    say!(
         "periods: residual {}, roll {}, pitch {}",
         per(e.residual_period_s),
         per(e.roll_period_s),
         per(e.pitch_period_s)
     );
-    println!(
+    say!(
         "slope on tanθ·sin p′: {:.5} → {:.5}; on tanθ·sin r′: {:.5} → {:.5}; residual RMS {:.3}% → {:.3}% of depth",
         e.slope_pitch_before,
         e.slope_pitch_after,
@@ -321,16 +330,24 @@ fn print_estimate(e: &Estimate) {
         e.residual_rms_before_pct,
         e.residual_rms_after_pct
     );
-    println!(
+    say!(
         "{} beams of {} pings, {} candidates, wavelet {} level {}, {} iterations, {} in {:.2} s",
-        e.beams_used, e.pings, e.candidates, e.wavelet, e.wavelet_levels, e.iterations, e.backend, e.elapsed_s
+        e.beams_used,
+        e.pings,
+        e.candidates,
+        e.wavelet,
+        e.wavelet_levels,
+        e.iterations,
+        e.backend,
+        e.elapsed_s
     );
     if e.lines.len() > 1 {
         for l in &e.lines {
             let f = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.4}"));
-            println!("  {}: α = {}° ± {}°", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
+            say!("  {}: α = {}° ± {}°", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
         }
     }
+    Ok(())
 }
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
@@ -346,7 +363,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     let e = run_estimate(&lines, &cfg, engine.as_ref())?;
-    print_estimate(&e);
+    print_estimate(&e)?;
     if let Some(j) = &a.json {
         write_json(j, &e)?;
     }
@@ -358,7 +375,7 @@ fn correct_cmd(a: &CorrectArgs) -> Result<()> {
     let fixed = correct::correct_line(&line, &Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever })
         .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
     write_line(&a.out, &fixed)?;
-    println!(
+    say!(
         "corrected {} beams of {} pings with α = {}° → {}",
         line.valid_beam_count(),
         line.ping_count(),
@@ -372,9 +389,12 @@ fn diff_cmd(a: &DiffArgs) -> Result<()> {
     let (x, y) = (read_line(&a.file_a)?, read_line(&a.file_b)?);
     let d = correct::diff_lines(&x, &y)
         .map_err(|m| anyhow::anyhow!("{} vs {}: {m}", a.file_a.display(), a.file_b.display()))?;
-    println!(
+    say!(
         "{} beams compared: RMS {:.4} m, max {:.4} m, RMS {:.4}% of depth",
-        d.beams_compared, d.rms_m, d.max_abs_m, d.rms_pct_depth
+        d.beams_compared,
+        d.rms_m,
+        d.max_abs_m,
+        d.rms_pct_depth
     );
     if let Some(j) = &a.json {
         write_json(j, &d)?;
@@ -410,7 +430,7 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
     times.sort_by(f64::total_cmp);
     let secs = times[times.len() / 2];
     let evals = (a.pings * a.beams * a.candidates) as f64 / secs;
-    println!(
+    say!(
         "{}: {:.4e} beam-candidate evaluations/s ({}×{} beams, {} candidates, {:.3} s, median of {})",
         engine.name(),
         evals,
@@ -439,9 +459,14 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
 fn demo(a: &DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let cfg = SimConfig { alpha_deg: a.alpha_deg, terrain: a.terrain, seed: a.seed, ..Default::default() };
-    println!(
+    say!(
         "simulating {} pings × {} beams, {} m deep, α = {}°, lever arm {:?} m, terrain {:?} …",
-        cfg.pings, cfg.beams, cfg.depth_m, cfg.alpha_deg, cfg.lever_arm_m, cfg.terrain
+        cfg.pings,
+        cfg.beams,
+        cfg.depth_m,
+        cfg.alpha_deg,
+        cfg.lever_arm_m,
+        cfg.terrain
     );
     let s = sim::simulate(&cfg);
     let (rec_path, truth_path, fixed_path) =
@@ -450,14 +475,14 @@ fn demo(a: &DemoArgs) -> Result<()> {
     write_line(&truth_path, &s.truth)?;
     let est_cfg = EstimateConfig::default();
     let e = run_estimate(std::slice::from_ref(&s.recorded), &est_cfg, &CpuEngine)?;
-    print_estimate(&e);
+    print_estimate(&e)?;
     write_json(&a.out.join("estimate.json"), &e)?;
     let fixed = correct::correct_line(&s.recorded, &Correction { alpha_deg: e.alpha_deg, lever_arm_m: None })
         .map_err(anyhow::Error::msg)?;
     write_line(&fixed_path, &fixed)?;
     let before = correct::diff_lines(&s.recorded, &s.truth).map_err(anyhow::Error::msg)?;
     let after = correct::diff_lines(&fixed, &s.truth).map_err(anyhow::Error::msg)?;
-    println!(
+    say!(
         "against the truth: RMS depth error {:.4} m ({:.3}% of depth) before, {:.4} m ({:.3}%) after: {:.1}% lower",
         before.rms_m,
         before.rms_pct_depth,
@@ -465,7 +490,7 @@ fn demo(a: &DemoArgs) -> Result<()> {
         after.rms_pct_depth,
         100.0 * (1.0 - after.rms_m / before.rms_m)
     );
-    println!(
+    say!(
         "true α {}°, estimated {:.4}° (error {:+.4}°); files in {}",
         a.alpha_deg,
         e.alpha_deg,

@@ -135,7 +135,7 @@ pub struct EstimateArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Engine: cpu (f64 reference). The GPU engine is a later addition.
+    /// Engine: cpu (f64, every beam under every candidate) or moments (f64, factorised per ping).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
 }
@@ -144,7 +144,8 @@ impl BackendArgs {
     fn engine(&self) -> Result<Box<dyn Engine>> {
         match self.backend.as_str() {
             "cpu" | "auto" => Ok(Box::new(CpuEngine)),
-            other => bail!("unknown backend `{other}` (this build has: cpu)"),
+            "moments" => Ok(Box::new(crate::engine::moments::MomentsEngine)),
+            other => bail!("unknown backend `{other}` (this build has: cpu, moments)"),
         }
     }
 }

@@ -14,6 +14,7 @@
 //! the depth row of A(p, r) is the last row of A(p′, r′)·Rz(−α) ([`geometry::vessel_from_mru_fast`]).
 
 pub mod cpu;
+pub mod moments;
 
 use crate::geometry::RollPitch;
 

@@ -137,105 +137,160 @@ impl<'a> LineGeometry<'a> {
         (spectrum::periodogram(&roll, self.ping_rate_hz), spectrum::periodogram(&pitch, self.ping_rate_hz))
     }
 
-    /// Everything the engine needs under base candidate `base_alpha` (radians).
-    pub fn prepare(&self, base_alpha: f64, detrend_cfg: &DetrendConfig) -> PreparedLine {
+    /// Every valid beam re-georeferenced with per-ping coefficients `coefs`
+    /// ([`geometry::PingCoefficients`] flattened: depth row, across row, induced heave).
+    pub fn georeference_all(&self, coefs: &[[f64; BASIS]]) -> Georeferenced {
         let line = self.line;
-        let p_count = line.ping_count();
         let n = line.beam_count();
-        let mut depth = vec![f64::NAN; n];
-        let mut across = vec![f64::NAN; n];
-        let mut vertical = vec![f64::NAN; n];
-        let mut base = Vec::with_capacity(p_count);
-        for p in 0..p_count {
-            let vessel = geometry::vessel_from_mru(self.measured[p], base_alpha);
-            let c = PingCoefficients::new(vessel, self.lever_arm_m);
-            base.push([
-                c.depth_row[0],
-                c.depth_row[1],
-                c.depth_row[2],
-                c.across_row[0],
-                c.across_row[1],
-                c.induced_heave_m,
-            ]);
+        let mut g = Georeferenced { depth: vec![f64::NAN; n], across: vec![f64::NAN; n], vertical: vec![f64::NAN; n] };
+        for (p, c) in coefs.iter().enumerate() {
             for j in line.beam_range(p) {
                 if !self.valid[j] {
                     continue;
                 }
                 let v = self.vectors[j];
-                let z = c.depth_row[0] * v[0] + c.depth_row[1] * v[1] + c.depth_row[2] * v[2];
-                vertical[j] = z;
-                depth[j] = z - line.pings.heave_m[p] - c.induced_heave_m;
-                across[j] = c.across_row[0] * v[1] + c.across_row[1] * v[2];
+                let z = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
+                g.vertical[j] = z;
+                g.depth[j] = z - line.pings.heave_m[p] - c[5];
+                g.across[j] = c[3] * v[1] + c[4] * v[2];
             }
         }
-        let grid = AcrossGrid::for_pings(&line.ping_offsets, &across, &self.valid);
-        let mut input = EngineInput::new(self.lever_arm_m);
-        let mut diagnosis_side = Vec::new();
-        let Some(grid) = grid else {
-            for p in 0..p_count {
-                input.end_ping(self.measured[p], base[p]);
-            }
-            return PreparedLine { input, diagnosis_side, ping_rate_hz: self.ping_rate_hz };
+        g
+    }
+
+    /// The residuals of every beam that has a trend, under base coefficients `coefs`, with the
+    /// raw regressors that `regressors` makes from the georeferenced beams passed through the
+    /// same detrending as the depths.
+    pub fn residuals(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
+        detrend_cfg: &DetrendConfig,
+    ) -> Residuals {
+        let line = self.line;
+        let p_count = line.ping_count();
+        let geo = self.georeference_all(coefs);
+        let raw = regressors(&geo);
+        let mut out = Residuals { ping_offsets: vec![0], regressors: vec![vec![]; raw.len()], ..Default::default() };
+        let Some(grid) = AcrossGrid::for_pings(&line.ping_offsets, &geo.across, &self.valid) else {
+            out.ping_offsets = vec![0; p_count + 1];
+            return out;
         };
-        let resampler = Resampler::new(grid, &line.ping_offsets, &across, &self.valid);
-        let trend = resampler.trend(&depth, detrend_cfg);
-        // Raw regressors, then the same detrending.
-        let mut g_p = vec![0.0; n];
-        let mut g_r = vec![0.0; n];
-        for p in 0..p_count {
-            let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
-            for j in line.beam_range(p) {
-                if self.valid[j] {
-                    let tan_theta = across[j] / vertical[j];
-                    g_p[j] = tan_theta * sp;
-                    g_r[j] = tan_theta * sr;
-                }
-            }
-        }
-        let trend_gp = resampler.trend(&g_p, detrend_cfg);
-        let trend_gr = resampler.trend(&g_r, detrend_cfg);
+        let resampler = Resampler::new(grid, &line.ping_offsets, &geo.across, &self.valid);
+        let trend = resampler.trend(&geo.depth, detrend_cfg);
+        let trends: Vec<_> = raw.iter().map(|r| resampler.trend(r, detrend_cfg)).collect();
         // Mid-outer beams for the diagnosis: level angles between half and nine tenths of the
         // typical outermost one (paper §2.2: the inner beams barely feel roll, the outermost
         // are noisiest).
         let mut outer: Vec<f64> = (0..p_count)
             .filter_map(|p| {
-                line.beam_range(p)
-                    .filter(|&j| self.valid[j])
-                    .map(|j| (across[j] / vertical[j]).abs().atan())
-                    .reduce(f64::max)
+                line.beam_range(p).filter(|&j| self.valid[j]).map(|j| geo.tan_theta(j).abs().atan()).reduce(f64::max)
             })
             .collect();
         outer.sort_by(f64::total_cmp);
         let theta_max = outer.get(outer.len() / 2).copied().unwrap_or(0.0);
+        let mut detrended = vec![0.0; raw.len()];
         for p in 0..p_count {
-            for j in line.beam_range(p) {
+            'beams: for j in line.beam_range(p) {
                 if !self.valid[j] {
                     continue;
                 }
-                let (Some((t0, slope)), Some((tgp, _)), Some((tgr, _))) =
-                    (trend.at(p, across[j]), trend_gp.at(p, across[j]), trend_gr.at(p, across[j]))
-                else {
-                    continue;
-                };
+                let Some((t0, slope)) = trend.at(p, geo.across[j]) else { continue };
                 if !(t0 > 0.0) {
                     continue;
                 }
+                for (k, t) in trends.iter().enumerate() {
+                    let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
+                    detrended[k] = raw[k][j] - tk;
+                }
                 let inv = 1.0 / t0;
                 let v = self.vectors[j];
-                input.push_beam(BeamValues {
-                    eps0: (depth[j] - t0) * inv,
-                    u: [v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv],
-                    g_pitch: g_p[j] - tgp,
-                    g_roll: g_r[j] - tgr,
-                });
-                let theta = (across[j] / vertical[j]).abs().atan();
+                out.beam.push(j);
+                out.eps0.push((geo.depth[j] - t0) * inv);
+                out.u.push([v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv]);
+                for (k, d) in detrended.iter().enumerate() {
+                    out.regressors[k].push(*d);
+                }
+                let theta = geo.tan_theta(j).abs().atan();
                 let mid_outer = theta >= 0.5 * theta_max && theta <= 0.9 * theta_max;
-                diagnosis_side.push(if mid_outer { across[j].signum() } else { 0.0 });
+                out.side.push(if mid_outer { geo.across[j].signum() } else { 0.0 });
+            }
+            out.ping_offsets.push(out.beam.len());
+        }
+        out
+    }
+
+    /// The base coefficients of candidate α (radians) for every ping.
+    pub fn alpha_coefficients(&self, alpha: f64) -> Vec<[f64; BASIS]> {
+        self.measured
+            .iter()
+            .map(|m| PingCoefficients::new(geometry::vessel_from_mru(*m, alpha), self.lever_arm_m).flatten())
+            .collect()
+    }
+
+    /// Everything the engine needs under base candidate `base_alpha` (radians).
+    pub fn prepare(&self, base_alpha: f64, detrend_cfg: &DetrendConfig) -> PreparedLine {
+        let base = self.alpha_coefficients(base_alpha);
+        let signatures = |geo: &Georeferenced| -> Vec<Vec<f64>> {
+            let mut g_p = vec![0.0; geo.depth.len()];
+            let mut g_r = vec![0.0; geo.depth.len()];
+            for p in 0..self.line.ping_count() {
+                let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                for j in self.line.beam_range(p) {
+                    if self.valid[j] {
+                        g_p[j] = geo.tan_theta(j) * sp;
+                        g_r[j] = geo.tan_theta(j) * sr;
+                    }
+                }
+            }
+            vec![g_p, g_r]
+        };
+        let r = self.residuals(&base, &signatures, detrend_cfg);
+        let mut input = EngineInput::new(self.lever_arm_m);
+        for p in 0..self.line.ping_count() {
+            for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
+                input.push_beam(BeamValues {
+                    eps0: r.eps0[i],
+                    u: r.u[i],
+                    g_pitch: r.regressors[0][i],
+                    g_roll: r.regressors[1][i],
+                });
             }
             input.end_ping(self.measured[p], base[p]);
         }
-        PreparedLine { input, diagnosis_side, ping_rate_hz: self.ping_rate_hz }
+        PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz }
     }
+}
+
+/// Every beam of a line re-georeferenced: depth, across-track distance, and vertical below
+/// the transducer (NaN for beams not used).
+#[derive(Debug, Clone, Default)]
+pub struct Georeferenced {
+    pub depth: Vec<f64>,
+    pub across: Vec<f64>,
+    pub vertical: Vec<f64>,
+}
+
+impl Georeferenced {
+    /// tanθ of beam `j`: across-track over vertical, θ from the vertical in the level frame.
+    pub fn tan_theta(&self, j: usize) -> f64 {
+        self.across[j] / self.vertical[j]
+    }
+}
+
+/// The beams of a line that have a trend, in ping order, with their residual under the base
+/// candidate, basis values (engine/mod.rs) and detrended regressors.
+#[derive(Debug, Clone, Default)]
+pub struct Residuals {
+    /// Entries of ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`.
+    pub ping_offsets: Vec<usize>,
+    /// The line's beam index of each entry.
+    pub beam: Vec<usize>,
+    pub eps0: Vec<f64>,
+    pub u: Vec<[f64; BASIS]>,
+    pub regressors: Vec<Vec<f64>>,
+    /// +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
+    pub side: Vec<f64>,
 }
 
 /// The joint regression of ε on (1, g_p, g_r) from sums.

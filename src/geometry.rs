@@ -160,6 +160,12 @@ impl PingCoefficients {
             induced_heave_m: induced_heave_m(lever_arm_m, att),
         }
     }
+
+    /// (depth row, across row, induced heave) in one array: the engines' order.
+    pub fn flatten(&self) -> [f64; 6] {
+        let (d, a) = (self.depth_row, self.across_row);
+        [d[0], d[1], d[2], a[0], a[1], self.induced_heave_m]
+    }
 }
 
 #[cfg(test)]

@@ -28,6 +28,10 @@ pub enum Terrain {
 #[derive(Debug, Clone)]
 pub struct SimConfig {
     pub alpha_deg: f64,
+    /// Roll scale error s: the vessel's roll is (1 + s) times the MRU's.
+    pub roll_scale: f64,
+    /// Latency: the sonar applies the attitude of `latency_s` earlier.
+    pub latency_s: f64,
     pub lever_arm_m: [f64; 3],
     pub pings: usize,
     pub beams: usize,
@@ -57,6 +61,8 @@ impl Default for SimConfig {
     fn default() -> Self {
         Self {
             alpha_deg: 2.0,
+            roll_scale: 0.0,
+            latency_s: 0.0,
             lever_arm_m: [6.0, -3.0, 4.0],
             pings: 2400,
             beams: 126,
@@ -181,24 +187,28 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     // sine amplitude (√2·σ) over the line: a narrow-band sea is groupy, and a 20-minute line
     // would otherwise see anywhere between 4° and 6°.
     let times: Vec<f64> = (0..p).map(|i| i as f64 * cfg.ping_interval_s).collect();
-    let series = |f: &dyn Fn(f64) -> f64, amplitude: f64| -> Vec<f64> {
+    let scaled = |f: &dyn Fn(f64) -> f64, amplitude: f64| -> (f64, f64) {
         let x: Vec<f64> = times.iter().map(|&t| f(t)).collect();
         let mean = x.iter().sum::<f64>() / p.max(1) as f64;
         let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / p.max(1) as f64).sqrt();
-        let scale = if sd > 0.0 { amplitude / (2f64.sqrt() * sd) } else { 0.0 };
-        x.iter().map(|v| (v - mean) * scale).collect()
+        (mean, if sd > 0.0 { amplitude / (2f64.sqrt() * sd) } else { 0.0 })
     };
-    let roll_series =
-        series(&|t| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t)), cfg.roll_amplitude_deg.to_radians());
-    let pitch_series =
-        series(&|t| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t)), cfg.pitch_amplitude_deg.to_radians());
-    let heave_series = series(&|t| heave_sea.at(t), cfg.heave_amplitude_m);
+    let roll_raw = |t: f64| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t));
+    let pitch_raw = |t: f64| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t));
+    let (roll_mean, roll_scale) = scaled(&roll_raw, cfg.roll_amplitude_deg.to_radians());
+    let (pitch_mean, pitch_scale) = scaled(&pitch_raw, cfg.pitch_amplitude_deg.to_radians());
+    let (heave_mean, heave_scale) = scaled(&|t| heave_sea.at(t), cfg.heave_amplitude_m);
+    let vessel_at =
+        |t: f64| RollPitch::new((roll_raw(t) - roll_mean) * roll_scale, (pitch_raw(t) - pitch_mean) * pitch_scale);
 
     for i in 0..p {
         let t = times[i];
-        let vessel = RollPitch::new(roll_series[i], pitch_series[i]);
-        let measured = geometry::mru_from_vessel(vessel, alpha);
-        let heave_m = heave_series[i];
+        let vessel = vessel_at(t);
+        // What the sonar applies: the MRU's reading of the attitude `latency_s` earlier, its
+        // roll short by the scale error (r = (1 + s)·r′).
+        let mru = geometry::mru_from_vessel(vessel_at(t - cfg.latency_s), alpha);
+        let measured = RollPitch::new(mru.roll / (1.0 + cfg.roll_scale), mru.pitch);
+        let heave_m = (heave_sea.at(t) - heave_mean) * heave_scale;
         let yaw = yaw_sea.at(t);
         let heading = course + yaw;
         // Track coordinates of the transducer: along the course, with a small sway.

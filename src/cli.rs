@@ -77,6 +77,12 @@ pub struct SimulateArgs {
     pub truth: Option<PathBuf>,
     #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
     pub alpha_deg: f64,
+    /// Roll scale error s of the MRU: the vessel's roll is (1 + s) times the reported one.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub roll_scale: f64,
+    /// Latency: the sonar applies the attitude of this many seconds earlier.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub latency_s: f64,
     /// Lever arm MRU → transducer, x forward, y starboard, z down (m).
     #[arg(long, default_value = "6,-3,4", value_parser = parse_triplet, allow_hyphen_values = true)]
     pub lever: [f64; 3],
@@ -96,6 +102,8 @@ impl SimulateArgs {
     fn config(&self) -> SimConfig {
         SimConfig {
             alpha_deg: self.alpha_deg,
+            roll_scale: self.roll_scale,
+            latency_s: self.latency_s,
             lever_arm_m: self.lever,
             pings: self.pings,
             beams: self.beams,
@@ -126,6 +134,17 @@ pub struct EstimateArgs {
     pub level: Option<usize>,
     #[arg(long, default_value_t = 500)]
     pub bootstrap: usize,
+    /// Estimate misalignment, roll scale, latency and lever arm corrections jointly.
+    #[arg(long)]
+    pub joint: bool,
+    /// With --joint: the parameters to estimate (the others stay 0), of alpha_deg, roll_scale,
+    /// latency_s, lever_dx_m, lever_dy_m, lever_dz_m.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "alpha_deg,roll_scale,latency_s,lever_dx_m,lever_dy_m,lever_dz_m"
+    )]
+    pub free: Vec<String>,
     /// Write the estimate as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -154,13 +173,76 @@ impl BackendArgs {
 pub struct CorrectArgs {
     /// The line to correct (.csv).
     pub file: PathBuf,
+    /// Misalignment to remove, degrees (or from --from).
     #[arg(long, allow_hyphen_values = true)]
-    pub alpha_deg: f64,
+    pub alpha_deg: Option<f64>,
+    /// Roll scale s to remove: the vessel's roll is (1 + s) times the MRU's.
+    #[arg(long, allow_hyphen_values = true)]
+    pub roll_scale: Option<f64>,
+    /// Latency to remove: each ping takes the MRU's attitude of this many seconds later.
+    #[arg(long, allow_hyphen_values = true)]
+    pub latency_s: Option<f64>,
     /// Lever arm to re-georeference with (default: what the line says its sonar applied).
     #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
+    /// Take the parameters from an `estimate --json` file (plain or --joint); where it groups
+    /// the lines, this line's group gives α. Flags given as well take precedence.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
     #[arg(long)]
     pub out: PathBuf,
+}
+
+impl CorrectArgs {
+    fn correction(&self) -> Result<Correction> {
+        let mut c = Correction::default();
+        let mut have_alpha = false;
+        if let Some(path) = &self.from {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            let v: serde_json::Value =
+                serde_json::from_str(&text).with_context(|| format!("{}: not an estimate JSON", path.display()))?;
+            let num = |key: &str| v.get(key).and_then(|x| x.as_f64());
+            c.alpha_deg = num("alpha_deg").with_context(|| format!("{}: no `alpha_deg`", path.display()))?;
+            have_alpha = true;
+            c.roll_scale = num("roll_scale").unwrap_or(0.0);
+            c.latency_s = num("latency_s").unwrap_or(0.0);
+            if let Some(l) = v.get("lever_arm_m").and_then(|x| serde_json::from_value::<[f64; 3]>(x.clone()).ok()) {
+                c.lever_arm_m = Some(l);
+            }
+            if let Some(a) = group_alpha(&v, &self.file) {
+                c.alpha_deg = a;
+            }
+        }
+        if let Some(a) = self.alpha_deg {
+            c.alpha_deg = a;
+            have_alpha = true;
+        }
+        if !have_alpha {
+            bail!("give --alpha-deg or --from ESTIMATE.json");
+        }
+        if let Some(s) = self.roll_scale {
+            c.roll_scale = s;
+        }
+        if let Some(t) = self.latency_s {
+            c.latency_s = t;
+        }
+        if self.lever.is_some() {
+            c.lever_arm_m = self.lever;
+        }
+        Ok(c)
+    }
+}
+
+/// The α of the group an estimate put `file` in, where it grouped the lines.
+fn group_alpha(estimate: &serde_json::Value, file: &Path) -> Option<f64> {
+    let groups = estimate.get("groups")?.get("groups")?.as_array()?;
+    let same = |name: &str| Path::new(name) == file || Path::new(name).file_name() == file.file_name();
+    groups
+        .iter()
+        .find(|g| {
+            g.get("lines").and_then(|l| l.as_array()).is_some_and(|l| l.iter().any(|n| n.as_str().is_some_and(same)))
+        })
+        .and_then(|g| g.get("alpha_deg")?.as_f64())
 }
 
 #[derive(Args, Debug)]
@@ -351,6 +433,48 @@ fn print_estimate(e: &Estimate) -> Result<()> {
     Ok(())
 }
 
+fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
+    say!("{:<12} {:>12} {:>12} {:>8} {:>10}  present", "parameter", "value", "stderr", "z", "effect %");
+    for p in &e.parameters {
+        let present = if p.present { "yes" } else { "no" };
+        say!(
+            "{:<12} {:>12.5} {:>12.5} {:>8.1} {:>10.4}  {present}",
+            p.name,
+            p.value,
+            p.stderr,
+            p.z,
+            p.effect_pct_depth
+        );
+    }
+    say!("lever arm to apply: {:.3}, {:.3}, {:.3} m", e.lever_arm_m[0], e.lever_arm_m[1], e.lever_arm_m[2]);
+    say!("{:<24} {:>10} {:>8} {:>10} {:>8}", "signature slope", "before", "t", "after", "t");
+    for s in &e.slopes {
+        say!("{:<24} {:>10.5} {:>8.1} {:>10.5} {:>8.1}", s.regressor, s.before, s.before_t, s.after, s.after_t);
+    }
+    let present = if e.present.is_empty() { "none".to_string() } else { e.present.join(", ") };
+    say!("present: {present}; spectral diagnosis: {}", e.diagnosis.as_str());
+    if let Some(g) = &e.grid {
+        say!(
+            "refinement grid {n}×{n}×{n}: minimum at α {:.4}°, s {:.5}, τ {:.5} s ({:.2} steps from the solution)",
+            g.minimum[0],
+            g.minimum[1],
+            g.minimum[2],
+            g.distance_steps,
+            n = g.points_per_axis
+        );
+    }
+    say!(
+        "residual RMS {:.3}% → {:.3}% of depth; {} iterations, {} beams, {} in {:.2} s",
+        e.residual_rms_before_pct,
+        e.residual_rms_after_pct,
+        e.iterations,
+        e.beams_used,
+        e.backend,
+        e.elapsed_s
+    );
+    Ok(())
+}
+
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let cfg = estimate_config(a)?;
     let engine = a.backend.engine()?;
@@ -363,24 +487,48 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             Ok(l)
         })
         .collect::<Result<Vec<_>>>()?;
+    if a.joint {
+        let mut free = [false; crate::joint::model::PARAMS];
+        for name in &a.free {
+            let k = crate::joint::model::NAMES.iter().position(|n| n == name).with_context(|| {
+                format!("--free: unknown parameter `{name}` (one of {})", crate::joint::model::NAMES.join(", "))
+            })?;
+            free[k] = true;
+        }
+        let jcfg = crate::joint::JointConfig { estimate: cfg, free, ..Default::default() };
+        let pb = progress_bar(jcfg.max_iterations as u64, "joint fit");
+        let progress = |what: &str, done: usize, _total: usize| {
+            pb.set_message(what.to_string());
+            pb.set_position(done as u64);
+        };
+        let e = crate::joint::estimate_joint(&lines, &jcfg, &progress);
+        pb.finish_and_clear();
+        let e = e?;
+        if let Some(j) = &a.json {
+            write_json(j, &e)?;
+        }
+        return print_joint(&e);
+    }
     let e = run_estimate(&lines, &cfg, engine.as_ref())?;
-    print_estimate(&e)?;
+    // The JSON first: a closed stdout must not lose it.
     if let Some(j) = &a.json {
         write_json(j, &e)?;
     }
-    Ok(())
+    print_estimate(&e)
 }
 
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {
+    let c = a.correction()?;
     let line = read_line(&a.file)?;
-    let fixed = correct::correct_line(&line, &Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever })
-        .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+    let fixed = correct::correct_line(&line, &c).map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
     write_line(&a.out, &fixed)?;
     say!(
-        "corrected {} beams of {} pings with α = {}° → {}",
+        "corrected {} beams of {} pings with α = {}°, roll scale {}, latency {} s → {}",
         line.valid_beam_count(),
         line.ping_count(),
-        a.alpha_deg,
+        c.alpha_deg,
+        c.roll_scale,
+        c.latency_s,
         a.out.display()
     );
     Ok(())
@@ -478,8 +626,7 @@ fn demo(a: &DemoArgs) -> Result<()> {
     let e = run_estimate(std::slice::from_ref(&s.recorded), &est_cfg, &CpuEngine)?;
     print_estimate(&e)?;
     write_json(&a.out.join("estimate.json"), &e)?;
-    let fixed = correct::correct_line(&s.recorded, &Correction { alpha_deg: e.alpha_deg, lever_arm_m: None })
-        .map_err(anyhow::Error::msg)?;
+    let fixed = correct::correct_line(&s.recorded, &Correction::alpha(e.alpha_deg)).map_err(anyhow::Error::msg)?;
     write_line(&fixed_path, &fixed)?;
     let before = correct::diff_lines(&s.recorded, &s.truth).map_err(anyhow::Error::msg)?;
     let after = correct::diff_lines(&fixed, &s.truth).map_err(anyhow::Error::msg)?;

@@ -1,5 +1,5 @@
 //! Correction (paper §2.3 step 3): every valid beam of a line re-georeferenced with the
-//! estimated α and lever arm, induced heave included. Rejected beams stay as they are.
+//! estimated α (and roll scale, latency and lever arm: joint/model.rs), induced heave included. Rejected beams stay as they are.
 //!
 //! Each beam is turned back into its transducer-frame vector with the attitude, heave and
 //! lever arm the sonar applied, then georeferenced again with the vessel attitude that the
@@ -7,25 +7,43 @@
 //! lever arm, so that estimating on it again starts from what was applied.
 
 use crate::geometry::{self, BeamPosition, RollPitch};
+use crate::joint::model::{AttitudeSeries, Params};
 use crate::survey::Line;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Correction {
     pub alpha_deg: f64,
+    /// Roll scale s: the vessel's roll is (1 + s) times the MRU's.
+    pub roll_scale: f64,
+    /// Latency: each ping takes the MRU's attitude of `latency_s` later.
+    pub latency_s: f64,
     /// Lever arm to re-georeference with; None: the one the line says its sonar applied.
     pub lever_arm_m: Option<[f64; 3]>,
+}
+
+impl Correction {
+    pub fn alpha(alpha_deg: f64) -> Self {
+        Self { alpha_deg, ..Default::default() }
+    }
 }
 
 /// The corrected copy of a line.
 pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
     line.check_shape()?;
-    let alpha = c.alpha_deg.to_radians();
     let lever_new = c.lever_arm_m.unwrap_or(line.lever_arm_m);
+    let series = AttitudeSeries {
+        time_s: line.pings.time_s.clone(),
+        roll: line.pings.roll.clone(),
+        pitch: line.pings.pitch.clone(),
+        lever_arm_m: line.lever_arm_m,
+    };
+    let params =
+        Params { alpha_deg: c.alpha_deg, roll_scale: c.roll_scale, latency_s: c.latency_s, ..Default::default() };
     let mut out = line.clone();
     for p in 0..line.ping_count() {
         let measured = RollPitch::new(line.pings.roll[p], line.pings.pitch[p]);
         let heave = line.pings.heave_m[p];
-        let vessel = geometry::vessel_from_mru(measured, alpha);
+        let vessel = series.vessel(p, &params);
         out.pings.roll[p] = vessel.roll;
         out.pings.pitch[p] = vessel.pitch;
         for j in line.beam_range(p) {
@@ -90,7 +108,7 @@ mod tests {
     #[test]
     fn the_true_alpha_gives_the_truth_back() {
         let s = simulate(&SimConfig { pings: 200, ..Default::default() });
-        let fixed = correct_line(&s.recorded, &Correction { alpha_deg: 2.0, lever_arm_m: None }).unwrap();
+        let fixed = correct_line(&s.recorded, &Correction::alpha(2.0)).unwrap();
         let d = diff_lines(&fixed, &s.truth).unwrap();
         assert!(d.max_abs_m < 1e-9, "{d:?}");
         let before = diff_lines(&s.recorded, &s.truth).unwrap();
@@ -104,9 +122,13 @@ mod tests {
     #[test]
     fn zero_alpha_changes_nothing_and_rejected_beams_are_untouched() {
         let s = simulate(&SimConfig { pings: 50, ..Default::default() });
-        let same = correct_line(&s.recorded, &Correction { alpha_deg: 0.0, lever_arm_m: None }).unwrap();
+        let same = correct_line(&s.recorded, &Correction::alpha(0.0)).unwrap();
         assert!(diff_lines(&same, &s.recorded).unwrap().max_abs_m < 1e-9);
-        let moved = correct_line(&s.recorded, &Correction { alpha_deg: 3.0, lever_arm_m: Some([0.0; 3]) }).unwrap();
+        let moved = correct_line(
+            &s.recorded,
+            &Correction { alpha_deg: 3.0, lever_arm_m: Some([0.0; 3]), ..Default::default() },
+        )
+        .unwrap();
         let mut rejected = 0;
         for j in 0..s.recorded.beam_count() {
             if !s.recorded.beams.valid[j] {

@@ -386,8 +386,58 @@ pub struct Estimate {
     pub residual_rms_before_pct: f64,
     pub residual_rms_after_pct: f64,
     pub lines: Vec<LineEstimate>,
+    /// Lines grouped by their own α (was the MRU re-mounted?).
+    pub groups: crate::groups::Grouping,
     pub backend: String,
     pub elapsed_s: f64,
+}
+
+/// The detrending settings of a set of lines, from the attitude spectra of the longest.
+pub struct Detrending {
+    /// Index of the longest line.
+    pub main: usize,
+    pub roll_spectrum: spectrum::Spectrum,
+    pub pitch_spectrum: spectrum::Spectrum,
+    /// f_a of eq. 12: the lower half-power frequency of the roll and pitch spectra.
+    pub lowest_attitude_hz: f64,
+    /// (f_s/2)/2ⁿ: the highest frequency the trend keeps.
+    pub trend_max_hz: f64,
+    pub config: DetrendConfig,
+}
+
+impl Detrending {
+    pub fn choose(geoms: &[LineGeometry], cfg: &EstimateConfig) -> Detrending {
+        let main = (0..geoms.len()).max_by_key(|&i| geoms[i].line.ping_count()).unwrap_or(0);
+        let g = &geoms[main];
+        let (roll_spectrum, pitch_spectrum) = g.attitude_spectra();
+        let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
+        let f_a = [&roll_spectrum, &pitch_spectrum]
+            .iter()
+            .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
+            .fold(f64::INFINITY, f64::min);
+        let lowest_attitude_hz = if f_a.is_finite() { f_a } else { 1.0 / pmax };
+        let (auto_level, _) =
+            detrend::wavelet_level(g.ping_rate_hz, lowest_attitude_hz, g.line.ping_count(), cfg.wavelet);
+        let level = cfg.level.unwrap_or(auto_level);
+        Detrending {
+            main,
+            roll_spectrum,
+            pitch_spectrum,
+            lowest_attitude_hz,
+            trend_max_hz: g.ping_rate_hz / 2.0 / 2f64.powi(level as i32),
+            config: DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage },
+        }
+    }
+
+    /// Twice the longest of the roll and pitch periods: the bootstrap's block length, seconds.
+    pub fn block_s(&self) -> f64 {
+        let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
+        2.0 * [self.roll_spectrum.peak_period_s(pmin, pmax), self.pitch_spectrum.peak_period_s(pmin, pmax)]
+            .into_iter()
+            .flatten()
+            .fold(0.0f64, f64::max)
+            .max(pmin)
+    }
 }
 
 /// Progress callback: (what, done, total).
@@ -413,19 +463,10 @@ pub fn estimate(
     if geoms.is_empty() {
         return Err(EstimateError::NoBeams("no lines".into()));
     }
-    // Attitude spectra of the longest line: periods, and f_a for the wavelet level (eq. 12).
-    let main = geoms.iter().max_by_key(|g| g.line.ping_count()).unwrap();
-    let (roll_spec, pitch_spec) = main.attitude_spectra();
-    let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
-    let f_a = [&roll_spec, &pitch_spec]
-        .iter()
-        .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
-        .fold(f64::INFINITY, f64::min);
-    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
-    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
-    let level = cfg.level.unwrap_or(auto_level);
-    let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
-    let detrend_cfg = DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage };
+    let d = Detrending::choose(&geoms, cfg);
+    let (main, roll_spec, pitch_spec, level, trend_max_hz, f_a) =
+        (&geoms[d.main], &d.roll_spectrum, &d.pitch_spectrum, d.config.level, d.trend_max_hz, d.lowest_attitude_hz);
+    let detrend_cfg = d.config;
 
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
@@ -468,18 +509,14 @@ pub fn estimate(
     let h = 0.2f64;
     let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
-    let longest_period = [roll_spec.peak_period_s(pmin, pmax), pitch_spec.peak_period_s(pmin, pmax)]
-        .into_iter()
-        .flatten()
-        .fold(0.0f64, f64::max)
-        .max(pmin);
+    let block_s = d.block_s();
     let mut block_reg: Vec<RegressorSums> = Vec::new();
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let mut block_pings_used = 0;
     for p in &prepared {
         let pings = p.input.ping_count();
-        let block_pings = ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(pings / 10).max(1);
+        let block_pings = ((block_s * p.ping_rate_hz).ceil() as usize).min(pings / 10).max(1);
         block_pings_used = block_pings_used.max(block_pings);
         let sums = engine.sweep(&p.input, &probe, block_pings);
         let reg = engine::regressor_sums(&p.input, block_pings);
@@ -547,12 +584,18 @@ pub fn estimate(
         .collect();
 
     // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let main_idx = geoms.iter().position(|g| std::ptr::eq(g, main)).unwrap();
-    let series = side_series(&prepared[main_idx], 0.0);
+    let series = side_series(&prepared[d.main], 0.0);
     let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
-    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
+    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, roll_spec, pitch_spec);
 
     let z = alpha_hat / alpha_se;
+    let groups = crate::groups::group_lines(
+        &lines_out
+            .iter()
+            .map(|l| (l.file.clone(), l.alpha_deg.unwrap_or(f64::NAN), l.alpha_stderr_deg.unwrap_or(f64::NAN)))
+            .collect::<Vec<_>>(),
+        cfg.significance_z,
+    );
     Ok(Estimate {
         alpha_deg: alpha_hat,
         alpha_stderr_deg: alpha_se,
@@ -585,6 +628,7 @@ pub fn estimate(
         residual_rms_before_pct: 100.0 * all[0].residual_rms,
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
         lines: lines_out,
+        groups,
         backend: engine.name(),
         elapsed_s: start.elapsed().as_secs_f64(),
     })

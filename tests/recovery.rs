@@ -72,7 +72,7 @@ fn a_two_percent_slope_across_track() {
 fn the_corrected_line_is_the_truth_and_shows_no_misalignment() {
     let s = simulate(&SimConfig::default());
     let e = run(&s.recorded);
-    let fixed = correct_line(&s.recorded, &Correction { alpha_deg: e.alpha_deg, lever_arm_m: None }).unwrap();
+    let fixed = correct_line(&s.recorded, &Correction::alpha(e.alpha_deg)).unwrap();
     let before = diff_lines(&s.recorded, &s.truth).unwrap();
     let after = diff_lines(&fixed, &s.truth).unwrap();
     println!("RMS against the truth: {} m before, {} m after", before.rms_m, after.rms_m);

@@ -55,12 +55,39 @@ fn ping_sums<const FMA: bool, const C: usize>(groups: &[BeamGroup], d: &[[f64; B
     })
 }
 
+/// What the candidates are: misalignments (per-ping coefficients computed here) or per-ping
+/// coefficient differences given outright (any attitude model, joint/model.rs).
+enum Candidates<'a> {
+    Alphas { measured_sc: Vec<[f64; 4]>, alpha_sc: Vec<(f64, f64)> },
+    Deltas(&'a [Vec<[f64; BASIS]>]),
+}
+
+impl Candidates<'_> {
+    fn count(&self) -> usize {
+        match self {
+            Candidates::Alphas { alpha_sc, .. } => alpha_sc.len(),
+            Candidates::Deltas(d) => d.len(),
+        }
+    }
+
+    #[inline(always)]
+    fn delta(&self, input: &EngineInput, c: usize, p: usize) -> [f64; BASIS] {
+        match self {
+            Candidates::Alphas { measured_sc, alpha_sc } => {
+                let (sa, ca) = alpha_sc[c];
+                let coef = candidate_coefficients(measured_sc[p], sa, ca, input.lever_arm_m);
+                std::array::from_fn(|k| coef[k] - input.base[p][k])
+            }
+            Candidates::Deltas(d) => d[c][p],
+        }
+    }
+}
+
 /// Pings `p_lo..p_hi` under every candidate, added into `out[candidate]`.
 #[inline(always)]
 fn chunk_sums<const FMA: bool>(
     input: &EngineInput,
-    sc: &[[f64; 4]],
-    alpha_sc: &[(f64, f64)],
+    candidates: &Candidates,
     p_lo: usize,
     p_hi: usize,
     out: &mut [CandidateSums],
@@ -70,13 +97,8 @@ fn chunk_sums<const FMA: bool>(
         if groups.is_empty() {
             continue;
         }
-        let base = &input.base[p];
-        let delta = |c: usize| -> [f64; BASIS] {
-            let (sa, ca) = alpha_sc[c];
-            let coef = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
-            std::array::from_fn(|k| coef[k] - base[k])
-        };
-        let k = alpha_sc.len();
+        let delta = |c: usize| candidates.delta(input, c, p);
+        let k = candidates.count();
         let mut c = 0;
         while c + CANDIDATES_PER_PASS <= k {
             let d: [[f64; BASIS]; CANDIDATES_PER_PASS] = std::array::from_fn(|i| delta(c + i));
@@ -96,19 +118,17 @@ fn chunk_sums<const FMA: bool>(
 #[target_feature(enable = "avx2,fma")]
 unsafe fn chunk_sums_avx2_fma(
     input: &EngineInput,
-    sc: &[[f64; 4]],
-    alpha_sc: &[(f64, f64)],
+    candidates: &Candidates,
     p_lo: usize,
     p_hi: usize,
     out: &mut [CandidateSums],
 ) {
-    chunk_sums::<true>(input, sc, alpha_sc, p_lo, p_hi, out)
+    chunk_sums::<true>(input, candidates, p_lo, p_hi, out)
 }
 
 fn chunk_sums_dispatch(
     input: &EngineInput,
-    sc: &[[f64; 4]],
-    alpha_sc: &[(f64, f64)],
+    candidates: &Candidates,
     p_lo: usize,
     p_hi: usize,
     out: &mut [CandidateSums],
@@ -116,9 +136,9 @@ fn chunk_sums_dispatch(
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has the features the function was compiled for.
-        return unsafe { chunk_sums_avx2_fma(input, sc, alpha_sc, p_lo, p_hi, out) };
+        return unsafe { chunk_sums_avx2_fma(input, candidates, p_lo, p_hi, out) };
     }
-    chunk_sums::<false>(input, sc, alpha_sc, p_lo, p_hi, out)
+    chunk_sums::<false>(input, candidates, p_lo, p_hi, out)
 }
 
 impl Engine for CpuEngine {
@@ -127,36 +147,51 @@ impl Engine for CpuEngine {
     }
 
     fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
-        let p = input.ping_count();
-        let block_pings = block_pings.max(1);
-        let blocks = p.div_ceil(block_pings);
-        let k = alphas.len();
-        let sc = measured_sin_cos(&input.measured);
-        let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
-        // Tasks: chunks of pings that do not straddle a block, ~8 per thread at least.
-        let target = (p / (8 * rayon::current_num_threads()).max(1)).clamp(1, 64);
-        let tasks: Vec<(usize, usize, usize)> = (0..blocks)
-            .flat_map(|b| {
-                let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
-                (lo..hi).step_by(target).map(move |s| (b, s, (s + target).min(hi)))
-            })
-            .collect();
-        let partials: Vec<Vec<CandidateSums>> = tasks
-            .par_iter()
-            .map(|&(_, lo, hi)| {
-                let mut out = vec![CandidateSums::default(); k];
-                chunk_sums_dispatch(input, &sc, &alpha_sc, lo, hi, &mut out);
-                out
-            })
-            .collect();
-        let mut result = vec![CandidateSums::default(); k * blocks];
-        for (&(b, _, _), part) in tasks.iter().zip(&partials) {
-            for (c, s) in part.iter().enumerate() {
-                result[c * blocks + b] += *s;
-            }
-        }
-        result
+        let candidates = Candidates::Alphas {
+            measured_sc: measured_sin_cos(&input.measured),
+            alpha_sc: alphas.iter().map(|a| a.sin_cos()).collect(),
+        };
+        run(input, &candidates, block_pings)
     }
+
+    fn sweep_deltas(
+        &self,
+        input: &EngineInput,
+        deltas: &[Vec<[f64; BASIS]>],
+        block_pings: usize,
+    ) -> Vec<CandidateSums> {
+        run(input, &Candidates::Deltas(deltas), block_pings)
+    }
+}
+
+fn run(input: &EngineInput, candidates: &Candidates, block_pings: usize) -> Vec<CandidateSums> {
+    let p = input.ping_count();
+    let block_pings = block_pings.max(1);
+    let blocks = p.div_ceil(block_pings);
+    let k = candidates.count();
+    // Tasks: chunks of pings that do not straddle a block, ~8 per thread at least.
+    let target = (p / (8 * rayon::current_num_threads()).max(1)).clamp(1, 64);
+    let tasks: Vec<(usize, usize, usize)> = (0..blocks)
+        .flat_map(|b| {
+            let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
+            (lo..hi).step_by(target).map(move |s| (b, s, (s + target).min(hi)))
+        })
+        .collect();
+    let partials: Vec<Vec<CandidateSums>> = tasks
+        .par_iter()
+        .map(|&(_, lo, hi)| {
+            let mut out = vec![CandidateSums::default(); k];
+            chunk_sums_dispatch(input, candidates, lo, hi, &mut out);
+            out
+        })
+        .collect();
+    let mut result = vec![CandidateSums::default(); k * blocks];
+    for (&(b, _, _), part) in tasks.iter().zip(&partials) {
+        for (c, s) in part.iter().enumerate() {
+            result[c * blocks + b] += *s;
+        }
+    }
+    result
 }
 
 #[cfg(test)]

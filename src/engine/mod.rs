@@ -243,6 +243,18 @@ pub trait Engine: Sync {
     /// Sums of every candidate (α in radians) per block of `block_pings` pings:
     /// `result[candidate * blocks + block]`, blocks = ceil(pings / block_pings).
     fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums>;
+
+    /// Sums of candidates given as per-ping coefficient differences from the base,
+    /// `deltas[candidate][ping]` (any attitude model: joint/model.rs), laid out as [`sweep`](Self::sweep)'s.
+    /// The default evaluates them through the beam moments (exact, f64).
+    fn sweep_deltas(
+        &self,
+        input: &EngineInput,
+        deltas: &[Vec<[f64; BASIS]>],
+        block_pings: usize,
+    ) -> Vec<CandidateSums> {
+        moments::sweep_moments_deltas(&moments::ping_moments(input), deltas, block_pings)
+    }
 }
 
 /// Adds the blocks of a sweep up: one CandidateSums per candidate.

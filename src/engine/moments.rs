@@ -117,6 +117,30 @@ pub fn sweep_moments(
         .collect()
 }
 
+/// Sums per candidate per block of pings from moments, candidates given as per-ping
+/// coefficient differences `deltas[candidate][ping]`.
+pub fn sweep_moments_deltas(
+    moments: &[PingMoments],
+    deltas: &[Vec<[f64; BASIS]>],
+    block_pings: usize,
+) -> Vec<CandidateSums> {
+    let p = moments.len();
+    let block_pings = block_pings.max(1);
+    let blocks = p.div_ceil(block_pings);
+    deltas
+        .par_iter()
+        .flat_map_iter(|d| {
+            (0..blocks).map(move |b| {
+                let mut s = CandidateSums::default();
+                for i in b * block_pings..((b + 1) * block_pings).min(p) {
+                    s += moments[i].sums(&d[i]);
+                }
+                s
+            })
+        })
+        .collect()
+}
+
 /// The factorised engine: moments once, then every candidate per ping.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MomentsEngine;

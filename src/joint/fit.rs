@@ -1,0 +1,428 @@
+//! The joint fit: residuals regressed on six detrended signature regressors at once,
+//!
+//!   g = (tanθ·sin p′, tanθ·sin r′, tanθ·ṙ′, sin p′/z, −sin r′ cos p′/z, (1 − cos r′ cos p′)/z),
+//!
+//! the signatures of misalignment (eq. 13–16), roll scale, latency and the three lever arm
+//! components (eq. 5, divided by depth as the residuals are). At the true parameters every
+//! partial slope vanishes, so the estimate solves slopes(θ) = 0 by Newton's method with a
+//! finite-difference Jacobian; every evaluation comes from per-ping beam moments (the
+//! factorised form of engine/moments.rs with six regressors), so it costs nothing per beam.
+//! Then the trend is recomputed under θ̂ and the solve repeated until θ̂ settles.
+
+use super::model::{AttitudeSeries, Params, PARAMS};
+use crate::detrend::DetrendConfig;
+use crate::engine::BASIS;
+use crate::estimate::{Georeferenced, LineGeometry};
+use nalgebra::{SMatrix, SVector};
+use serde::Serialize;
+
+/// Number of signature regressors (one per parameter).
+pub const REGRESSORS: usize = PARAMS;
+pub const REGRESSOR_NAMES: [&str; REGRESSORS] =
+    ["tanθ·sin p′", "tanθ·sin r′", "tanθ·ṙ′", "sin p′/z", "−sin r′·cos p′/z", "(1 − cos r′·cos p′)/z"];
+const UU: usize = BASIS * (BASIS + 1) / 2;
+const GG: usize = REGRESSORS * (REGRESSORS + 1) / 2;
+
+/// The beam moments of one ping (or a block of pings, at one base) for the joint regression.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointMoments {
+    pub n: f64,
+    pub e0: f64,
+    pub e0e0: f64,
+    pub u: [f64; BASIS],
+    pub uu: [f64; UU],
+    pub e0u: [f64; BASIS],
+    pub g: [f64; REGRESSORS],
+    pub gg: [f64; GG],
+    pub e0g: [f64; REGRESSORS],
+    /// Σ uₖ·g_l, [k][l].
+    pub ug: [[f64; REGRESSORS]; BASIS],
+    /// Σ side·ε0 and the count of mid-outer beams (for the diagnosis series).
+    pub side_e0: f64,
+    pub side_n: f64,
+}
+
+impl Default for JointMoments {
+    fn default() -> Self {
+        Self {
+            n: 0.0,
+            e0: 0.0,
+            e0e0: 0.0,
+            u: [0.0; BASIS],
+            uu: [0.0; UU],
+            e0u: [0.0; BASIS],
+            g: [0.0; REGRESSORS],
+            gg: [0.0; GG],
+            e0g: [0.0; REGRESSORS],
+            ug: [[0.0; REGRESSORS]; BASIS],
+            side_e0: 0.0,
+            side_n: 0.0,
+        }
+    }
+}
+
+/// Sums of the joint regression under one candidate: additive over pings, blocks and lines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointSums {
+    pub n: f64,
+    pub e: f64,
+    pub ee: f64,
+    pub eg: [f64; REGRESSORS],
+    pub g: [f64; REGRESSORS],
+    pub gg: [f64; GG],
+}
+
+impl Default for JointSums {
+    fn default() -> Self {
+        Self { n: 0.0, e: 0.0, ee: 0.0, eg: [0.0; REGRESSORS], g: [0.0; REGRESSORS], gg: [0.0; GG] }
+    }
+}
+
+impl std::ops::AddAssign for JointSums {
+    fn add_assign(&mut self, o: Self) {
+        self.n += o.n;
+        self.e += o.e;
+        self.ee += o.ee;
+        for k in 0..REGRESSORS {
+            self.eg[k] += o.eg[k];
+            self.g[k] += o.g[k];
+        }
+        for k in 0..GG {
+            self.gg[k] += o.gg[k];
+        }
+    }
+}
+
+impl JointMoments {
+    fn add_beam(&mut self, e0: f64, u: &[f64; BASIS], g: &[f64; REGRESSORS], side: f64) {
+        self.n += 1.0;
+        self.e0 += e0;
+        self.e0e0 += e0 * e0;
+        let mut i = 0;
+        for k in 0..BASIS {
+            self.u[k] += u[k];
+            self.e0u[k] += e0 * u[k];
+            for l in k..BASIS {
+                self.uu[i] += u[k] * u[l];
+                i += 1;
+            }
+            for l in 0..REGRESSORS {
+                self.ug[k][l] += u[k] * g[l];
+            }
+        }
+        let mut i = 0;
+        for k in 0..REGRESSORS {
+            self.g[k] += g[k];
+            self.e0g[k] += e0 * g[k];
+            for l in k..REGRESSORS {
+                self.gg[i] += g[k] * g[l];
+                i += 1;
+            }
+        }
+        if side != 0.0 {
+            self.side_e0 += side * e0;
+            self.side_n += 1.0;
+        }
+    }
+
+    /// The sums under per-ping coefficient differences `d` (ε = ε0 + d·u).
+    pub fn sums(&self, d: &[f64; BASIS]) -> JointSums {
+        let dot = |a: &[f64; BASIS]| (0..BASIS).map(|k| d[k] * a[k]).sum::<f64>();
+        let mut quad = 0.0;
+        let mut i = 0;
+        for k in 0..BASIS {
+            for l in k..BASIS {
+                quad += if k == l { 1.0 } else { 2.0 } * d[k] * d[l] * self.uu[i];
+                i += 1;
+            }
+        }
+        let eg = std::array::from_fn(|l| self.e0g[l] + (0..BASIS).map(|k| d[k] * self.ug[k][l]).sum::<f64>());
+        JointSums {
+            n: self.n,
+            e: self.e0 + dot(&self.u),
+            ee: self.e0e0 + 2.0 * dot(&self.e0u) + quad,
+            eg,
+            g: self.g,
+            gg: self.gg,
+        }
+    }
+}
+
+/// The joint regression of ε on (1, g₁…g₆).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointRegression {
+    pub slopes: [f64; REGRESSORS],
+    /// Ordinary least-squares standard errors (they ignore correlation from ping to ping).
+    pub ols_stderr: [f64; REGRESSORS],
+    pub intercept: f64,
+    pub residual_rms: f64,
+}
+
+pub fn regress(s: &JointSums) -> Option<JointRegression> {
+    const N: usize = REGRESSORS + 1;
+    let mut xtx = SMatrix::<f64, N, N>::zeros();
+    let mut xty = SVector::<f64, N>::zeros();
+    xtx[(0, 0)] = s.n;
+    xty[0] = s.e;
+    let mut i = 0;
+    for k in 0..REGRESSORS {
+        xtx[(0, k + 1)] = s.g[k];
+        xtx[(k + 1, 0)] = s.g[k];
+        xty[k + 1] = s.eg[k];
+        for l in k..REGRESSORS {
+            xtx[(k + 1, l + 1)] = s.gg[i];
+            xtx[(l + 1, k + 1)] = s.gg[i];
+            i += 1;
+        }
+    }
+    let inv = xtx.try_inverse()?;
+    let b = inv * xty;
+    let ss = (s.ee - b.dot(&xty)).max(0.0);
+    let var = ss / (s.n - N as f64).max(1.0);
+    Some(JointRegression {
+        slopes: std::array::from_fn(|k| b[k + 1]),
+        ols_stderr: std::array::from_fn(|k| (var * inv[(k + 1, k + 1)]).max(0.0).sqrt()),
+        intercept: b[0],
+        residual_rms: (ss / s.n.max(1.0)).sqrt(),
+    })
+}
+
+/// One line prepared for the joint fit under a base parameter set.
+#[derive(Debug, Clone)]
+pub struct JointLine {
+    pub name: String,
+    pub series: AttitudeSeries,
+    pub base_params: Params,
+    pub base: Vec<[f64; BASIS]>,
+    pub moments: Vec<JointMoments>,
+    pub ping_rate_hz: f64,
+}
+
+/// The six raw signature regressors of every beam (measured attitude, level-frame θ).
+fn signatures(geom: &LineGeometry, series: &AttitudeSeries, geo: &Georeferenced) -> Vec<Vec<f64>> {
+    let n = geo.depth.len();
+    let mut g = vec![vec![0.0; n]; REGRESSORS];
+    let rate = series.roll_rate();
+    for p in 0..geom.line.ping_count() {
+        let (sr, cr) = series.roll[p].sin_cos();
+        let (sp, cp) = series.pitch[p].sin_cos();
+        for j in geom.line.beam_range(p) {
+            if !geom.valid[j] {
+                continue;
+            }
+            let (t, z) = (geo.tan_theta(j), geo.vertical[j]);
+            let values = [t * sp, t * sr, t * rate[p], sp / z, -sr * cp / z, (1.0 - cr * cp) / z];
+            for k in 0..REGRESSORS {
+                g[k][j] = values[k];
+            }
+        }
+    }
+    g
+}
+
+impl JointLine {
+    pub fn prepare(geom: &LineGeometry, base_params: &Params, detrend_cfg: &DetrendConfig) -> JointLine {
+        let line = geom.line;
+        let series = AttitudeSeries {
+            time_s: line.pings.time_s.clone(),
+            roll: line.pings.roll.clone(),
+            pitch: line.pings.pitch.clone(),
+            lever_arm_m: geom.lever_arm_m,
+        };
+        let base = series.coefficients(base_params);
+        let r = geom.residuals(&base, &|geo| signatures(geom, &series, geo), detrend_cfg);
+        let moments = (0..line.ping_count())
+            .map(|p| {
+                let mut m = JointMoments::default();
+                for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
+                    let g: [f64; REGRESSORS] = std::array::from_fn(|k| r.regressors[k][i]);
+                    m.add_beam(r.eps0[i], &r.u[i], &g, r.side[i]);
+                }
+                m
+            })
+            .collect();
+        JointLine {
+            name: line.name.clone(),
+            series,
+            base_params: *base_params,
+            base,
+            moments,
+            ping_rate_hz: geom.ping_rate_hz,
+        }
+    }
+
+    /// Sums under `params` per block of `block_pings` pings.
+    pub fn block_sums(&self, params: &Params, block_pings: usize) -> Vec<JointSums> {
+        let coefs = self.series.coefficients(params);
+        let block_pings = block_pings.max(1);
+        self.moments
+            .chunks(block_pings)
+            .enumerate()
+            .map(|(b, ms)| {
+                let mut s = JointSums::default();
+                for (i, m) in ms.iter().enumerate() {
+                    let p = b * block_pings + i;
+                    let d: [f64; BASIS] = std::array::from_fn(|k| coefs[p][k] - self.base[p][k]);
+                    s += m.sums(&d);
+                }
+                s
+            })
+            .collect()
+    }
+
+    pub fn sums(&self, params: &Params) -> JointSums {
+        self.block_sums(params, usize::MAX).pop().unwrap_or_default()
+    }
+
+    pub fn beams_used(&self) -> usize {
+        self.moments.iter().map(|m| m.n as usize).sum()
+    }
+
+    /// Per ping, the mean base residual of the mid-outer beams, starboard minus port.
+    pub fn side_series(&self) -> Vec<f64> {
+        self.moments.iter().map(|m| if m.side_n > 0.0 { m.side_e0 / m.side_n } else { 0.0 }).collect()
+    }
+}
+
+/// Finite-difference steps of the parameters (α in degrees, s, τ in seconds, lever in metres).
+pub const STEPS: [f64; PARAMS] = [0.02, 0.002, 0.002, 0.05, 0.05, 0.05];
+
+/// Sums of several lines under `params`.
+pub fn total_sums(lines: &[JointLine], params: &Params) -> JointSums {
+    let mut s = JointSums::default();
+    for l in lines {
+        s += l.sums(params);
+    }
+    s
+}
+
+/// Which parameters a fit may move (the others stay where they start).
+pub type Free = [bool; PARAMS];
+pub const ALL_FREE: Free = [true; PARAMS];
+
+/// The Newton step that zeroes the free parameters' slopes, with the Jacobian from sums at θ
+/// and at θ + hₗeₗ (finite differences).
+pub fn newton_step(at: &JointSums, shifted: &[JointSums; PARAMS], free: &Free) -> Option<[f64; PARAMS]> {
+    let b = regress(at)?.slopes;
+    let idx: Vec<usize> = (0..PARAMS).filter(|&k| free[k]).collect();
+    let m = idx.len();
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(m, m);
+    for (c, &l) in idx.iter().enumerate() {
+        let bl = regress(&shifted[l])?.slopes;
+        for (r, &k) in idx.iter().enumerate() {
+            jac[(r, c)] = (bl[k] - b[k]) / STEPS[l];
+        }
+    }
+    let rhs = nalgebra::DVector::from_iterator(m, idx.iter().map(|&k| b[k]));
+    let step = jac.lu().solve(&rhs)?;
+    let mut out = [0.0; PARAMS];
+    for (c, &l) in idx.iter().enumerate() {
+        out[l] = -step[c];
+    }
+    Some(out)
+}
+
+fn shifted(params: &Params) -> [Params; PARAMS] {
+    std::array::from_fn(|l| {
+        let mut a = params.to_array();
+        a[l] += STEPS[l];
+        Params::from_array(a)
+    })
+}
+
+/// Solves slopes(θ) = 0 for the free parameters over the lines at their current bases, from
+/// `start`.
+pub fn solve(lines: &[JointLine], start: Params, free: &Free) -> Option<Params> {
+    let mut theta = start;
+    for _ in 0..12 {
+        let at = total_sums(lines, &theta);
+        let sh = shifted(&theta).map(|p| total_sums(lines, &p));
+        let step = newton_step(&at, &sh, free)?;
+        let mut a = theta.to_array();
+        for k in 0..PARAMS {
+            a[k] += step[k];
+        }
+        theta = Params::from_array(a);
+        if (0..PARAMS).all(|k| step[k].abs() < 1e-4 * STEPS[k]) {
+            break;
+        }
+    }
+    Some(theta)
+}
+
+/// Per-block sums at θ̂ and at the shifted points, for the linearised block bootstrap.
+pub struct BlockSums {
+    pub at: Vec<JointSums>,
+    pub shifted: Vec<[JointSums; PARAMS]>,
+}
+
+pub fn block_sums(lines: &[JointLine], theta: &Params, block_s: f64) -> BlockSums {
+    let mut at = Vec::new();
+    let mut sh: Vec<[JointSums; PARAMS]> = Vec::new();
+    let shifts = shifted(theta);
+    for l in lines {
+        let block_pings = ((block_s * l.ping_rate_hz).ceil() as usize).min(l.moments.len() / 10).max(1);
+        let a = l.block_sums(theta, block_pings);
+        let s: Vec<Vec<JointSums>> = shifts.iter().map(|p| l.block_sums(p, block_pings)).collect();
+        for b in 0..a.len() {
+            at.push(a[b]);
+            sh.push(std::array::from_fn(|k| s[k][b]));
+        }
+    }
+    BlockSums { at, shifted: sh }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_reproduce_direct_sums() {
+        // Three beams, explicit: the moment form equals the sums computed beam by beam.
+        let beams = [
+            (0.001, [0.1, 0.5, 1.0, -0.01, 0.02, -1.0], [0.2, -0.1, 0.05, 0.01, 0.0, 0.003]),
+            (-0.002, [0.0, -0.7, 1.1, 0.03, -0.01, -1.0], [-0.3, 0.1, -0.02, 0.01, 0.002, 0.001]),
+            (0.0005, [0.2, 0.1, 0.9, 0.0, 0.01, -1.0], [0.05, 0.02, 0.04, -0.01, -0.001, 0.002]),
+        ];
+        let mut m = JointMoments::default();
+        for (e0, u, g) in &beams {
+            m.add_beam(*e0, u, g, 1.0);
+        }
+        let d = [0.01, -0.02, 0.003, 0.004, -0.001, 0.05];
+        let s = m.sums(&d);
+        let (mut e, mut ee, mut eg) = (0.0, 0.0, [0.0; REGRESSORS]);
+        for (e0, u, g) in &beams {
+            let x = e0 + (0..BASIS).map(|k| d[k] * u[k]).sum::<f64>();
+            e += x;
+            ee += x * x;
+            for k in 0..REGRESSORS {
+                eg[k] += x * g[k];
+            }
+        }
+        assert!((s.e - e).abs() < 1e-15 && (s.ee - ee).abs() < 1e-15);
+        for k in 0..REGRESSORS {
+            assert!((s.eg[k] - eg[k]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn regression_recovers_six_slopes() {
+        let truth = [0.03, -0.02, 0.05, 0.4, -0.3, 1.5];
+        let mut m = JointMoments::default();
+        let mut state = 7u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..500 {
+            let g: [f64; REGRESSORS] = std::array::from_fn(|_| next());
+            let e0 = 0.002 + (0..REGRESSORS).map(|k| truth[k] * g[k]).sum::<f64>();
+            m.add_beam(e0, &[0.0; BASIS], &g, 0.0);
+        }
+        let r = regress(&m.sums(&[0.0; BASIS])).unwrap();
+        for k in 0..REGRESSORS {
+            assert!((r.slopes[k] - truth[k]).abs() < 1e-10, "{k}: {}", r.slopes[k]);
+        }
+        assert!((r.intercept - 0.002).abs() < 1e-12);
+    }
+}

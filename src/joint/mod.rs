@@ -1,0 +1,366 @@
+//! Beyond the paper: misalignment, roll scale, latency and lever arm corrections estimated
+//! jointly from the lines themselves, with block-bootstrap uncertainties and correlations
+//! (Hughes Clarke 2003 lists the family; the paper removes the roll scale and α one after
+//! the other). `model` maps parameters to per-ping coefficients, `fit` solves for them.
+
+pub mod fit;
+pub mod model;
+
+use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress};
+use crate::spectrum::{self, Diagnosis, SpectralEvidence};
+use crate::survey::Line;
+use fit::{JointLine, JointRegression, REGRESSORS, REGRESSOR_NAMES};
+use model::{Params, NAMES, PARAMS};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// One estimated parameter.
+#[derive(Debug, Clone, Serialize)]
+pub struct Parameter {
+    pub name: &'static str,
+    pub value: f64,
+    pub stderr: f64,
+    /// value / stderr
+    pub z: f64,
+    /// RMS of the depth error the parameter causes, % of depth: |θ|·|∂slope/∂θ|·RMS(signature).
+    pub effect_pct_depth: f64,
+    /// Significant (|z| above the threshold) and large enough to matter (effect at least
+    /// [`MIN_EFFECT_PCT_DEPTH`]).
+    pub present: bool,
+}
+
+/// A signature slope with its t value (ordinary least squares, which ignores correlation).
+#[derive(Debug, Clone, Serialize)]
+pub struct Slope {
+    pub regressor: &'static str,
+    pub before: f64,
+    pub before_t: f64,
+    pub after: f64,
+    pub after_t: f64,
+}
+
+/// The refinement grid over (α, s, τ) around the solution, the lever arm held at its estimate.
+#[derive(Debug, Clone, Serialize)]
+pub struct GridCheck {
+    pub points_per_axis: usize,
+    /// Half-widths of the grid: α (°), s, τ (s).
+    pub half_width: [f64; 3],
+    /// The grid point with the smallest Σ t² of the three slopes.
+    pub minimum: [f64; 3],
+    /// How far the grid minimum is from the solution, in grid steps (≤ 1 where they agree).
+    pub distance_steps: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LineJoint {
+    pub file: String,
+    pub pings: usize,
+    pub beams_used: usize,
+    pub parameters: [f64; PARAMS],
+    pub alpha_deg: f64,
+    pub alpha_stderr_deg: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct JointEstimate {
+    pub parameters: Vec<Parameter>,
+    pub alpha_deg: f64,
+    pub alpha_stderr_deg: f64,
+    pub roll_scale: f64,
+    pub roll_scale_stderr: f64,
+    pub latency_s: f64,
+    pub latency_stderr_s: f64,
+    pub lever_delta_m: [f64; 3],
+    pub lever_delta_stderr_m: [f64; 3],
+    /// The lever arm to re-georeference with: the applied one plus the correction.
+    pub lever_arm_m: [f64; 3],
+    /// Correlation matrix of the parameters (order of `parameters`).
+    pub correlation: [[f64; PARAMS]; PARAMS],
+    /// Names of the parameters found significant.
+    pub present: Vec<&'static str>,
+    pub misalignment_significant: bool,
+    pub diagnosis: Diagnosis,
+    pub spectral_evidence: SpectralEvidence,
+    pub slopes: Vec<Slope>,
+    /// The one-pass linear least-squares estimate at the first base (before refinement).
+    pub first_estimate: [f64; PARAMS],
+    pub grid: Option<GridCheck>,
+    pub iterations: usize,
+    pub history: Vec<[f64; PARAMS]>,
+    pub residual_rms_before_pct: f64,
+    pub residual_rms_after_pct: f64,
+    pub wavelet_levels: usize,
+    pub beams_used: usize,
+    pub pings: usize,
+    pub bootstrap_replicates: usize,
+    pub lines: Vec<LineJoint>,
+    /// Lines grouped by their own α (was the MRU re-mounted?).
+    pub groups: crate::groups::Grouping,
+    pub backend: String,
+    pub elapsed_s: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct JointConfig {
+    pub estimate: EstimateConfig,
+    pub max_iterations: usize,
+    /// Points per axis of the refinement grid (0: none).
+    pub grid_points: usize,
+    /// The parameters to estimate; the others stay 0.
+    pub free: fit::Free,
+}
+
+impl Default for JointConfig {
+    fn default() -> Self {
+        Self { estimate: EstimateConfig::default(), max_iterations: 8, grid_points: 21, free: fit::ALL_FREE }
+    }
+}
+
+/// The smallest depth effect reported as present, % of depth: a hundredth of a percent
+/// (7.5 mm in 75 m, an eightieth of IHO S-44 Special order there). Smaller effects can be
+/// statistically significant on a long line (the lever arm signatures pick up millimetres of
+/// terrain) and matter to nobody.
+pub const MIN_EFFECT_PCT_DEPTH: f64 = 0.01;
+
+fn settled(a: &Params, b: &Params) -> bool {
+    let (a, b) = (a.to_array(), b.to_array());
+    // 0.001°, 1e-4 in scale, 0.1 ms, 1 mm.
+    let tol = [0.001, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3];
+    (0..PARAMS).all(|k| (a[k] - b[k]).abs() < tol[k])
+}
+
+fn t_values(r: &JointRegression) -> [f64; REGRESSORS] {
+    std::array::from_fn(|k| r.slopes[k] / r.ols_stderr[k])
+}
+
+/// Estimates every parameter of the joint model from one or more lines.
+pub fn estimate_joint(lines: &[Line], cfg: &JointConfig, progress: Progress) -> Result<JointEstimate, EstimateError> {
+    let start = std::time::Instant::now();
+    let ecfg = &cfg.estimate;
+    let geoms: Vec<LineGeometry> =
+        lines.iter().map(|l| LineGeometry::new(l, ecfg.lever_arm_m)).collect::<Result<_, _>>()?;
+    if geoms.is_empty() {
+        return Err(EstimateError::NoBeams("no lines".into()));
+    }
+    let d = Detrending::choose(&geoms, ecfg);
+    let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
+
+    // Re-detrend under each new solution until it settles.
+    let mut base = Params::default();
+    let mut history = Vec::new();
+    let mut first_estimate = None;
+    let mut first_side = None;
+    let mut prepared: Vec<JointLine>;
+    loop {
+        progress("joint fit", history.len(), cfg.max_iterations);
+        prepared = geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect();
+        if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
+            return Err(EstimateError::NoBeams("fewer than 50 beams have a trend".into()));
+        }
+        if first_estimate.is_none() {
+            let at = fit::total_sums(&prepared, &base);
+            let sh: [fit::JointSums; PARAMS] = std::array::from_fn(|l| {
+                let mut a = base.to_array();
+                a[l] += fit::STEPS[l];
+                fit::total_sums(&prepared, &Params::from_array(a))
+            });
+            first_estimate = Some(fit::newton_step(&at, &sh, &cfg.free).ok_or_else(singular)?);
+            first_side = Some(prepared[d.main].side_series());
+        }
+        let theta = fit::solve(&prepared, base, &cfg.free).ok_or_else(singular)?;
+        history.push(theta.to_array());
+        let done = settled(&theta, &base) || history.len() >= cfg.max_iterations;
+        base = theta;
+        if done {
+            break;
+        }
+    }
+    let theta = fit::solve(&prepared, base, &cfg.free).ok_or_else(singular)?;
+
+    // Linearised block bootstrap: θ* = θ̂ + Newton step of the resampled sums.
+    progress("bootstrap", 0, 1);
+    let blocks = fit::block_sums(&prepared, &theta, d.block_s());
+    let nb = blocks.at.len();
+    let replicate = |seed: u64| -> Option<[f64; PARAMS]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut at = fit::JointSums::default();
+        let mut sh = [fit::JointSums::default(); PARAMS];
+        for _ in 0..nb {
+            let b = rng.gen_range(0..nb);
+            at += blocks.at[b];
+            for k in 0..PARAMS {
+                sh[k] += blocks.shifted[b][k];
+            }
+        }
+        let step = fit::newton_step(&at, &sh, &cfg.free)?;
+        let t = theta.to_array();
+        Some(std::array::from_fn(|k| t[k] + step[k]))
+    };
+    let reps: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates as u64)
+        .into_par_iter()
+        .filter_map(|i| replicate(ecfg.seed.wrapping_add(i)))
+        .collect();
+    let (stderr, correlation) = covariance(&reps);
+    let t = theta.to_array();
+    let effect = depth_effects(&prepared, &theta).ok_or_else(singular)?;
+    let parameters: Vec<Parameter> = (0..PARAMS)
+        .map(|k| {
+            let z = t[k] / stderr[k];
+            let present = cfg.free[k] && z.abs() > ecfg.significance_z && effect[k] >= MIN_EFFECT_PCT_DEPTH;
+            Parameter { name: NAMES[k], value: t[k], stderr: stderr[k], z, effect_pct_depth: effect[k], present }
+        })
+        .collect();
+    let present: Vec<&'static str> = parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
+
+    // Evidence: slopes before (θ = 0) and after, and the §2.2 spectra.
+    let before = fit::regress(&fit::total_sums(&prepared, &Params::default())).ok_or_else(singular)?;
+    let after = fit::regress(&fit::total_sums(&prepared, &theta)).ok_or_else(singular)?;
+    let (tb, ta) = (t_values(&before), t_values(&after));
+    let slopes = (0..REGRESSORS)
+        .map(|k| Slope {
+            regressor: REGRESSOR_NAMES[k],
+            before: before.slopes[k],
+            before_t: tb[k],
+            after: after.slopes[k],
+            after_t: ta[k],
+        })
+        .collect();
+    let side = first_side.unwrap_or_default();
+    let residual_spec = spectrum::periodogram(&side, geoms[d.main].ping_rate_hz);
+    let (diagnosis, spectral_evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum);
+
+    progress("refinement grid", 0, 1);
+    let grid = (cfg.grid_points >= 3).then(|| refinement_grid(&prepared, &theta, &stderr, cfg.grid_points));
+
+    // Each line's own solution, from the pooled one.
+    let lines_out: Vec<LineJoint> = prepared
+        .iter()
+        .map(|l| {
+            let own = fit::solve(std::slice::from_ref(l), theta, &cfg.free).unwrap_or(theta);
+            let b = fit::block_sums(std::slice::from_ref(l), &own, d.block_s());
+            let n = b.at.len();
+            let alphas: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates.min(200) as u64)
+                .filter_map(|seed| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                    let mut at = fit::JointSums::default();
+                    let mut sh = [fit::JointSums::default(); PARAMS];
+                    for _ in 0..n {
+                        let k = rng.gen_range(0..n);
+                        at += b.at[k];
+                        for q in 0..PARAMS {
+                            sh[q] += b.shifted[k][q];
+                        }
+                    }
+                    fit::newton_step(&at, &sh, &cfg.free).map(|s| std::array::from_fn(|q| own.to_array()[q] + s[q]))
+                })
+                .collect();
+            LineJoint {
+                file: l.name.clone(),
+                pings: l.moments.len(),
+                beams_used: l.beams_used(),
+                parameters: own.to_array(),
+                alpha_deg: own.alpha_deg,
+                alpha_stderr_deg: covariance(&alphas).0[0],
+            }
+        })
+        .collect();
+
+    let lever_arm_m = std::array::from_fn(|k| geoms[0].lever_arm_m[k] + theta.lever_delta_m[k]);
+    let groups = crate::groups::group_lines(
+        &lines_out.iter().map(|l| (l.file.clone(), l.alpha_deg, l.alpha_stderr_deg)).collect::<Vec<_>>(),
+        ecfg.significance_z,
+    );
+    Ok(JointEstimate {
+        alpha_deg: t[0],
+        alpha_stderr_deg: stderr[0],
+        roll_scale: t[1],
+        roll_scale_stderr: stderr[1],
+        latency_s: t[2],
+        latency_stderr_s: stderr[2],
+        lever_delta_m: theta.lever_delta_m,
+        lever_delta_stderr_m: [stderr[3], stderr[4], stderr[5]],
+        lever_arm_m,
+        misalignment_significant: parameters[0].present,
+        parameters,
+        correlation,
+        present,
+        diagnosis,
+        spectral_evidence,
+        slopes,
+        first_estimate: first_estimate.unwrap_or_default(),
+        grid,
+        iterations: history.len(),
+        history,
+        residual_rms_before_pct: 100.0 * before.residual_rms,
+        residual_rms_after_pct: 100.0 * after.residual_rms,
+        wavelet_levels: d.config.level,
+        beams_used: prepared.iter().map(|l| l.beams_used()).sum(),
+        pings: lines.iter().map(|l| l.ping_count()).sum(),
+        bootstrap_replicates: reps.len(),
+        lines: lines_out,
+        groups,
+        backend: format!("cpu moments (f64, {} threads)", rayon::current_num_threads()),
+        elapsed_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The RMS depth error (% of depth) each parameter causes at its estimated value.
+fn depth_effects(lines: &[JointLine], theta: &Params) -> Option<[f64; PARAMS]> {
+    let at = fit::total_sums(lines, theta);
+    let b = fit::regress(&at)?.slopes;
+    let t = theta.to_array();
+    let mut out = [0.0; PARAMS];
+    let mut diag = 0;
+    for k in 0..PARAMS {
+        let mut a = t;
+        a[k] += fit::STEPS[k];
+        let bk = fit::regress(&fit::total_sums(lines, &Params::from_array(a)))?.slopes[k];
+        let gain = (bk - b[k]) / fit::STEPS[k];
+        let mean = at.g[k] / at.n;
+        let rms = (at.gg[diag] / at.n - mean * mean).max(0.0).sqrt();
+        diag += PARAMS - k;
+        out[k] = 100.0 * (t[k] * gain).abs() * rms;
+    }
+    Some(out)
+}
+
+/// Standard deviations and correlation matrix of bootstrap replicates.
+fn covariance(reps: &[[f64; PARAMS]]) -> ([f64; PARAMS], [[f64; PARAMS]; PARAMS]) {
+    let n = reps.len() as f64;
+    if reps.len() < 2 {
+        return ([f64::NAN; PARAMS], [[f64::NAN; PARAMS]; PARAMS]);
+    }
+    let mean: [f64; PARAMS] = std::array::from_fn(|k| reps.iter().map(|r| r[k]).sum::<f64>() / n);
+    let cov = |a: usize, b: usize| reps.iter().map(|r| (r[a] - mean[a]) * (r[b] - mean[b])).sum::<f64>() / (n - 1.0);
+    let sd: [f64; PARAMS] = std::array::from_fn(|k| cov(k, k).sqrt());
+    let corr = std::array::from_fn(|a| std::array::from_fn(|b| cov(a, b) / (sd[a] * sd[b])));
+    (sd, corr)
+}
+
+/// Σ t² of the α, roll scale and latency slopes over a grid around θ̂.
+fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], n: usize) -> GridCheck {
+    let min_half = [0.01, 0.001, 0.001];
+    let half: [f64; 3] = std::array::from_fn(|k| (4.0 * stderr[k]).max(min_half[k]));
+    let t = theta.to_array();
+    let axis = |k: usize, i: usize| t[k] - half[k] + 2.0 * half[k] * i as f64 / (n - 1) as f64;
+    let best = (0..n * n * n)
+        .into_par_iter()
+        .filter_map(|idx| {
+            let (i, j, l) = (idx / (n * n), (idx / n) % n, idx % n);
+            let mut a = t;
+            a[0] = axis(0, i);
+            a[1] = axis(1, j);
+            a[2] = axis(2, l);
+            let r = fit::regress(&fit::total_sums(lines, &Params::from_array(a)))?;
+            let q: f64 = (0..3).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum();
+            Some((q, [a[0], a[1], a[2]]))
+        })
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .map(|(_, p)| p)
+        .unwrap_or([t[0], t[1], t[2]]);
+    let distance_steps =
+        (0..3).map(|k| ((best[k] - t[k]) / (2.0 * half[k] / (n - 1) as f64)).powi(2)).sum::<f64>().sqrt();
+    GridCheck { points_per_axis: n, half_width: half, minimum: best, distance_steps }
+}

@@ -1,0 +1,171 @@
+//! The joint error model: the vessel's attitude from the MRU's under yaw misalignment α, roll
+//! scale s (r = (1 + s)·r′), latency τ (the attitude of a ping is the MRU's at t + τ), and a
+//! lever arm correction (ddx, ddy, ddz) through induced heave (eq. 5). Each maps to the
+//! per-ping coefficients of the engines' linear residual model (engine/mod.rs), so every
+//! engine evaluates them as it evaluates α.
+
+use crate::geometry::{self, PingCoefficients, RollPitch};
+use serde::{Deserialize, Serialize};
+
+/// Number of joint parameters.
+pub const PARAMS: usize = 6;
+/// Their names, in the order of [`Params::to_array`].
+pub const NAMES: [&str; PARAMS] = ["alpha_deg", "roll_scale", "latency_s", "lever_dx_m", "lever_dy_m", "lever_dz_m"];
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    pub alpha_deg: f64,
+    pub roll_scale: f64,
+    pub latency_s: f64,
+    /// Correction to the lever arm the sonar applied, metres (x forward, y starboard, z down).
+    pub lever_delta_m: [f64; 3],
+}
+
+impl Params {
+    pub fn to_array(&self) -> [f64; PARAMS] {
+        let [x, y, z] = self.lever_delta_m;
+        [self.alpha_deg, self.roll_scale, self.latency_s, x, y, z]
+    }
+    pub fn from_array(a: [f64; PARAMS]) -> Self {
+        Self { alpha_deg: a[0], roll_scale: a[1], latency_s: a[2], lever_delta_m: [a[3], a[4], a[5]] }
+    }
+}
+
+/// The value of a sampled series at time `t` by local Lagrange interpolation through six
+/// samples around `t` (quintic; shifted inwards at the ends); held beyond the ends. A 10 s roll sampled
+/// every 0.5 s is read between pings to about 1e-5 of its amplitude, well below what a
+/// latency of milliseconds changes.
+pub fn interpolate(times: &[f64], values: &[f64], t: f64) -> f64 {
+    let n = times.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n == 1 || t <= times[0] {
+        return values[0];
+    }
+    if t >= times[n - 1] {
+        return values[n - 1];
+    }
+    let i = times.partition_point(|&x| x <= t); // times[i-1] <= t < times[i]
+    let lo = i.saturating_sub(3).min(n.saturating_sub(6));
+    let hi = (lo + 6).min(n);
+    let mut sum = 0.0;
+    for a in lo..hi {
+        let mut w = 1.0;
+        for b in lo..hi {
+            if b != a {
+                let den = times[a] - times[b];
+                if den == 0.0 {
+                    return values[i - 1];
+                }
+                w *= (t - times[b]) / den;
+            }
+        }
+        sum += w * values[a];
+    }
+    sum
+}
+
+/// The MRU's attitude series of a line, with what the model needs of it.
+#[derive(Debug, Clone)]
+pub struct AttitudeSeries {
+    pub time_s: Vec<f64>,
+    pub roll: Vec<f64>,
+    pub pitch: Vec<f64>,
+    /// The lever arm the sonar applied.
+    pub lever_arm_m: [f64; 3],
+}
+
+impl AttitudeSeries {
+    /// The vessel's attitude at ping `i` under `params`.
+    pub fn vessel(&self, i: usize, params: &Params) -> RollPitch {
+        let t = self.time_s[i] + params.latency_s;
+        let (roll, pitch) = if params.latency_s == 0.0 {
+            (self.roll[i], self.pitch[i])
+        } else {
+            (interpolate(&self.time_s, &self.roll, t), interpolate(&self.time_s, &self.pitch, t))
+        };
+        let mru = RollPitch::new((1.0 + params.roll_scale) * roll, pitch);
+        geometry::vessel_from_mru(mru, params.alpha_deg.to_radians())
+    }
+
+    /// The lever arm to re-georeference with under `params`.
+    pub fn lever_arm(&self, params: &Params) -> [f64; 3] {
+        std::array::from_fn(|k| self.lever_arm_m[k] + params.lever_delta_m[k])
+    }
+
+    /// Per-ping coefficients under `params`.
+    pub fn coefficients(&self, params: &Params) -> Vec<[f64; 6]> {
+        let lever = self.lever_arm(params);
+        (0..self.time_s.len()).map(|i| PingCoefficients::new(self.vessel(i, params), lever).flatten()).collect()
+    }
+
+    /// The roll rate of the MRU at each ping, rad/s (central differences).
+    pub fn roll_rate(&self) -> Vec<f64> {
+        let n = self.time_s.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = (i.saturating_sub(1), (i + 1).min(n.saturating_sub(1)));
+                let dt = self.time_s[b] - self.time_s[a];
+                if dt > 0.0 {
+                    (self.roll[b] - self.roll[a]) / dt
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_is_exact_for_quintics_inside_and_holds_at_the_ends() {
+        let t: Vec<f64> = (0..20).map(|i| i as f64 * 0.5).collect();
+        let f = |x: f64| 0.3 * x - 0.02 * x * x + 0.001 * x.powi(5);
+        let v: Vec<f64> = t.iter().map(|&x| f(x)).collect();
+        // Lagrange through six points reproduces polynomials up to degree five.
+        for x in [0.75, 3.1, 7.9] {
+            assert!((interpolate(&t, &v, x) - f(x)).abs() < 1e-9, "{x}");
+        }
+        assert_eq!(interpolate(&t, &v, -1.0), v[0]);
+        assert_eq!(interpolate(&t, &v, 100.0), v[19]);
+        assert_eq!(interpolate(&t, &v, 2.0), v[4]);
+    }
+
+    #[test]
+    fn interpolated_sines_are_accurate_at_the_ping_rate() {
+        // A 10 s roll sampled every 0.5 s: the model reads it between pings to 3e-5 of its amplitude.
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
+        let v: Vec<f64> = t.iter().map(|&x| (2.0 * std::f64::consts::PI * x / 10.0).sin()).collect();
+        let worst = (10..190)
+            .map(|i| i as f64 * 0.5 + 0.05)
+            .map(|x| (interpolate(&t, &v, x) - (2.0 * std::f64::consts::PI * x / 10.0).sin()).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 3e-5, "{worst}");
+    }
+
+    #[test]
+    fn the_model_undoes_what_the_simulator_does() {
+        // Roll scale and misalignment undone exactly; zero parameters give the measurement back.
+        let vessel = RollPitch::from_deg(4.0, -3.0);
+        let (alpha, s) = (2.1f64, 0.013);
+        let mru = geometry::mru_from_vessel(vessel, alpha.to_radians());
+        let series = AttitudeSeries {
+            time_s: vec![0.0, 0.5],
+            roll: vec![mru.roll / (1.0 + s); 2],
+            pitch: vec![mru.pitch; 2],
+            lever_arm_m: [1.0, 2.0, 3.0],
+        };
+        let p = Params { alpha_deg: alpha, roll_scale: s, ..Default::default() };
+        let back = series.vessel(0, &p);
+        assert!((back.roll - vessel.roll).abs() < 1e-12 && (back.pitch - vessel.pitch).abs() < 1e-12);
+        let same = series.vessel(1, &Params::default());
+        assert!((same.roll - series.roll[1]).abs() < 1e-15);
+        assert_eq!(series.lever_arm(&Params { lever_delta_m: [0.5, 0.0, -1.0], ..p }), [1.5, 2.0, 2.0]);
+        let a = Params::from_array(p.to_array());
+        assert_eq!(a, p);
+    }
+}

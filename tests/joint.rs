@@ -1,0 +1,177 @@
+//! The joint model on simulated lines: misalignment, roll scale, latency and lever arms
+//! estimated together, with their significance, against the truth the simulator knows.
+
+use mrualign::correct::{correct_line, diff_lines, Correction};
+use mrualign::engine::{cpu::CpuEngine, Engine};
+use mrualign::estimate::{estimate, Detrending, EstimateConfig, LineGeometry};
+use mrualign::joint::fit::JointLine;
+use mrualign::joint::model::{AttitudeSeries, Params};
+use mrualign::joint::{estimate_joint, JointConfig, JointEstimate};
+use mrualign::sim::{simulate, SimConfig};
+use mrualign::survey::Line;
+
+fn joint(lines: &[Line], grid_points: usize) -> JointEstimate {
+    let cfg = JointConfig { grid_points, ..Default::default() };
+    estimate_joint(lines, &cfg, &|_, _, _| {}).expect("joint estimate")
+}
+
+fn present(e: &JointEstimate) -> Vec<&str> {
+    e.present.to_vec()
+}
+
+#[test]
+fn alpha_roll_scale_and_latency_together_over_sand_waves() {
+    for seed in [1, 2, 3] {
+        let cfg = SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, seed, ..Default::default() };
+        let e = joint(&[simulate(&cfg).recorded], if seed == 1 { 21 } else { 0 });
+        println!(
+            "seed {seed}: α {} ± {}, s {} ± {}, τ {} ± {}, present {:?}",
+            e.alpha_deg,
+            e.alpha_stderr_deg,
+            e.roll_scale,
+            e.roll_scale_stderr,
+            e.latency_s,
+            e.latency_stderr_s,
+            e.present
+        );
+        assert!((e.alpha_deg - 1.5).abs() <= 0.03, "seed {seed}: α {}", e.alpha_deg);
+        assert!((e.roll_scale - 0.02).abs() <= 0.003, "seed {seed}: s {}", e.roll_scale);
+        assert!((e.latency_s - 0.05).abs() <= 0.005, "seed {seed}: τ {}", e.latency_s);
+        for name in ["alpha_deg", "roll_scale", "latency_s"] {
+            assert!(e.present.contains(&name), "seed {seed}: {name} not found: {:?}", e.present);
+        }
+        // The correlation matrix is a correlation matrix.
+        for k in 0..6 {
+            assert!((e.correlation[k][k] - 1.0).abs() < 1e-9);
+        }
+        if let Some(g) = &e.grid {
+            // The refinement grid's minimum is the Newton solution, within a grid step.
+            assert!(g.distance_steps <= 1.0, "grid minimum {:?} vs solution", g.minimum);
+        }
+    }
+}
+
+#[test]
+fn nothing_is_reported_where_nothing_is_wrong() {
+    for seed in [1, 2, 3] {
+        let e = joint(&[simulate(&SimConfig { alpha_deg: 0.0, seed, ..Default::default() }).recorded], 0);
+        let z: Vec<f64> = e.parameters.iter().map(|p| p.z).collect();
+        println!("seed {seed}: z {z:?}, present {:?}", e.present);
+        assert!(present(&e).is_empty(), "seed {seed}: {:?} reported present", e.present);
+        assert!(!e.misalignment_significant);
+    }
+}
+
+#[test]
+fn the_papers_field_case_joint_beats_one_at_a_time() {
+    // Paper §3: a roll scale error (0.13) and a misalignment (2.1°) in the same data.
+    let s = simulate(&SimConfig { alpha_deg: 2.1, roll_scale: 0.13, ..Default::default() });
+    let e = joint(std::slice::from_ref(&s.recorded), 0);
+    println!("joint: α {} s {} present {:?}", e.alpha_deg, e.roll_scale, e.present);
+    assert!(e.present.contains(&"alpha_deg") && e.present.contains(&"roll_scale"));
+    assert!((e.alpha_deg - 2.1).abs() < 0.03 && (e.roll_scale - 0.13).abs() < 0.003);
+    let jointly = correct_line(
+        &s.recorded,
+        &Correction {
+            alpha_deg: e.alpha_deg,
+            roll_scale: e.roll_scale,
+            latency_s: e.latency_s,
+            lever_arm_m: Some(e.lever_arm_m),
+        },
+    )
+    .unwrap();
+
+    // One at a time, as the paper does: the roll scale first, then α on the scale-corrected line.
+    let scale_only =
+        JointConfig { free: [false, true, false, false, false, false], grid_points: 0, ..Default::default() };
+    let s1 = estimate_joint(std::slice::from_ref(&s.recorded), &scale_only, &|_, _, _| {}).unwrap();
+    let step1 = correct_line(&s.recorded, &Correction { roll_scale: s1.roll_scale, ..Default::default() }).unwrap();
+    let a2 = estimate(std::slice::from_ref(&step1), &EstimateConfig::default(), &CpuEngine, &|_, _, _| {}).unwrap();
+    let step2 = correct_line(&step1, &Correction::alpha(a2.alpha_deg)).unwrap();
+
+    let (before, joint_rms, one_rms) = (
+        diff_lines(&s.recorded, &s.truth).unwrap().rms_m,
+        diff_lines(&jointly, &s.truth).unwrap().rms_m,
+        diff_lines(&step2, &s.truth).unwrap().rms_m,
+    );
+    println!(
+        "RMS against the truth: {before} m before, {one_rms} m one at a time (s {}, α {}), {joint_rms} m jointly",
+        s1.roll_scale, a2.alpha_deg
+    );
+    assert!(joint_rms <= one_rms, "joint {joint_rms} m vs one at a time {one_rms} m");
+    assert!(joint_rms < 0.1 * before);
+}
+
+#[test]
+fn a_remounted_mru_is_found_and_each_group_corrected_with_its_own_alpha() {
+    let sims: Vec<_> = [(1.0, 11), (1.0, 12), (2.5, 13), (2.5, 14)]
+        .iter()
+        .map(|&(alpha_deg, seed)| simulate(&SimConfig { alpha_deg, seed, pings: 1200, ..Default::default() }))
+        .collect();
+    let lines: Vec<Line> =
+        sims.iter().enumerate().map(|(i, s)| Line { name: format!("line{i}"), ..s.recorded.clone() }).collect();
+    let e = joint(&lines, 0);
+    let g = &e.groups;
+    println!("groups {:?}, χ² {} on {}", g.groups, g.chi2, g.dof);
+    assert!(g.alpha_changed);
+    assert_eq!(g.groups.len(), 2);
+    assert_eq!(g.groups[0].lines, vec!["line0", "line1"]);
+    assert_eq!(g.groups[1].lines, vec!["line2", "line3"]);
+    for (grp, want) in g.groups.iter().zip([1.0, 2.5]) {
+        assert!((grp.alpha_deg - want).abs() < 0.03, "group α {} vs {want}", grp.alpha_deg);
+    }
+    for (i, s) in sims.iter().enumerate() {
+        let alpha = g.groups[i / 2].alpha_deg;
+        let fixed = correct_line(&s.recorded, &Correction::alpha(alpha)).unwrap();
+        let (b, a) = (diff_lines(&s.recorded, &s.truth).unwrap().rms_m, diff_lines(&fixed, &s.truth).unwrap().rms_m);
+        assert!(a < 0.1 * b, "line {i}: {a} m after vs {b} m before");
+    }
+}
+
+#[test]
+fn both_engines_evaluate_joint_candidates_alike() {
+    // Joint candidates given as per-ping coefficient differences: the per-beam engine, the
+    // moment form of the engine trait, and the joint fit's own moments agree.
+    let s =
+        simulate(&SimConfig { alpha_deg: 1.0, roll_scale: 0.01, latency_s: 0.03, pings: 600, ..Default::default() });
+    let cfg = EstimateConfig::default();
+    let geom = LineGeometry::new(&s.recorded, None).unwrap();
+    let d = Detrending::choose(std::slice::from_ref(&geom), &cfg);
+    let prepared = geom.prepare(0.0, &d.config);
+    let jl = JointLine::prepare(&geom, &Params::default(), &d.config);
+    let series = AttitudeSeries {
+        time_s: s.recorded.pings.time_s.clone(),
+        roll: s.recorded.pings.roll.clone(),
+        pitch: s.recorded.pings.pitch.clone(),
+        lever_arm_m: s.recorded.lever_arm_m,
+    };
+    let candidates = [
+        Params { alpha_deg: 1.0, roll_scale: 0.01, latency_s: 0.03, lever_delta_m: [0.1, -0.05, 0.2] },
+        Params { alpha_deg: -2.0, ..Default::default() },
+        Params { latency_s: -0.1, ..Default::default() },
+    ];
+    let deltas: Vec<Vec<[f64; 6]>> = candidates
+        .iter()
+        .map(|c| {
+            let coef = series.coefficients(c);
+            coef.iter().zip(&prepared.input.base).map(|(a, b)| std::array::from_fn(|k| a[k] - b[k])).collect()
+        })
+        .collect();
+    let per_beam = CpuEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX);
+    let moments = mrualign::engine::moments::MomentsEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX);
+    for (c, p) in candidates.iter().enumerate() {
+        let js = jl.sums(p);
+        for (name, a, b, j) in [
+            ("Σε", per_beam[c].eps, moments[c].eps, js.e),
+            ("Σε²", per_beam[c].eps2, moments[c].eps2, js.ee),
+            ("Σε·g_p", per_beam[c].eps_gp, moments[c].eps_gp, js.eg[0]),
+            ("Σε·g_r", per_beam[c].eps_gr, moments[c].eps_gr, js.eg[1]),
+        ] {
+            let scale = a.abs().max(1e-9);
+            assert!(
+                (a - b).abs() <= 1e-9 * scale && (a - j).abs() <= 1e-9 * scale,
+                "candidate {c} {name}: {a} / {b} / {j}"
+            );
+        }
+    }
+}

@@ -15,6 +15,7 @@
 //! `significance_z` standard errors.
 
 use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
+use crate::engine::moments::{ping_moments, sweep_moments, PingMoments};
 use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
@@ -23,7 +24,7 @@ use crate::wavelet::Wavelet;
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone)]
 pub struct EstimateConfig {
@@ -444,13 +445,90 @@ impl Detrending {
 pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
 /// Estimates α from one or more lines recorded with the same MRU mounting.
-pub fn estimate(
-    lines: &[Line],
-    cfg: &EstimateConfig,
-    engine: &dyn Engine,
-    progress: Progress,
-) -> Result<Estimate, EstimateError> {
-    let start = std::time::Instant::now();
+/// What one line contributes to an estimate, under its own converged base α: per-ping beam
+/// moments (engine/moments.rs), which hold the regression sums of every candidate, with
+/// what the diagnosis and the bootstrap need. Partials of many lines (from many machines)
+/// combine into the same estimate as one run over all of them (`mrualign merge`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LinePartial {
+    pub name: String,
+    pub pings: usize,
+    pub beams_used: usize,
+    pub ping_rate_hz: f64,
+    pub lever_arm_m: [f64; 3],
+    /// The line's own α̂ after each re-detrending; the last is the base of the moments.
+    pub alpha_history_deg: Vec<f64>,
+    pub base_alpha_deg: f64,
+    pub wavelet_levels: usize,
+    pub trend_max_frequency_hz: f64,
+    pub lowest_attitude_frequency_hz: f64,
+    /// Bootstrap block length of this line, pings.
+    pub block_pings: usize,
+    /// Per ping: the MRU's roll and pitch (radians).
+    pub measured: Vec<[f64; 2]>,
+    /// Per ping: the base candidate's coefficients.
+    pub base: Vec<[f64; BASIS]>,
+    pub moments: Vec<PingMoments>,
+    pub regressors: Vec<RegressorSums>,
+    /// Per ping: Σ side·ε0, Σ side·u, and the count of mid-outer beams.
+    pub side: Vec<SideMoments>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SideMoments {
+    pub e0: f64,
+    pub u: [f64; BASIS],
+    pub n: f64,
+}
+
+impl LinePartial {
+    fn measured(&self) -> Vec<RollPitch> {
+        self.measured.iter().map(|m| RollPitch::new(m[0], m[1])).collect()
+    }
+
+    /// Sums per candidate (radians) per block of `block_pings`.
+    pub fn sweep(&self, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
+        let sc = engine::measured_sin_cos(&self.measured());
+        sweep_moments(&self.moments, &sc, &self.base, self.lever_arm_m, alphas, block_pings)
+    }
+
+    pub fn regressor_sums(&self, block_pings: usize) -> Vec<RegressorSums> {
+        self.regressors
+            .chunks(block_pings.max(1))
+            .map(|c| {
+                let mut s = RegressorSums::default();
+                for r in c {
+                    s += *r;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// Per ping, the mean residual of the mid-outer beams under `alpha`, starboard minus port.
+    pub fn side_series(&self, alpha: f64) -> Vec<f64> {
+        let sc = engine::measured_sin_cos(&self.measured());
+        (0..self.pings)
+            .map(|i| {
+                let m = &self.side[i];
+                if m.n == 0.0 {
+                    return 0.0;
+                }
+                let coef = engine::candidate_coefficients(sc[i], alpha.sin(), alpha.cos(), self.lever_arm_m);
+                let d: f64 = (0..BASIS).map(|k| (coef[k] - self.base[i][k]) * m.u[k]).sum();
+                (m.e0 + d) / m.n
+            })
+            .collect()
+    }
+
+    fn attitude_spectra(&self) -> (spectrum::Spectrum, spectrum::Spectrum) {
+        let roll: Vec<f64> = self.measured.iter().map(|m| m[0].sin()).collect();
+        let pitch: Vec<f64> = self.measured.iter().map(|m| m[1].sin()).collect();
+        (spectrum::periodogram(&roll, self.ping_rate_hz), spectrum::periodogram(&pitch, self.ping_rate_hz))
+    }
+}
+
+fn check_range(cfg: &EstimateConfig) -> Result<(), EstimateError> {
     if !(cfg.alpha_step_deg > 0.0) || !(cfg.alpha_max_deg > cfg.alpha_min_deg) {
         return Err(EstimateError::BadRange {
             min: cfg.alpha_min_deg,
@@ -458,68 +536,135 @@ pub fn estimate(
             step: cfg.alpha_step_deg,
         });
     }
-    let geoms: Vec<LineGeometry> =
-        lines.iter().map(|l| LineGeometry::new(l, cfg.lever_arm_m)).collect::<Result<_, _>>()?;
-    if geoms.is_empty() {
-        return Err(EstimateError::NoBeams("no lines".into()));
-    }
-    let d = Detrending::choose(&geoms, cfg);
-    let (main, roll_spec, pitch_spec, level, trend_max_hz, f_a) =
-        (&geoms[d.main], &d.roll_spectrum, &d.pitch_spectrum, d.config.level, d.trend_max_hz, d.lowest_attitude_hz);
-    let detrend_cfg = d.config;
+    Ok(())
+}
 
+/// One line's partial: re-detrend with the line's own α̂ until it settles (every candidate
+/// evaluated by `engine`), then the moments at the last base.
+pub fn line_partial(
+    line: &Line,
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<LinePartial, EstimateError> {
+    check_range(cfg)?;
+    let geom = LineGeometry::new(line, cfg.lever_arm_m)?;
+    let d = Detrending::choose(std::slice::from_ref(&geom), cfg);
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
     let mut base_deg: f64 = 0.0;
     let mut history = Vec::new();
-    let mut prepared: Vec<PreparedLine>;
-    loop {
+    let prepared = loop {
         progress("detrending", history.len(), cfg.max_iterations);
-        prepared = geoms.iter().map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg)).collect();
-        let beams: usize = prepared.iter().map(|p| p.input.beam_count()).sum();
-        if beams < 10 {
+        let p = geom.prepare(base_deg.to_radians(), &d.config);
+        if p.input.beam_count() < 10 {
             return Err(EstimateError::NoBeams(format!(
-                "{beams} beams have a trend (is the swath too narrow or the line too short?)"
+                "{}: {} beams have a trend (is the swath too narrow or the line too short?)",
+                line.name,
+                p.input.beam_count()
             )));
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let mut totals = vec![CandidateSums::default(); alphas.len()];
-        let mut reg = RegressorSums::default();
-        for p in &prepared {
-            let sums = engine.sweep(&p.input, &alphas, usize::MAX);
-            for (t, s) in totals.iter_mut().zip(&sums) {
-                *t += *s;
-            }
-            reg += engine::regressor_sums(&p.input, usize::MAX)[0];
-        }
+        let totals = engine.sweep(&p.input, &alphas, usize::MAX);
+        let reg = engine::regressor_sums(&p.input, usize::MAX)[0];
         let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
-        let alpha_hat = zero_crossing(&alphas_deg, &slopes)
-            .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
+        // A line too short to cross zero on its own keeps its base; the pooled sweep decides.
+        let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break p };
         history.push(alpha_hat);
         let moved = (alpha_hat - base_deg).abs();
-        base_deg = alpha_hat;
         if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
-            break;
+            break p;
         }
+        base_deg = alpha_hat;
+    };
+    let input = &prepared.input;
+    let block_pings = ((d.block_s() * geom.ping_rate_hz).ceil() as usize).min(input.ping_count() / 10).max(1);
+    let side = (0..input.ping_count())
+        .map(|p| {
+            let mut m = SideMoments::default();
+            for b in 0..input.beams_in_ping(p) {
+                let s = prepared.diagnosis_side[input.ping_offsets[p] + b];
+                if s != 0.0 {
+                    let v = input.beam(p, b);
+                    m.e0 += s * v.eps0;
+                    for k in 0..BASIS {
+                        m.u[k] += s * v.u[k];
+                    }
+                    m.n += 1.0;
+                }
+            }
+            m
+        })
+        .collect();
+    Ok(LinePartial {
+        name: line.name.clone(),
+        pings: line.ping_count(),
+        beams_used: input.beam_count(),
+        ping_rate_hz: geom.ping_rate_hz,
+        lever_arm_m: geom.lever_arm_m,
+        alpha_history_deg: history,
+        base_alpha_deg: base_deg,
+        wavelet_levels: d.config.level,
+        trend_max_frequency_hz: d.trend_max_hz,
+        lowest_attitude_frequency_hz: d.lowest_attitude_hz,
+        block_pings,
+        measured: input.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
+        base: input.base.clone(),
+        moments: ping_moments(input),
+        regressors: engine::regressor_sums(input, 1),
+        side,
+    })
+}
+
+/// Estimates α from one or more lines recorded with the same MRU mounting: each line's
+/// partial, then their combination.
+pub fn estimate(
+    lines: &[Line],
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<Estimate, EstimateError> {
+    let start = std::time::Instant::now();
+    let partials = lines.iter().map(|l| line_partial(l, cfg, engine, progress)).collect::<Result<Vec<_>, _>>()?;
+    combine(&partials, cfg, &engine.name(), start)
+}
+
+/// The estimate of a survey from its lines' partials (in survey order).
+pub fn combine(
+    partials: &[LinePartial],
+    cfg: &EstimateConfig,
+    backend: &str,
+    start: std::time::Instant,
+) -> Result<Estimate, EstimateError> {
+    check_range(cfg)?;
+    let main = (0..partials.len())
+        .max_by_key(|&i| partials[i].pings)
+        .ok_or_else(|| EstimateError::NoBeams("no lines".into()))?;
+    let alphas_deg = cfg.candidates_deg();
+    let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
+    let per_line: Vec<Vec<CandidateSums>> = partials.iter().map(|p| p.sweep(&alphas, usize::MAX)).collect();
+    let mut totals = vec![CandidateSums::default(); alphas.len()];
+    let mut reg = RegressorSums::default();
+    for (p, sums) in partials.iter().zip(&per_line) {
+        for (t, s) in totals.iter_mut().zip(sums) {
+            *t += *s;
+        }
+        reg += p.regressor_sums(usize::MAX).into_iter().next().unwrap_or_default();
     }
-    let alpha_hat = base_deg;
-    // The final prepared input was built at the previous base (within the tolerance of α̂).
+    let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+    let alpha_hat = zero_crossing(&alphas_deg, &slopes)
+        .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
 
     // Bootstrap and before/after statistics from per-block sums at four candidates.
     let h = 0.2f64;
     let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
-    let block_s = d.block_s();
     let mut block_reg: Vec<RegressorSums> = Vec::new();
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
-    let mut block_pings_used = 0;
-    for p in &prepared {
-        let pings = p.input.ping_count();
-        let block_pings = ((block_s * p.ping_rate_hz).ceil() as usize).min(pings / 10).max(1);
-        block_pings_used = block_pings_used.max(block_pings);
-        let sums = engine.sweep(&p.input, &probe, block_pings);
-        let reg = engine::regressor_sums(&p.input, block_pings);
+    for p in partials {
+        let sums = p.sweep(&probe, p.block_pings);
+        let reg = p.regressor_sums(p.block_pings);
         let nb = reg.len();
         let first = block_reg.len();
         for b in 0..nb {
@@ -566,17 +711,16 @@ pub fn estimate(
     let all = fit(&mut (0..block_reg.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
     let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
     let alpha_se = alpha_se.unwrap_or(f64::NAN);
-    let lines_out: Vec<LineEstimate> = prepared
+    let lines_out: Vec<LineEstimate> = partials
         .iter()
         .zip(&line_blocks)
-        .zip(&geoms)
         .enumerate()
-        .map(|(i, ((p, blocks), g))| {
+        .map(|(i, (p, blocks))| {
             let f = fit(&mut blocks.clone());
             LineEstimate {
-                file: g.line.name.clone(),
-                pings: g.line.ping_count(),
-                beams_used: p.input.beam_count(),
+                file: p.name.clone(),
+                pings: p.pings,
+                beams_used: p.beams_used,
                 alpha_deg: f.as_ref().map(crossing),
                 alpha_stderr_deg: bootstrap(blocks.clone(), cfg.seed + 1 + i as u64).0,
             }
@@ -584,9 +728,10 @@ pub fn estimate(
         .collect();
 
     // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let series = side_series(&prepared[d.main], 0.0);
-    let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
-    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, roll_spec, pitch_spec);
+    let m = &partials[main];
+    let (roll_spec, pitch_spec) = m.attitude_spectra();
+    let residual_spec = spectrum::periodogram(&m.side_series(0.0), m.ping_rate_hz);
+    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
 
     let z = alpha_hat / alpha_se;
     let groups = crate::groups::group_lines(
@@ -613,23 +758,23 @@ pub fn estimate(
         pitch_period_s: evidence.pitch_period_s,
         spectral_evidence: evidence,
         wavelet: cfg.wavelet.name().to_string(),
-        wavelet_levels: level,
-        trend_max_frequency_hz: trend_max_hz,
-        lowest_attitude_frequency_hz: f_a,
-        iterations: history.len(),
-        alpha_history_deg: history,
+        wavelet_levels: m.wavelet_levels,
+        trend_max_frequency_hz: m.trend_max_frequency_hz,
+        lowest_attitude_frequency_hz: m.lowest_attitude_frequency_hz,
+        iterations: partials.iter().map(|p| p.alpha_history_deg.len()).max().unwrap_or(0),
+        alpha_history_deg: m.alpha_history_deg.clone(),
         candidates: alphas.len(),
         alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
-        beams_used: prepared.iter().map(|p| p.input.beam_count()).sum(),
-        pings: lines.iter().map(|l| l.ping_count()).sum(),
-        lever_arm_m: geoms[0].lever_arm_m,
+        beams_used: partials.iter().map(|p| p.beams_used).sum(),
+        pings: partials.iter().map(|p| p.pings).sum(),
+        lever_arm_m: partials[0].lever_arm_m,
         bootstrap_replicates: cfg.bootstrap_replicates,
-        bootstrap_block_pings: block_pings_used,
+        bootstrap_block_pings: partials.iter().map(|p| p.block_pings).max().unwrap_or(0),
         residual_rms_before_pct: 100.0 * all[0].residual_rms,
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
         lines: lines_out,
         groups,
-        backend: engine.name(),
+        backend: backend.to_string(),
         elapsed_s: start.elapsed().as_secs_f64(),
     })
 }

@@ -190,7 +190,7 @@ impl std::ops::AddAssign for CandidateSums {
 }
 
 /// The candidate-independent sums: Σ1, Σg_p, Σg_r, Σg_p², Σg_r², Σg_p·g_r.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RegressorSums {
     pub n: f64,
     pub gp: f64,

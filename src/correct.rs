@@ -18,27 +18,40 @@ pub struct Correction {
 
 /// The corrected copy of a line.
 pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
-    line.check_shape()?;
     let alpha = c.alpha_deg.to_radians();
-    let lever_new = c.lever_arm_m.unwrap_or(line.lever_arm_m);
+    regeoreference(line, &|measured| geometry::vessel_from_mru(measured, alpha), c.lever_arm_m)
+}
+
+/// A copy of `line` whose pings carry the attitude `new_attitude` makes of theirs, and whose
+/// valid beams are re-georeferenced with it: each beam turned back into its transducer-frame
+/// vector with the attitude, heave and lever arm the line says were applied, then
+/// georeferenced with the new attitude, the same heave and `lever_arm_m` (default: the
+/// line's). Correction and injection are both this, with opposite turns.
+pub fn regeoreference(
+    line: &Line,
+    new_attitude: &dyn Fn(RollPitch) -> RollPitch,
+    lever_arm_m: Option<[f64; 3]>,
+) -> Result<Line, String> {
+    line.check_shape()?;
+    let lever_new = lever_arm_m.unwrap_or(line.lever_arm_m);
     let mut out = line.clone();
     for p in 0..line.ping_count() {
-        let measured = RollPitch::new(line.pings.roll[p], line.pings.pitch[p]);
+        let applied = RollPitch::new(line.pings.roll[p], line.pings.pitch[p]);
         let heave = line.pings.heave_m[p];
-        let vessel = geometry::vessel_from_mru(measured, alpha);
-        out.pings.roll[p] = vessel.roll;
-        out.pings.pitch[p] = vessel.pitch;
+        let new = new_attitude(applied);
+        out.pings.roll[p] = new.roll;
+        out.pings.pitch[p] = new.pitch;
         for j in line.beam_range(p) {
             let b = &line.beams;
             if !b.valid[j] {
                 continue;
             }
             let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
-            let v = geometry::back_compute(rec, measured, heave, line.lever_arm_m);
-            let new = geometry::georeference(v, vessel, heave, lever_new);
-            out.beams.along_m[j] = new.along_m;
-            out.beams.across_m[j] = new.across_m;
-            out.beams.depth_m[j] = new.depth_m;
+            let v = geometry::back_compute(rec, applied, heave, line.lever_arm_m);
+            let pos = geometry::georeference(v, new, heave, lever_new);
+            out.beams.along_m[j] = pos.along_m;
+            out.beams.across_m[j] = pos.across_m;
+            out.beams.depth_m[j] = pos.depth_m;
         }
     }
     out.lever_arm_m = lever_new;

@@ -25,6 +25,56 @@ pub enum Terrain {
     Flat,
 }
 
+/// A recorded series of vessel motion: times from its start, roll and pitch in radians, heave
+/// in metres positive up.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AttitudeSeries {
+    pub time_s: Vec<f64>,
+    pub roll: Vec<f64>,
+    pub pitch: Vec<f64>,
+    pub heave_m: Vec<f64>,
+}
+
+impl AttitudeSeries {
+    pub fn duration_s(&self) -> f64 {
+        match (self.time_s.first(), self.time_s.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+
+    /// (roll, pitch, heave) at `t` seconds from the start, interpolated linearly between
+    /// samples (times must increase); held at the first or last sample outside the series.
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        let ts = &self.time_s;
+        if ts.is_empty() {
+            return (0.0, 0.0, 0.0);
+        }
+        let t = t + ts[0];
+        let k = ts.partition_point(|&x| x <= t);
+        if k == 0 || k == ts.len() {
+            let i = if k == 0 { 0 } else { ts.len() - 1 };
+            return (self.roll[i], self.pitch[i], self.heave_m[i]);
+        }
+        let (a, b) = (k - 1, k);
+        let w = (t - ts[a]) / (ts[b] - ts[a]);
+        let lerp = |x: &[f64]| x[a] + w * (x[b] - x[a]);
+        (lerp(&self.roll), lerp(&self.pitch), lerp(&self.heave_m))
+    }
+}
+
+/// Where the vessel's roll, pitch and heave come from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum AttitudeSource {
+    /// The narrow-band random sea of the periods and amplitudes in [`SimConfig`].
+    #[default]
+    RandomSea,
+    /// A recorded series (real ship motion, say), replayed from its start at the ping times;
+    /// the periods and amplitudes of [`SimConfig`] are then not used. A line longer than the
+    /// series holds its last sample: check [`AttitudeSeries::duration_s`] first.
+    Replay(AttitudeSeries),
+}
+
 #[derive(Debug, Clone)]
 pub struct SimConfig {
     pub alpha_deg: f64,
@@ -51,6 +101,7 @@ pub struct SimConfig {
     /// Share of beams flagged as rejected.
     pub rejected_fraction: f64,
     pub seed: u64,
+    pub attitude: AttitudeSource,
 }
 
 impl Default for SimConfig {
@@ -77,6 +128,7 @@ impl Default for SimConfig {
             angle_noise_deg: 0.02,
             rejected_fraction: 0.005,
             seed: 1,
+            attitude: AttitudeSource::RandomSea,
         }
     }
 }
@@ -188,11 +240,17 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         let scale = if sd > 0.0 { amplitude / (2f64.sqrt() * sd) } else { 0.0 };
         x.iter().map(|v| (v - mean) * scale).collect()
     };
-    let roll_series =
-        series(&|t| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t)), cfg.roll_amplitude_deg.to_radians());
-    let pitch_series =
-        series(&|t| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t)), cfg.pitch_amplitude_deg.to_radians());
-    let heave_series = series(&|t| heave_sea.at(t), cfg.heave_amplitude_m);
+    let (roll_series, pitch_series, heave_series) = match &cfg.attitude {
+        AttitudeSource::RandomSea => (
+            series(&|t| norm * (roll_sea.at(t) + coupling * pitch_sea.at(t)), cfg.roll_amplitude_deg.to_radians()),
+            series(&|t| norm * (pitch_sea.at(t) + coupling * roll_sea.at(t)), cfg.pitch_amplitude_deg.to_radians()),
+            series(&|t| heave_sea.at(t), cfg.heave_amplitude_m),
+        ),
+        AttitudeSource::Replay(rec) => {
+            let at: Vec<(f64, f64, f64)> = times.iter().map(|&t| rec.at(t)).collect();
+            (at.iter().map(|a| a.0).collect(), at.iter().map(|a| a.1).collect(), at.iter().map(|a| a.2).collect())
+        }
+    };
 
     for i in 0..p {
         let t = times[i];
@@ -265,6 +323,23 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         beams: truth,
     };
     Simulated { recorded, truth, vessel_attitude }
+}
+
+/// What the sonar would have recorded of `line` had its MRU been turned by `alpha_deg`,
+/// treating the line as truth: each ping's measured attitude from the exact model
+/// (`geometry::mru_from_vessel`), passed through `stored` (how the format keeps it: the
+/// identity for text lines, 0.01° for GSF headers), and every valid beam re-georeferenced
+/// with it (back-computed with the line's attitude, heave and lever arm; georeferenced with
+/// the measured attitude, the same heave and `lever_arm_m`, default the line's). A known
+/// answer on real data.
+pub fn inject_line(
+    line: &Line,
+    alpha_deg: f64,
+    lever_arm_m: Option<[f64; 3]>,
+    stored: &dyn Fn(RollPitch) -> RollPitch,
+) -> Result<Line, String> {
+    let alpha = alpha_deg.to_radians();
+    crate::correct::regeoreference(line, &|vessel| stored(geometry::mru_from_vessel(vessel, alpha)), lever_arm_m)
 }
 
 #[cfg(test)]

@@ -40,6 +40,13 @@
 //!   named processing parameters change.  [`write_atomic`] (the crate's `io::write_atomic`,
 //!   re-exported) writes through a temporary file in the target directory and a rename;
 //!   [`write_with_edits`] does both.
+//! * [`encode`]`(&file, &`[`Edits`]`)`: the same, and also the roll and pitch of ping headers
+//!   and attitude samples, processing parameters added where the file lacks them, and
+//!   scale-factor offsets moved where new beam values no longer fit their field.
+//! * [`line_from_gsf`] / [`line_edits`]: a file as a [`crate::survey::Line`] (conventions
+//!   converted at this boundary: heave, depth correctors, lever arm, flags; see `line.rs`) and
+//!   back; [`correct`] and [`inject`] on whole files; [`attitude_series`] for the simulator;
+//!   [`file_from_line`]: a new minimal file from a line.
 //! * [`checksum`] and [`frame_record`]: the record checksum and framing (used by the writer,
 //!   public for tests and tools).
 //!
@@ -57,7 +64,9 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+mod build;
 mod dump;
+mod line;
 mod ping;
 mod records;
 mod write;
@@ -69,9 +78,15 @@ mod tests;
 /// temporary file in the target's directory, which is synced and renamed over the target, so
 /// no half-written output exists on error.
 pub use super::write_atomic;
+pub use build::file_from_line;
 pub use dump::dump_json;
+pub use line::{
+    attitude_series, correct, inject, line_edits, line_from_gsf, parse_offset_triplet, CorrectedFile, GsfLine,
+};
 pub use records::{checksum, frame_record};
-pub use write::{encode_with_edits, format_angle_param, write_with_edits, PingEdit};
+pub use write::{
+    encode, encode_with_edits, format_angle_param, write_with_edits, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit,
+};
 
 /// Record identifiers of Appendix A.1 (registry 0).
 pub mod record_id {
@@ -163,6 +178,11 @@ pub enum GsfError {
     ValueOutOfRange { file: String, ping: usize, record: usize, beam: usize, field: String, detail: String },
     #[error("{file}: edit: {detail}")]
     Edit { file: String, detail: String },
+    #[error(
+        "{file}: APPLIED_MRU_HEADING={applied}: an MRU heading offset has already been applied to this file's beams; \
+         applying {requested}° as well needs --force-reapply (the file then records the sum)"
+    )]
+    AlreadyApplied { file: String, applied: String, requested: f64 },
 }
 
 impl GsfError {
@@ -175,7 +195,7 @@ impl GsfError {
             | GsfError::UnknownScaleEncoding { loc, .. }
             | GsfError::Invalid { loc, .. } => Some(loc.record),
             GsfError::ValueOutOfRange { record, .. } => Some(*record),
-            GsfError::Io { .. } | GsfError::Edit { .. } => None,
+            GsfError::Io { .. } | GsfError::Edit { .. } | GsfError::AlreadyApplied { .. } => None,
         }
     }
 }

@@ -1,0 +1,458 @@
+//! GSF ↔ [`Line`]: where GSF's conventions meet the engine's (`crate::geometry`).
+//!
+//! Reading a file ([`line_from_gsf`]), one line ping per ping record:
+//!
+//! * Attitude: the ping header's roll and pitch (0.01°) in radians. GSF's roll is positive
+//!   when the starboard side goes down and its pitch positive bow up (spec 3.6.7.3–4), the
+//!   signs of `geometry`. The header holds the MRU's measurement: when mrualign corrects a
+//!   file it records the α it applied to the beams in `APPLIED_MRU_HEADING` and leaves the
+//!   headers and attitude records as recorded, so a file whose `APPLIED_MRU_HEADING` is a
+//!   is read with the vessel attitude `vessel_from_mru(header, a)`, the attitude its beams
+//!   now agree with (an `UNKNWN` or absent value counts as 0, with a warning for `UNKNWN`).
+//! * Heave: GSF's is positive when the vessel moves down (3.4); the line's is positive up.
+//! * Depth: the header's depth corrector (dynamic draft) and tide corrector (the GPS tide
+//!   corrector when ping flag bit 13 says vertical control is by GPS) have been added to
+//!   every depth (4.3.4.1, table 4-3, appendix C.1); they are taken off, so that the line's
+//!   depth is relative to the transducer's reference as `geometry::back_compute` expects.
+//!   A corrector holding its fill value (99.99) counts as 0, with a warning.
+//! * Lever arm: `APPLIED_TRANSDUCER_OFFSET − APPLIED_MRU_OFFSET` (ship frame of 3.4: x
+//!   forward, y starboard, z down; the first transducer where two are given; an unknown MRU
+//!   offset counts as 0). An unknown transducer offset gives a zero lever arm and a warning:
+//!   `--lever` then says what the sonar applied.
+//! * Validity: a beam is invalid (never used, never changed) when its beam flag has bit 0
+//!   set ("ignore", 4.3.4.15), its ping's flag has bit 0 set (4.3.4.1), or its ping's
+//!   header roll, pitch or heave holds the fill value 99.0.
+//! * Pings without a depth or across-track array are in the line with no beams; a missing
+//!   along-track array reads as zeros and is not written back.
+//! * Beam angles are made positive to starboard (the line's convention): GSF does not fix
+//!   their sign and Kongsberg writes them positive to port, so they are negated where they
+//!   run against the across-track distances over the file.
+//!
+//! Writing a line back ([`line_edits`], [`correct`], [`inject`]) changes only the depth,
+//! across-track and along-track subrecords of ping records (re-encoded with the file's
+//! scale factors and field sizes), plus what each function says. A value that no longer
+//! fits its field is an error naming the ping and beam ([`GsfError::ValueOutOfRange`]): the
+//! scale factors are never widened, because a correction of a fraction of a degree moves
+//! beams by far less than the headroom real files carry, and a file whose stored integers
+//! are unchanged except where the beams moved is easier to audit than one with new scale
+//! factors.
+
+use super::write::{encode, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit};
+use super::{fill, format_angle_param, is_fill, GsfError, GsfFile, Loc};
+use crate::correct::{correct_line, Correction};
+use crate::geometry::{mru_from_vessel, vessel_from_mru, RollPitch};
+use crate::sim::{inject_line, AttitudeSeries};
+use crate::survey::{Beams, Line, Pings};
+
+/// Ping flag bit 0: the ping is not to be used (4.3.4.1, appendix C.1).
+const PING_IGNORE: u16 = 0x0001;
+/// Ping flag bit 13: the GPS tide corrector, not the tide corrector, was added to the depths.
+const PING_GPS_VERTICAL_CONTROL: u16 = 0x2000;
+/// Beam flag bit 0: the beam is not to be used (4.3.4.15, appendix C.2).
+const BEAM_IGNORE: u8 = 0x01;
+
+pub const APPLIED_MRU_HEADING: &str = "APPLIED_MRU_HEADING";
+pub const APPLIED_TRANSDUCER_OFFSET: &str = "APPLIED_TRANSDUCER_OFFSET";
+pub const APPLIED_MRU_OFFSET: &str = "APPLIED_MRU_OFFSET";
+
+/// A GSF file read as a line, with what it takes to write the line back.
+#[derive(Debug, Clone)]
+pub struct GsfLine {
+    pub line: Line,
+    /// Per ping: metres the file added to every depth (depth corrector plus tide or GPS tide
+    /// corrector), taken off in `line`.
+    pub vertical_offset_m: Vec<f64>,
+    /// Per ping: whether the header's roll, pitch or heave held a fill value.
+    pub attitude_fill: Vec<bool>,
+    /// The α that `APPLIED_MRU_HEADING` says was applied to the beams, degrees in (−180, 180].
+    pub applied_alpha_deg: f64,
+    /// `APPLIED_MRU_OFFSET` (0 where unknown), to write a lever arm back as a transducer offset.
+    pub mru_offset_m: [f64; 3],
+    /// Whether the file's beam angles were negated (see the module comment).
+    pub beam_angle_negated: bool,
+    /// Findings, each naming the file and, where one applies, the record.
+    pub warnings: Vec<String>,
+}
+
+/// Three comma-separated numbers of an offset parameter (`+06.19,+01.80,+06.86`; spaces
+/// ignored; only the first three of six); None for `UNKNWN` or anything else.
+pub fn parse_offset_triplet(value: &str) -> Option<[f64; 3]> {
+    let cleaned: String = value.chars().filter(|c| !c.is_whitespace()).collect();
+    let mut it = cleaned.split(',').map(|s| s.parse::<f64>().ok().filter(|v| v.is_finite()));
+    Some([it.next()??, it.next()??, it.next()??])
+}
+
+fn format_offset_triplet(v: [f64; 3]) -> String {
+    format!("{:+06.2},{:+06.2},{:+06.2}", v[0], v[1], v[2])
+}
+
+/// An angle into (−180, 180] degrees (heading offsets are written as +359.88 for −0.12).
+fn wrap_deg(a: f64) -> f64 {
+    let w = a.rem_euclid(360.0);
+    if w > 180.0 {
+        w - 360.0
+    } else {
+        w
+    }
+}
+
+/// Rounds to 0.01: the resolution of GSF's angle and offset parameters.
+fn round_centi(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+/// Where the processing parameter `key` is (its record), for messages.
+fn parameter_loc(file: &GsfFile, key: &str) -> Loc {
+    let pr = file.processing_parameter_records.iter().rev().find(|r| r.params.iter().any(|p| p.key == key));
+    let record = pr.map_or(0, |r| r.record);
+    Loc { file: file.name(), record, offset: file.records.get(record).map_or(0, |r| r.offset) }
+}
+
+/// The α of `APPLIED_MRU_HEADING`, degrees, and its text (None when absent).
+fn applied_alpha(file: &GsfFile, warnings: &mut Vec<String>) -> Result<(f64, Option<String>), GsfError> {
+    let Some(text) = file.parameter(APPLIED_MRU_HEADING) else {
+        return Ok((0.0, None));
+    };
+    let t = text.trim();
+    if t.starts_with("UNKNWN") {
+        warnings.push(format!(
+            "{}: {APPLIED_MRU_HEADING}={t}: taken as 0 (no heading offset of the MRU applied)",
+            parameter_loc(file, APPLIED_MRU_HEADING)
+        ));
+        return Ok((0.0, Some(text.to_string())));
+    }
+    match t.parse::<f64>() {
+        Ok(a) if a.is_finite() => Ok((wrap_deg(a), Some(text.to_string()))),
+        _ => Err(GsfError::Invalid {
+            loc: parameter_loc(file, APPLIED_MRU_HEADING),
+            field: APPLIED_MRU_HEADING.into(),
+            detail: format!("'{t}' is not an angle in degrees"),
+        }),
+    }
+}
+
+/// Reads a parsed GSF file as a line (conventions: see the module comment).
+pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
+    let name = file.name();
+    let mut warnings = Vec::new();
+    let (applied_alpha_deg, _) = applied_alpha(file, &mut warnings)?;
+    let alpha = applied_alpha_deg.to_radians();
+    let mru_offset_m = file.parameter(APPLIED_MRU_OFFSET).and_then(parse_offset_triplet).unwrap_or([0.0; 3]);
+    let lever_arm_m = match file.parameter(APPLIED_TRANSDUCER_OFFSET).and_then(parse_offset_triplet) {
+        Some(t) => [t[0] - mru_offset_m[0], t[1] - mru_offset_m[1], t[2] - mru_offset_m[2]],
+        None => {
+            warnings.push(format!(
+                "{name}: no known {APPLIED_TRANSDUCER_OFFSET}: lever arm MRU → transducer taken as 0,0,0 \
+                 (give the one the sonar applied with --lever)"
+            ));
+            [0.0; 3]
+        }
+    };
+
+    let n = file.pings.len();
+    let mut pings = Pings {
+        latitude_deg: Some(Vec::with_capacity(n)),
+        longitude_deg: Some(Vec::with_capacity(n)),
+        ..Default::default()
+    };
+    let beam_total: usize = file
+        .pings
+        .iter()
+        .filter(|p| p.depth.is_some() && p.across_track.is_some())
+        .map(|p| usize::from(p.number_beams))
+        .sum();
+    let mut beams = Beams {
+        along_m: Vec::with_capacity(beam_total),
+        across_m: Vec::with_capacity(beam_total),
+        depth_m: Vec::with_capacity(beam_total),
+        valid: Vec::with_capacity(beam_total),
+        beam_angle_deg: Some(Vec::with_capacity(beam_total)),
+        travel_time_s: Some(Vec::with_capacity(beam_total)),
+    };
+    let mut ping_offsets = vec![0usize];
+    let mut vertical_offset_m = Vec::with_capacity(n);
+    let mut attitude_fill = Vec::with_capacity(n);
+    let (mut no_arrays, mut fill_corrector) = (Vec::new(), 0usize);
+    for (i, p) in file.pings.iter().enumerate() {
+        let att_fill = is_fill(p.roll, fill::ROLL) || is_fill(p.pitch, fill::PITCH) || is_fill(p.heave, fill::HEAVE);
+        if att_fill {
+            let loc = Loc { file: name.clone(), record: p.record, offset: file.records[p.record].offset };
+            warnings.push(format!(
+                "{loc}: ping {i}: the header's roll, pitch or heave holds the fill value 99.0: its beams are not used"
+            ));
+        }
+        let (roll, pitch, heave) = if att_fill { (0.0, 0.0, 0.0) } else { (p.roll, p.pitch, p.heave) };
+        let vessel = vessel_from_mru(RollPitch::from_deg(roll, pitch), alpha);
+        pings.time_s.push(p.time);
+        pings.roll.push(vessel.roll);
+        pings.pitch.push(vessel.pitch);
+        pings.heave_m.push(-heave);
+        pings.heading.push(if is_fill(p.heading, fill::HEADING) { 0.0 } else { p.heading.to_radians() });
+        if let (Some(lat), Some(lon)) = (pings.latitude_deg.as_mut(), pings.longitude_deg.as_mut()) {
+            lat.push(p.latitude);
+            lon.push(p.longitude);
+        }
+        attitude_fill.push(att_fill);
+
+        let corrector = |v: f64, f: f64, count: &mut usize| {
+            if is_fill(v, f) {
+                *count += 1;
+                0.0
+            } else {
+                v
+            }
+        };
+        let draft = corrector(p.depth_corrector, fill::DEPTH_CORRECTOR, &mut fill_corrector);
+        let tide = if p.ping_flags & PING_GPS_VERTICAL_CONTROL != 0 {
+            corrector(p.gps_tide_corrector.unwrap_or(0.0), fill::TIDE_CORRECTOR, &mut fill_corrector)
+        } else {
+            corrector(p.tide_corrector, fill::TIDE_CORRECTOR, &mut fill_corrector)
+        };
+        let offset = draft + tide;
+        vertical_offset_m.push(offset);
+
+        let (Some(depth), Some(across)) = (&p.depth, &p.across_track) else {
+            no_arrays.push(i);
+            ping_offsets.push(beams.depth_m.len());
+            continue;
+        };
+        let ping_ok = p.ping_flags & PING_IGNORE == 0 && !att_fill;
+        for j in 0..usize::from(p.number_beams) {
+            let flagged = p.beam_flags.as_ref().is_some_and(|f| f[j] & BEAM_IGNORE != 0);
+            beams.depth_m.push(depth[j] - offset);
+            beams.across_m.push(across[j]);
+            beams.along_m.push(p.along_track.as_ref().map_or(0.0, |a| a[j]));
+            beams.valid.push(ping_ok && !flagged);
+        }
+        for (dst, src) in [(&mut beams.beam_angle_deg, &p.beam_angle), (&mut beams.travel_time_s, &p.travel_time)] {
+            match (dst.as_mut(), src) {
+                (Some(d), Some(s)) => d.extend_from_slice(s),
+                _ => *dst = None,
+            }
+        }
+        ping_offsets.push(beams.depth_m.len());
+    }
+    if !no_arrays.is_empty() {
+        warnings.push(format!(
+            "{name}: {} of {n} pings have no depth or across-track array and no beams (first: ping {}, record {})",
+            no_arrays.len(),
+            no_arrays[0],
+            file.pings[no_arrays[0]].record
+        ));
+    }
+    if fill_corrector > 0 {
+        warnings
+            .push(format!("{name}: {fill_corrector} depth or tide correctors hold their fill value 99.99: taken as 0"));
+    }
+    // Beam angles positive to starboard: negate them when they run against across-track.
+    let mut beam_angle_negated = false;
+    if let Some(angles) = beams.beam_angle_deg.as_mut() {
+        let dot: f64 = (0..angles.len()).filter(|&j| beams.valid[j]).map(|j| angles[j] * beams.across_m[j]).sum();
+        if dot < 0.0 {
+            angles.iter_mut().for_each(|a| *a = -*a);
+            beam_angle_negated = true;
+        }
+    }
+    let stem = file.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| name.clone());
+    let line = Line { name: stem, lever_arm_m, pings, ping_offsets, beams };
+    line.check_shape().map_err(|detail| GsfError::Edit { file: name.clone(), detail })?;
+    Ok(GsfLine {
+        line,
+        vertical_offset_m,
+        attitude_fill,
+        applied_alpha_deg,
+        mru_offset_m,
+        beam_angle_negated,
+        warnings,
+    })
+}
+
+/// The ping edits that write `line` (a changed copy of `read.line`: same pings and beams)
+/// back into `file`: depth (the vertical offset added again), across-track and, where the
+/// file has it, along-track of every ping with beams. Invalid beams get the file's own
+/// values, so they are re-encoded to the same bytes.
+pub fn line_edits(file: &GsfFile, read: &GsfLine, line: &Line) -> Result<Vec<PingEdit>, GsfError> {
+    if line.ping_offsets != read.line.ping_offsets {
+        return Err(GsfError::Edit {
+            file: file.name(),
+            detail: format!(
+                "the line has {} pings / {} beams, the file {} / {}",
+                line.ping_count(),
+                line.beam_count(),
+                read.line.ping_count(),
+                read.line.beam_count()
+            ),
+        });
+    }
+    let mut edits = Vec::new();
+    for (i, p) in file.pings.iter().enumerate() {
+        let r = line.beam_range(i);
+        let (Some(depth), Some(across)) = (&p.depth, &p.across_track) else { continue };
+        if r.is_empty() {
+            continue;
+        }
+        let pick = |new: &[f64], old: &[f64], add: f64| -> Vec<f64> {
+            r.clone().enumerate().map(|(k, j)| if line.beams.valid[j] { new[j] + add } else { old[k] }).collect()
+        };
+        edits.push(PingEdit {
+            ping: i,
+            depth_m: Some(pick(&line.beams.depth_m, depth, read.vertical_offset_m[i])),
+            across_m: Some(pick(&line.beams.across_m, across, 0.0)),
+            along_m: p.along_track.as_ref().map(|old| pick(&line.beams.along_m, old, 0.0)),
+        });
+    }
+    Ok(edits)
+}
+
+/// `line_edits` plus the lever arm parameter when one is given (rounded to the 0.01 m of the
+/// parameter), encoded.
+fn encode_line(
+    file: &GsfFile,
+    read: &GsfLine,
+    line: &Line,
+    mut edits: Edits,
+    lever_arm_m: Option<[f64; 3]>,
+) -> Result<Vec<u8>, GsfError> {
+    edits.pings = line_edits(file, read, line)?;
+    if let Some(l) = lever_arm_m {
+        let o = read.mru_offset_m;
+        edits
+            .params
+            .push((APPLIED_TRANSDUCER_OFFSET.into(), format_offset_triplet([l[0] + o[0], l[1] + o[1], l[2] + o[2]])));
+    }
+    edits.add_missing_params = true;
+    edits.widen_offsets = true;
+    encode(file, &edits)
+}
+
+/// A lever arm rounded to the 0.01 m a GSF offset parameter holds.
+fn round_lever(l: Option<[f64; 3]>) -> Option<[f64; 3]> {
+    l.map(|l| l.map(round_centi))
+}
+
+/// What [`correct`] made of a file.
+#[derive(Debug, Clone)]
+pub struct CorrectedFile {
+    pub bytes: Vec<u8>,
+    /// The corrected line.
+    pub line: Line,
+    /// The α applied now (the one asked for, rounded to the 0.01° of `APPLIED_MRU_HEADING`).
+    pub alpha_applied_deg: f64,
+    /// What `APPLIED_MRU_HEADING` says now: the α applied before plus this one.
+    pub alpha_total_deg: f64,
+    pub warnings: Vec<String>,
+}
+
+/// Corrects a GSF file for an MRU turned by `c.alpha_deg`: every valid beam re-georeferenced
+/// (`correct::correct_line`), `APPLIED_MRU_HEADING` set to the α now applied in all (written
+/// only when this correction is not zero), `APPLIED_TRANSDUCER_OFFSET` to the lever arm when
+/// one is given. The α is rounded to 0.01°, the resolution of the parameter, so that the file
+/// says exactly what was applied; the lever arm likewise to 0.01 m. A file whose
+/// `APPLIED_MRU_HEADING` is already non-zero is refused unless `force_reapply`, which
+/// applies the new α on top (rotations about z add).
+pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<CorrectedFile, GsfError> {
+    let read = line_from_gsf(file)?;
+    if read.applied_alpha_deg != 0.0 && !force_reapply {
+        return Err(GsfError::AlreadyApplied {
+            file: file.name(),
+            applied: file.parameter(APPLIED_MRU_HEADING).unwrap_or_default().trim().to_string(),
+            requested: c.alpha_deg,
+        });
+    }
+    let alpha = round_centi(c.alpha_deg);
+    let lever = round_lever(c.lever_arm_m);
+    let fixed = correct_line(&read.line, &Correction { alpha_deg: alpha, lever_arm_m: lever })
+        .map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let total = wrap_deg(read.applied_alpha_deg + alpha);
+    let mut edits = Edits::default();
+    if alpha != 0.0 {
+        edits.params.push((APPLIED_MRU_HEADING.into(), format_angle_param(total)));
+    }
+    let bytes = encode_line(file, &read, &fixed, edits, lever)?;
+    Ok(CorrectedFile { bytes, line: fixed, alpha_applied_deg: alpha, alpha_total_deg: total, warnings: read.warnings })
+}
+
+/// What the sonar would have recorded had its MRU been turned by `alpha_deg` more, treating
+/// the file as truth: the measured roll and pitch of the exact model
+/// (`geometry::mru_from_vessel`) written into every ping header and attitude sample (0.01°;
+/// fill samples and pings whose header holds fills are left alone), and every valid beam
+/// re-georeferenced with the header's (stored) attitude (`sim::inject_line`).
+/// `APPLIED_MRU_HEADING` is not changed: the sonar did not know. `lever_arm_m`: the lever arm
+/// the sonar of the new file applied (default: the file's), written to
+/// `APPLIED_TRANSDUCER_OFFSET` when given. Returns the file's bytes and the new line.
+pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> Result<(Vec<u8>, Line), GsfError> {
+    let read = line_from_gsf(file)?;
+    let a = read.applied_alpha_deg.to_radians();
+    let turn = alpha_deg.to_radians();
+    let centi_deg = |x: f64| (x.to_degrees() * 100.0).round() / 100.0;
+    // The attitude a line ping carries is the header's with `a` taken off: store the header
+    // at 0.01° and georeference with what a reader will get back from it.
+    let stored = |m: RollPitch| {
+        let h = mru_from_vessel(m, a);
+        vessel_from_mru(RollPitch::from_deg(centi_deg(h.roll), centi_deg(h.pitch)), a)
+    };
+    let lever = round_lever(lever_arm_m);
+    let new = inject_line(&read.line, alpha_deg, lever, &stored)
+        .map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let mut edits = Edits::default();
+    for i in 0..new.ping_count() {
+        if read.attitude_fill[i] {
+            continue;
+        }
+        let h = mru_from_vessel(RollPitch::new(new.pings.roll[i], new.pings.pitch[i]), a);
+        edits.ping_attitude.push(PingAttitudeEdit {
+            ping: i,
+            roll_deg: h.roll.to_degrees(),
+            pitch_deg: h.pitch.to_degrees(),
+        });
+    }
+    for (k, rec) in file.attitude.iter().enumerate() {
+        let roll_pitch_deg = rec
+            .samples
+            .iter()
+            .map(|s| {
+                (!(s.roll_is_fill() || s.pitch_is_fill())).then(|| {
+                    // Turning the MRU's axes by `turn` more composes with `a` (rotations about z).
+                    let m = mru_from_vessel(RollPitch::from_deg(s.roll, s.pitch), turn);
+                    (m.roll.to_degrees(), m.pitch.to_degrees())
+                })
+            })
+            .collect();
+        edits.attitude.push(AttitudeEdit { record: k, roll_pitch_deg });
+    }
+    let bytes = encode_line(file, &read, &new, edits, lever)?;
+    Ok((bytes, new))
+}
+
+/// The file's attitude samples (id 12) as a series of vessel motion for a simulator: times
+/// from the first sample, roll and pitch in radians (`APPLIED_MRU_HEADING` taken off, as for
+/// the pings), heave positive up. Fill samples are skipped, as are samples whose time does
+/// not increase; at least two samples must remain.
+pub fn attitude_series(file: &GsfFile) -> Result<AttitudeSeries, GsfError> {
+    let mut warnings = Vec::new();
+    let (a, _) = applied_alpha(file, &mut warnings)?;
+    let a = a.to_radians();
+    let mut s = AttitudeSeries::default();
+    let mut t0 = None;
+    for x in file.attitude_samples() {
+        if x.is_fill() {
+            continue;
+        }
+        let t = x.time - *t0.get_or_insert(x.time);
+        if s.time_s.last().is_some_and(|&last| t <= last) {
+            continue;
+        }
+        let v = vessel_from_mru(RollPitch::from_deg(x.roll, x.pitch), a);
+        s.time_s.push(t);
+        s.roll.push(v.roll);
+        s.pitch.push(v.pitch);
+        s.heave_m.push(-x.heave);
+    }
+    if s.time_s.len() < 2 {
+        return Err(GsfError::Edit {
+            file: file.name(),
+            detail: format!("{} usable attitude samples: a replay needs at least two", s.time_s.len()),
+        });
+    }
+    Ok(s)
+}

@@ -28,6 +28,10 @@ struct Array<'a> {
     scale: ScaleFactor,
 }
 
+fn array<'a>(id: u8, name: &'static str, values: &'a [f64], width: u8, signed: bool, scale: ScaleFactor) -> Array<'a> {
+    Array { id, name, values, width, signed, scale }
+}
+
 fn scale(width: u8, multiplier: u32, offset: i32) -> ScaleFactor {
     let compression_flag = match width {
         1 => 0x10,
@@ -145,52 +149,15 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
 
         let bm = &line.beams;
         let mut arrays = vec![
-            Array {
-                id: DEPTH.id,
-                name: DEPTH.name,
-                values: &bm.depth_m[r.clone()],
-                width: 4,
-                signed: false,
-                scale: scale(4, 1000, depth_offset),
-            },
-            Array {
-                id: ACROSS.id,
-                name: ACROSS.name,
-                values: &bm.across_m[r.clone()],
-                width: 4,
-                signed: true,
-                scale: scale(4, 1000, 0),
-            },
-            Array {
-                id: ALONG.id,
-                name: ALONG.name,
-                values: &bm.along_m[r.clone()],
-                width: 4,
-                signed: true,
-                scale: scale(4, 1000, 0),
-            },
+            array(DEPTH.id, DEPTH.name, &bm.depth_m[r.clone()], 4, false, scale(4, 1000, depth_offset)),
+            array(ACROSS.id, ACROSS.name, &bm.across_m[r.clone()], 4, true, scale(4, 1000, 0)),
+            array(ALONG.id, ALONG.name, &bm.along_m[r.clone()], 4, true, scale(4, 1000, 0)),
         ];
         if let Some(t) = &bm.travel_time_s {
-            let values = &t[r.clone()];
-            arrays.push(Array {
-                id: sid::TRAVEL_TIME,
-                name: "travel_time",
-                values,
-                width: 4,
-                signed: false,
-                scale: scale(4, 1_000_000, 0),
-            });
+            arrays.push(array(sid::TRAVEL_TIME, "travel_time", &t[r.clone()], 4, false, scale(4, 1_000_000, 0)));
         }
         if let Some(a) = &bm.beam_angle_deg {
-            let values = &a[r.clone()];
-            arrays.push(Array {
-                id: sid::BEAM_ANGLE,
-                name: "beam_angle",
-                values,
-                width: 2,
-                signed: true,
-                scale: scale(2, 100, 0),
-            });
+            arrays.push(array(sid::BEAM_ANGLE, "beam_angle", &a[r.clone()], 2, true, scale(2, 100, 0)));
         }
         let mut sf = Vec::new();
         sf.extend_from_slice(&(arrays.len() as u32 + 1).to_be_bytes());

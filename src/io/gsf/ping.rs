@@ -337,18 +337,23 @@ pub(crate) fn decode_ping(
     Ok(ping)
 }
 
-/// Stored integer for a physical value, or why it does not fit.
-pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, String> {
-    let m = f64::from(sf.multiplier);
-    let o = f64::from(sf.offset);
-    let (lo, hi): (i64, i64) = match (width, signed) {
+/// The smallest and largest stored integer of a `width`-byte field.
+pub(crate) fn raw_range(width: u8, signed: bool) -> (i64, i64) {
+    match (width, signed) {
         (1, false) => (0, i64::from(u8::MAX)),
         (1, true) => (i64::from(i8::MIN), i64::from(i8::MAX)),
         (2, false) => (0, i64::from(u16::MAX)),
         (2, true) => (i64::from(i16::MIN), i64::from(i16::MAX)),
         (_, false) => (0, i64::from(u32::MAX)),
         (_, true) => (i64::from(i32::MIN), i64::from(i32::MAX)),
-    };
+    }
+}
+
+/// Stored integer for a physical value, or why it does not fit.
+pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, String> {
+    let m = f64::from(sf.multiplier);
+    let o = f64::from(sf.offset);
+    let (lo, hi) = raw_range(width, signed);
     let range = || {
         format!(
             "the {width}-byte {} field with multiplier {} and offset {} holds {} .. {}",

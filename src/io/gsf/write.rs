@@ -1,6 +1,6 @@
 //! Writing a parsed file back with edited beam positions and processing parameters.
 
-use super::ping::{encode_value, put_value, ArraySpec, ACROSS, ALONG, DEPTH};
+use super::ping::{encode_value, put_value, raw_range, ArraySpec, ACROSS, ALONG, DEPTH};
 use super::records::frame_record;
 use super::{fill, is_fill, record_id, subrecord_id, write_atomic, GsfError, GsfFile, RawRecord, ScaleFactor};
 use std::collections::{BTreeMap, BTreeSet};
@@ -375,14 +375,8 @@ fn scale_groups(file: &GsfFile, id: u8) -> Vec<ScaleGroup> {
 /// The integer offset nearest `sf`'s that makes every value of `values` fit a `width`-byte
 /// field at `sf`'s multiplier, if there is one.
 fn widened_offset(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor) -> Option<i32> {
-    let (lo, hi) = match (width, signed) {
-        (1, false) => (0.0, f64::from(u8::MAX)),
-        (1, true) => (f64::from(i8::MIN), f64::from(i8::MAX)),
-        (2, false) => (0.0, f64::from(u16::MAX)),
-        (2, true) => (f64::from(i16::MIN), f64::from(i16::MAX)),
-        (_, false) => (0.0, f64::from(u32::MAX)),
-        (_, true) => (f64::from(i32::MIN), f64::from(i32::MAX)),
-    };
+    let (lo, hi) = raw_range(width, signed);
+    let (lo, hi) = (lo as f64, hi as f64);
     let m = f64::from(sf.multiplier);
     let (vmin, vmax) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     if !(vmin.is_finite() && vmax.is_finite()) {

@@ -4,8 +4,8 @@
 use crate::correct::{self, Correction};
 use crate::engine::{cpu::CpuEngine, Engine};
 use crate::estimate::{self, Estimate, EstimateConfig};
-use crate::io;
-use crate::sim::{self, SimConfig, Terrain};
+use crate::io::{self, gsf};
+use crate::sim::{self, AttitudeSource, SimConfig, Terrain};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
 use anyhow::{bail, Context, Result};
@@ -32,6 +32,10 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Re-georeference every beam of a line with α (and the lever arm).
     Correct(CorrectArgs),
+    /// Turn a line's MRU by a known α: what the sonar would have recorded (a known answer).
+    Inject(InjectArgs),
+    /// The structure of a GSF file as JSON (as libgsf decodes it).
+    Dump(DumpArgs),
     /// Depth differences of two versions of a line.
     Diff(DiffArgs),
     /// Beam-candidate evaluations per second of the engines.
@@ -60,7 +64,7 @@ fn parse_range(s: &str) -> Result<[f64; 3], String> {
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Output line (.csv).
+    /// Output line (.csv or .gsf).
     #[arg(long)]
     pub out: PathBuf,
     /// Also write the same line without the misalignment.
@@ -81,11 +85,39 @@ pub struct SimulateArgs {
     pub terrain: Terrain,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Seconds between pings.
+    #[arg(long, default_value_t = 0.5)]
+    pub ping_interval: f64,
+    /// Replay the vessel motion of this GSF file's attitude records (id 12) instead of a
+    /// random sea; the line must not last longer than the record.
+    #[arg(long)]
+    pub attitude_from: Option<PathBuf>,
 }
 
 impl SimulateArgs {
-    fn config(&self) -> SimConfig {
-        SimConfig {
+    fn config(&self) -> Result<SimConfig> {
+        if !(self.ping_interval > 0.0) {
+            bail!("--ping-interval must be positive");
+        }
+        let attitude = match &self.attitude_from {
+            None => AttitudeSource::RandomSea,
+            Some(path) => {
+                let series = gsf::attitude_series(&gsf::read(path)?)?;
+                let needed = self.pings.saturating_sub(1) as f64 * self.ping_interval;
+                if needed > series.duration_s() {
+                    bail!(
+                        "{}: the attitude record lasts {:.1} s; {} pings {} s apart need {needed:.1} s \
+                         (fewer pings or a shorter --ping-interval)",
+                        path.display(),
+                        series.duration_s(),
+                        self.pings,
+                        self.ping_interval
+                    );
+                }
+                AttitudeSource::Replay(series)
+            }
+        };
+        Ok(SimConfig {
             alpha_deg: self.alpha_deg,
             lever_arm_m: self.lever,
             pings: self.pings,
@@ -93,14 +125,16 @@ impl SimulateArgs {
             depth_m: self.depth,
             terrain: self.terrain,
             seed: self.seed,
+            ping_interval_s: self.ping_interval,
+            attitude,
             ..Default::default()
-        }
+        })
     }
 }
 
 #[derive(Args, Debug)]
 pub struct EstimateArgs {
-    /// Lines (.csv), or folders of them.
+    /// Lines (.csv, .gsf), or folders of them: all are pooled into one α.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Lever arm to re-georeference with (default: what each line says its sonar applied).
@@ -142,15 +176,46 @@ impl BackendArgs {
 
 #[derive(Args, Debug)]
 pub struct CorrectArgs {
-    /// The line to correct (.csv).
-    pub file: PathBuf,
+    /// Lines to correct (.csv, .gsf), or folders of them.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
     #[arg(long, allow_hyphen_values = true)]
     pub alpha_deg: f64,
     /// Lever arm to re-georeference with (default: what the line says its sonar applied).
     #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
+    /// Output file for one line; a folder (created if need be) for several lines or a folder
+    /// of them, which gets each line under its own file name.
     #[arg(long)]
     pub out: PathBuf,
+    /// Correct a GSF file whose APPLIED_MRU_HEADING is already non-zero: the new α is applied
+    /// on top and the file records the sum.
+    #[arg(long)]
+    pub force_reapply: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct InjectArgs {
+    /// The line to treat as truth (.gsf or .csv).
+    pub file: PathBuf,
+    /// The MRU's turn about z to inject, degrees.
+    #[arg(long, allow_hyphen_values = true)]
+    pub alpha_deg: f64,
+    /// Lever arm MRU → transducer that the sonar of the new line applies (default: the line's).
+    #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
+    pub lever: Option<[f64; 3]>,
+    /// Output line (.gsf from a .gsf input, or .csv).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct DumpArgs {
+    /// The GSF file.
+    pub file: PathBuf,
+    /// Where to write the JSON (default: standard output).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -196,24 +261,69 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Estimate(a) => estimate_cmd(&a),
         Command::Correct(a) => correct_cmd(&a),
+        Command::Inject(a) => inject_cmd(&a),
+        Command::Dump(a) => dump_cmd(&a),
         Command::Diff(a) => diff_cmd(&a),
         Command::Bench(a) => bench_cmd(&a),
         Command::Demo(a) => demo(&a),
     }
 }
 
-fn read_line(path: &Path) -> Result<Line> {
+/// The formats lines are read from and written to, by file extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Text,
+    Gsf,
+}
+
+fn format_of(path: &Path) -> Option<Format> {
     match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
-        Some("csv") | Some("txt") => Ok(io::text::read_line(path)?),
-        _ => bail!("{}: unknown format (expected .csv)", path.display()),
+        Some("csv") | Some("txt") => Some(Format::Text),
+        Some("gsf") => Some(Format::Gsf),
+        _ => None,
     }
 }
 
-fn write_line(path: &Path, line: &Line) -> Result<()> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
-        Some("csv") | Some("txt") => Ok(io::text::write_line(path, line)?),
-        _ => bail!("{}: unknown output format (expected .csv)", path.display()),
+fn format_or_bail(path: &Path) -> Result<Format> {
+    format_of(path).with_context(|| format!("{}: unknown format (expected .csv or .gsf)", path.display()))
+}
+
+/// Prints a reader's findings on stderr.
+fn warn_all(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("mrualign: warning: {w}");
     }
+}
+
+/// A GSF file read as a line, its findings on stderr.
+fn read_gsf_line(path: &Path) -> Result<(gsf::GsfFile, gsf::GsfLine)> {
+    let file = gsf::read(path)?;
+    warn_all(&file.warnings);
+    let read = gsf::line_from_gsf(&file)?;
+    warn_all(&read.warnings);
+    Ok((file, read))
+}
+
+fn read_line(path: &Path) -> Result<Line> {
+    match format_or_bail(path)? {
+        Format::Text => Ok(io::text::read_line(path)?),
+        Format::Gsf => Ok(read_gsf_line(path)?.1.line),
+    }
+}
+
+/// Writes a line; as GSF, a new file holding it (`gsf::file_from_line`).
+fn write_line(path: &Path, line: &Line) -> Result<()> {
+    match format_or_bail(path)? {
+        Format::Text => Ok(io::text::write_line(path, line)?),
+        Format::Gsf => {
+            let bytes = gsf::file_from_line(line, &path.display().to_string())?;
+            io::write_atomic(path, &bytes).with_context(|| format!("{}: cannot write", path.display()))
+        }
+    }
+}
+
+fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    io::write_atomic(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
 }
 
 /// Files, with folders expanded to the lines they hold (sorted by name).
@@ -224,11 +334,11 @@ fn expand_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
                 .with_context(|| format!("{}: cannot list the folder", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")))
+                .filter(|f| f.is_file() && format_of(f).is_some())
                 .collect();
             found.sort();
             if found.is_empty() {
-                bail!("{}: the folder holds no .csv line", p.display());
+                bail!("{}: the folder holds no line (.csv or .gsf)", p.display());
             }
             out.extend(found);
         } else {
@@ -254,7 +364,7 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
 }
 
 fn simulate(a: &SimulateArgs) -> Result<()> {
-    let s = sim::simulate(&a.config());
+    let s = sim::simulate(&a.config()?);
     write_line(&a.out, &s.recorded)?;
     if let Some(t) = &a.truth {
         write_line(t, &s.truth)?;
@@ -354,18 +464,107 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
 }
 
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {
-    let line = read_line(&a.file)?;
-    let fixed = correct::correct_line(&line, &Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever })
-        .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
-    write_line(&a.out, &fixed)?;
+    let inputs = expand_inputs(&a.files)?;
+    let to_folder = a.files.len() > 1 || a.files.iter().any(|p| p.is_dir()) || a.out.is_dir();
+    if to_folder {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    }
+    let c = Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever };
+    for input in &inputs {
+        let out = match (to_folder, input.file_name()) {
+            (true, Some(name)) => a.out.join(name),
+            _ => a.out.clone(),
+        };
+        let same =
+            out == *input || (out.exists() && std::fs::canonicalize(&out).ok() == std::fs::canonicalize(input).ok());
+        if same {
+            bail!("{}: the output would replace the input", out.display());
+        }
+        correct_one(input, &out, &c, a.force_reapply)?;
+    }
+    Ok(())
+}
+
+/// Corrects one line. A GSF input is corrected in its own file (`gsf::correct`: only the beam
+/// arrays and APPLIED_MRU_HEADING change), written as GSF or, for a .csv output, as text.
+fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) -> Result<()> {
+    let (in_fmt, out_fmt) = (format_or_bail(input)?, format_or_bail(out)?);
+    let (fixed, note) = if in_fmt == Format::Gsf {
+        let (file, _) = read_gsf_line(input)?;
+        let r = gsf::correct(&file, c, force_reapply)?;
+        if out_fmt == Format::Gsf {
+            write_bytes(out, &r.bytes)?;
+        } else {
+            write_line(out, &r.line)?;
+        }
+        let note = format!(
+            "α = {:+.2}° (rounded to the 0.01° of APPLIED_MRU_HEADING, which now says {:+.2}°)",
+            r.alpha_applied_deg, r.alpha_total_deg
+        );
+        (r.line, note)
+    } else {
+        let line = read_line(input)?;
+        let fixed = correct::correct_line(&line, c).map_err(|m| anyhow::anyhow!("{}: {m}", input.display()))?;
+        write_line(out, &fixed)?;
+        (fixed, format!("α = {}°", c.alpha_deg))
+    };
     println!(
-        "corrected {} beams of {} pings with α = {}° → {}",
+        "corrected {} beams of {} pings of {} with {note} → {}",
+        fixed.valid_beam_count(),
+        fixed.ping_count(),
+        input.display(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn inject_cmd(a: &InjectArgs) -> Result<()> {
+    let (in_fmt, out_fmt) = (format_or_bail(&a.file)?, format_or_bail(&a.out)?);
+    let line = if in_fmt == Format::Gsf {
+        let (file, _) = read_gsf_line(&a.file)?;
+        let (bytes, line) = gsf::inject(&file, a.alpha_deg, a.lever)?;
+        if out_fmt == Format::Gsf {
+            write_bytes(&a.out, &bytes)?;
+        } else {
+            write_line(&a.out, &line)?;
+        }
+        line
+    } else {
+        if out_fmt == Format::Gsf {
+            bail!("{}: a GSF output needs a GSF input (simulate writes new GSF lines)", a.out.display());
+        }
+        let line = read_line(&a.file)?;
+        let turned = sim::inject_line(&line, a.alpha_deg, a.lever, &|m| m)
+            .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+        write_line(&a.out, &turned)?;
+        turned
+    };
+    println!(
+        "injected α = {}° into {} beams of {} pings of {} (lever arm {:?} m) → {}",
+        a.alpha_deg,
         line.valid_beam_count(),
         line.ping_count(),
-        a.alpha_deg,
+        a.file.display(),
+        line.lever_arm_m,
         a.out.display()
     );
     Ok(())
+}
+
+fn dump_cmd(a: &DumpArgs) -> Result<()> {
+    let file = gsf::read(&a.file)?;
+    warn_all(&file.warnings);
+    let value = gsf::dump_json(&file);
+    match &a.json {
+        Some(path) => write_json(path, &value),
+        None => {
+            use std::io::Write as _;
+            let mut out = std::io::stdout().lock();
+            serde_json::to_writer(&mut out, &value)?;
+            writeln!(out)?;
+            Ok(())
+        }
+    }
 }
 
 fn diff_cmd(a: &DiffArgs) -> Result<()> {

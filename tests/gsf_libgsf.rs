@@ -3,21 +3,14 @@
 //! without checking anything when that folder is absent (the data are not part of the
 //! repository).
 
+use gsf_common::data_dir;
 use mrualign::io::gsf::{
     self, dump_json, encode_with_edits, format_angle_param, frame_record, parse, GsfError, GsfFile, PingEdit,
 };
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-fn data_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        eprintln!("NOTICE: {} does not exist; skipping the GSF real-file tests", d.display());
-        None
-    }
-}
+mod gsf_common;
 
 /// (path, bytes) of every .gsf file in the data folder, sorted by name.
 fn gsf_files() -> Vec<(PathBuf, Vec<u8>)> {

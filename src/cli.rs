@@ -534,8 +534,8 @@ fn inject_cmd(a: &InjectArgs) -> Result<()> {
             bail!("{}: a GSF output needs a GSF input (simulate writes new GSF lines)", a.out.display());
         }
         let line = read_line(&a.file)?;
-        let turned = sim::inject_line(&line, a.alpha_deg, a.lever, &|m| m)
-            .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+        let turned =
+            sim::inject_line(&line, a.alpha_deg, a.lever).map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
         write_line(&a.out, &turned)?;
         turned
     };

@@ -327,19 +327,13 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
 
 /// What the sonar would have recorded of `line` had its MRU been turned by `alpha_deg`,
 /// treating the line as truth: each ping's measured attitude from the exact model
-/// (`geometry::mru_from_vessel`), passed through `stored` (how the format keeps it: the
-/// identity for text lines, 0.01° for GSF headers), and every valid beam re-georeferenced
-/// with it (back-computed with the line's attitude, heave and lever arm; georeferenced with
-/// the measured attitude, the same heave and `lever_arm_m`, default the line's). A known
-/// answer on real data.
-pub fn inject_line(
-    line: &Line,
-    alpha_deg: f64,
-    lever_arm_m: Option<[f64; 3]>,
-    stored: &dyn Fn(RollPitch) -> RollPitch,
-) -> Result<Line, String> {
+/// (`geometry::mru_from_vessel`), and every valid beam re-georeferenced with it
+/// (back-computed with the line's attitude, heave and lever arm; georeferenced with the
+/// measured attitude, the same heave and `lever_arm_m`, default the line's). A known answer
+/// on real data.
+pub fn inject_line(line: &Line, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> Result<Line, String> {
     let alpha = alpha_deg.to_radians();
-    crate::correct::regeoreference(line, &|vessel| stored(geometry::mru_from_vessel(vessel, alpha)), lever_arm_m)
+    crate::correct::regeoreference(line, &|vessel| geometry::mru_from_vessel(vessel, alpha), lever_arm_m)
 }
 
 #[cfg(test)]

@@ -78,8 +78,8 @@ fn the_measured_attitude_goes_into_headers_and_attitude_records() {
     assert_eq!(b.parameter("APPLIED_MRU_HEADING"), Some("+00.00"), "the sonar did not know");
     gsfpy(&[&out]);
 
-    // Correcting the injected α gives the beams back, to what the 0.01° of the headers allows
-    // (0.005° of roll moves an outer beam 2.7 km out by 0.23 m).
+    // Correcting the injected α gives the beams back: the beams were georeferenced with the
+    // measured attitude at full precision, so the 0.01° headers err only by rounding × α.
     let back = gsf::correct(&b, &Correction { alpha_deg: 2.5, lever_arm_m: None }, false).unwrap();
     let c = gsf::parse(&back.bytes, "back.gsf").unwrap();
     let (mut worst_depth, mut worst_across) = (0.0f64, 0.0f64);
@@ -100,7 +100,7 @@ fn the_measured_attitude_goes_into_headers_and_attitude_records() {
         "inject 2.5° then correct 2.5°: depth within {:.4}% , across-track within {worst_across:.3} m",
         100.0 * worst_depth
     );
-    assert!(worst_depth < 2e-4 && worst_across < 0.3);
+    assert!(worst_depth < 2e-5 && worst_across < 0.05);
 }
 
 #[test]

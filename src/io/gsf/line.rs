@@ -376,7 +376,11 @@ pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<Co
 /// the file as truth: the measured roll and pitch of the exact model
 /// (`geometry::mru_from_vessel`) written into every ping header and attitude sample (0.01°;
 /// fill samples and pings whose header holds fills are left alone), and every valid beam
-/// re-georeferenced with the header's (stored) attitude (`sim::inject_line`).
+/// re-georeferenced with the measured attitude at full precision (`sim::inject_line`), as a
+/// sonar georeferences with its motion sensor's output and writes the header rounded.
+/// (Georeferencing with the rounded header instead would put the rounding, up to 0.005° of
+/// roll, into every corrected beam: first order in the rounding. This way the correction's
+/// rotation differs from the exact one only by the rounding times α.)
 /// `APPLIED_MRU_HEADING` is not changed: the sonar did not know. `lever_arm_m`: the lever arm
 /// the sonar of the new file applied (default: the file's), written to
 /// `APPLIED_TRANSDUCER_OFFSET` when given. Returns the file's bytes and the new line.
@@ -384,16 +388,9 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
     let read = line_from_gsf(file)?;
     let a = read.applied_alpha_deg.to_radians();
     let turn = alpha_deg.to_radians();
-    let centi_deg = |x: f64| (x.to_degrees() * 100.0).round() / 100.0;
-    // The attitude a line ping carries is the header's with `a` taken off: store the header
-    // at 0.01° and georeference with what a reader will get back from it.
-    let stored = |m: RollPitch| {
-        let h = mru_from_vessel(m, a);
-        vessel_from_mru(RollPitch::from_deg(centi_deg(h.roll), centi_deg(h.pitch)), a)
-    };
     let lever = round_lever(lever_arm_m);
-    let new = inject_line(&read.line, alpha_deg, lever, &stored)
-        .map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let new =
+        inject_line(&read.line, alpha_deg, lever).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
     let mut edits = Edits::default();
     for i in 0..new.ping_count() {
         if read.attitude_fill[i] {

@@ -179,6 +179,8 @@ pub struct CorrectArgs {
     /// Lines to correct (.csv, .gsf), or folders of them.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
+    /// The misalignment to remove, degrees (for GSF rounded to the 0.01° that
+    /// APPLIED_MRU_HEADING records).
     #[arg(long, allow_hyphen_values = true)]
     pub alpha_deg: f64,
     /// Lever arm to re-georeference with (default: what the line says its sonar applied).

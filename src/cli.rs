@@ -5,6 +5,7 @@ use crate::correct::{self, Correction};
 use crate::engine::{cpu::CpuEngine, Engine};
 use crate::estimate::{self, Estimate, EstimateConfig};
 use crate::io;
+use crate::report;
 use crate::sim::{self, SimConfig, Terrain};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
@@ -47,6 +48,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Simulate, estimate, correct, and compare with the truth.
     Demo(DemoArgs),
+    /// Write a report a hydrographer can look at: terrain, scatter plots, spectra, S-44.
+    Report(ReportArgs),
 }
 
 /// Parses "a,b,c" into three numbers.
@@ -112,6 +115,18 @@ pub struct EstimateArgs {
     /// Lines (.csv), or folders of them.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
+    #[command(flatten)]
+    pub options: EstimateOptions,
+    /// Write the estimate as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+}
+
+/// How α is estimated: shared by `estimate` and `report`.
+#[derive(Args, Debug)]
+pub struct EstimateOptions {
     /// Lever arm to re-georeference with (default: what each line says its sonar applied).
     #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
@@ -126,9 +141,36 @@ pub struct EstimateArgs {
     pub level: Option<usize>,
     #[arg(long, default_value_t = 500)]
     pub bootstrap: usize,
-    /// Write the estimate as JSON.
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// Lines (.csv), or folders of them: one survey (the same MRU mounting).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Folder for index.html, the figures, the grids and summary.json.
     #[arg(long)]
-    pub json: Option<PathBuf>,
+    pub out: PathBuf,
+    /// Correct with this α instead of estimating it.
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "from")]
+    pub alpha_deg: Option<f64>,
+    /// Correct with the α of an estimate written by `estimate --json`.
+    #[arg(long, value_name = "ESTIMATE.json")]
+    pub from: Option<PathBuf>,
+    #[command(flatten)]
+    pub options: EstimateOptions,
+    /// Grid cell of the terrain, metres (default: from the sounding density).
+    #[arg(long)]
+    pub cell_m: Option<f64>,
+    /// Speed over ground for lines without positions, m/s (along-track distance from ping times).
+    #[arg(long, default_value_t = 4.0)]
+    pub speed_m_s: f64,
+    /// Elevation of the light, degrees (it comes from straight ahead along track).
+    #[arg(long, default_value_t = 30.0)]
+    pub sun_altitude_deg: f64,
+    /// Vertical exaggeration of the hillshade.
+    #[arg(long, default_value_t = 1.0)]
+    pub z_factor: f64,
     #[command(flatten)]
     pub backend: BackendArgs,
 }
@@ -208,6 +250,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Diff(a) => diff_cmd(&a),
         Command::Bench(a) => bench_cmd(&a),
         Command::Demo(a) => demo(&a),
+        Command::Report(a) => report_cmd(&a),
     }
 }
 
@@ -281,7 +324,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
-fn estimate_config(a: &EstimateArgs) -> Result<EstimateConfig> {
+fn estimate_config(a: &EstimateOptions) -> Result<EstimateConfig> {
     let wavelet =
         Wavelet::from_name(&a.wavelet).with_context(|| format!("unknown wavelet `{}` (db1…db8)", a.wavelet))?;
     Ok(EstimateConfig {
@@ -351,22 +394,113 @@ fn print_estimate(e: &Estimate) -> Result<()> {
 }
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
-    let cfg = estimate_config(a)?;
+    let cfg = estimate_config(&a.options)?;
     let engine = a.backend.engine()?;
-    let files = expand_inputs(&a.files)?;
-    let lines = files
-        .iter()
-        .map(|f| {
-            let mut l = read_line(f)?;
-            l.name = f.display().to_string();
-            Ok(l)
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let lines = read_lines(&a.files)?;
     let e = run_estimate(&lines, &cfg, engine.as_ref())?;
     print_estimate(&e)?;
     if let Some(j) = &a.json {
         write_json(j, &e)?;
     }
+    Ok(())
+}
+
+/// Reads the lines of files and folders, each named by its path.
+fn read_lines(paths: &[PathBuf]) -> Result<Vec<Line>> {
+    let files = expand_inputs(paths)?;
+    let pb = progress_bar(files.len() as u64, "reading");
+    let lines = files
+        .iter()
+        .map(|f| {
+            let mut l = read_line(f)?;
+            l.name = f.display().to_string();
+            pb.inc(1);
+            Ok(l)
+        })
+        .collect::<Result<Vec<_>>>();
+    pb.finish_and_clear();
+    lines
+}
+
+/// The α (and standard error) of an estimate written by `estimate --json`, and the lever arm
+/// it used.
+fn read_estimate_json(path: &Path) -> Result<(f64, Option<f64>, Option<[f64; 3]>)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let alpha = v
+        .get("alpha_deg")
+        .and_then(|x| x.as_f64())
+        .with_context(|| format!("{}: no number `alpha_deg` (is it the output of estimate --json?)", path.display()))?;
+    let se = v.get("alpha_stderr_deg").and_then(|x| x.as_f64()).filter(|x| x.is_finite());
+    let lever = v.get("lever_arm_m").and_then(|x| serde_json::from_value::<[f64; 3]>(x.clone()).ok());
+    Ok((alpha, se, lever))
+}
+
+fn report_cmd(a: &ReportArgs) -> Result<()> {
+    let mut est = estimate_config(&a.options)?;
+    let alpha = match (&a.alpha_deg, &a.from) {
+        (Some(alpha_deg), _) => report::AlphaChoice::Given { alpha_deg: *alpha_deg },
+        (None, Some(path)) => {
+            let (alpha_deg, alpha_stderr_deg, lever) = read_estimate_json(path)?;
+            est.lever_arm_m = est.lever_arm_m.or(lever);
+            report::AlphaChoice::FromFile { path: path.display().to_string(), alpha_deg, alpha_stderr_deg }
+        }
+        (None, None) => report::AlphaChoice::Estimate,
+    };
+    if let Some(c) = a.cell_m {
+        if !(c > 0.0) {
+            bail!("--cell-m must be positive");
+        }
+    }
+    let cfg = report::ReportConfig {
+        alpha,
+        estimate: est,
+        cell_m: a.cell_m,
+        speed_m_s: a.speed_m_s,
+        sun_altitude_deg: a.sun_altitude_deg,
+        z_factor: a.z_factor,
+        ..Default::default()
+    };
+    let engine = a.backend.engine()?;
+    let lines = read_lines(&a.files)?;
+    let pb = progress_bar((report::BUILD_STEPS + report::WRITE_STEPS) as u64, "report");
+    let build_progress = |what: &str, done: usize, _total: usize| {
+        pb.set_message(what.to_string());
+        pb.set_position(done as u64);
+    };
+    let built = report::build(&lines, &cfg, engine.as_ref(), &build_progress);
+    let written = built.and_then(|mut r| {
+        let write_progress = |what: &str, done: usize, _total: usize| {
+            pb.set_message(what.to_string());
+            pb.set_position((report::BUILD_STEPS + done) as u64);
+        };
+        report::write(&mut r, &a.out, &write_progress).map(|w| (r, w))
+    });
+    pb.finish_and_clear();
+    let (r, written) = written?;
+    let s = &r.summary;
+    match s.alpha_stderr_deg {
+        Some(se) => say!(
+            "α = {:.4}° ± {:.4}° ({}); diagnosis: {}",
+            s.alpha_deg,
+            se,
+            s.alpha_source,
+            s.diagnosis_before.as_str()
+        ),
+        None => say!("α = {:.4}° ({}); diagnosis: {}", s.alpha_deg, s.alpha_source, s.diagnosis_before.as_str()),
+    }
+    if let Some(st) = &s.stripes {
+        say!(
+            "stripes: hillshade power at the pitch wavenumber {:.3} → {:.3} ({:.1}× less)",
+            st.power_before,
+            st.power_after,
+            st.ratio
+        );
+    }
+    if !s.lines_without_positions.is_empty() {
+        say!("lines without positions: {}", s.lines_without_positions.join(", "));
+    }
+    say!("{} files in {}; open {}", written.len(), a.out.display(), a.out.join("index.html").display());
     Ok(())
 }
 

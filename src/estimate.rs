@@ -335,6 +335,55 @@ pub struct Estimate {
     pub elapsed_s: f64,
 }
 
+/// The detrending a set of lines calls for, from the attitude of the longest one.
+pub struct DetrendSetup {
+    pub config: DetrendConfig,
+    /// Index of the longest line, whose attitude spectra set the level.
+    pub main_line: usize,
+    /// Periodograms of sin r′ and sin p′ of that line.
+    pub roll: spectrum::Spectrum,
+    pub pitch: spectrum::Spectrum,
+    /// f_a of eq. 12.
+    pub lowest_attitude_hz: f64,
+    /// (f_s/2)/2ⁿ: the highest frequency the trend keeps.
+    pub trend_max_hz: f64,
+}
+
+/// The wavelet level of eq. 11–12 from the roll and pitch spectra of the longest line (or
+/// the configured level), and the spectra themselves. `geoms` must not be empty.
+pub fn detrend_setup(geoms: &[LineGeometry], cfg: &EstimateConfig) -> DetrendSetup {
+    let main_line = (0..geoms.len()).max_by_key(|&i| geoms[i].line.ping_count()).unwrap();
+    let main = &geoms[main_line];
+    let (roll, pitch) = main.attitude_spectra();
+    let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
+    let f_a = [&roll, &pitch].iter().filter_map(|s| s.lower_half_power_hz(pmin, pmax)).fold(f64::INFINITY, f64::min);
+    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
+    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
+    let level = cfg.level.unwrap_or(auto_level);
+    DetrendSetup {
+        config: DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage },
+        main_line,
+        roll,
+        pitch,
+        lowest_attitude_hz: f_a,
+        trend_max_hz: main.ping_rate_hz / 2.0 / 2f64.powi(level as i32),
+    }
+}
+
+/// The joint regression at every candidate α (radians), pooled over the prepared lines.
+pub fn sweep_regressions(prepared: &[PreparedLine], alphas: &[f64], engine: &dyn Engine) -> Vec<Option<Regression>> {
+    let mut totals = vec![CandidateSums::default(); alphas.len()];
+    let mut reg = RegressorSums::default();
+    for p in prepared {
+        let sums = engine.sweep(&p.input, alphas, usize::MAX);
+        for (t, s) in totals.iter_mut().zip(&sums) {
+            *t += *s;
+        }
+        reg += engine::regressor_sums(&p.input, usize::MAX)[0];
+    }
+    totals.iter().map(|s| regress(&reg, s)).collect()
+}
+
 /// Progress callback: (what, done, total).
 pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
@@ -358,19 +407,12 @@ pub fn estimate(
     if geoms.is_empty() {
         return Err(EstimateError::NoBeams("no lines".into()));
     }
-    // Attitude spectra of the longest line: periods, and f_a for the wavelet level (eq. 12).
-    let main = geoms.iter().max_by_key(|g| g.line.ping_count()).unwrap();
-    let (roll_spec, pitch_spec) = main.attitude_spectra();
+    let setup = detrend_setup(&geoms, cfg);
+    let main = &geoms[setup.main_line];
+    let (roll_spec, pitch_spec) = (setup.roll, setup.pitch);
     let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
-    let f_a = [&roll_spec, &pitch_spec]
-        .iter()
-        .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
-        .fold(f64::INFINITY, f64::min);
-    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
-    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
-    let level = cfg.level.unwrap_or(auto_level);
-    let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
-    let detrend_cfg = DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage };
+    let (f_a, level, trend_max_hz) = (setup.lowest_attitude_hz, setup.config.level, setup.trend_max_hz);
+    let detrend_cfg = setup.config;
 
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
@@ -387,16 +429,10 @@ pub fn estimate(
             )));
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let mut totals = vec![CandidateSums::default(); alphas.len()];
-        let mut reg = RegressorSums::default();
-        for p in &prepared {
-            let sums = engine.sweep(&p.input, &alphas, usize::MAX);
-            for (t, s) in totals.iter_mut().zip(&sums) {
-                *t += *s;
-            }
-            reg += engine::regressor_sums(&p.input, usize::MAX)[0];
-        }
-        let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        let slopes: Vec<f64> = sweep_regressions(&prepared, &alphas, engine)
+            .iter()
+            .map(|r| r.map_or(f64::NAN, |r| r.slope_pitch))
+            .collect();
         let alpha_hat = zero_crossing(&alphas_deg, &slopes)
             .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
         history.push(alpha_hat);
@@ -492,8 +528,7 @@ pub fn estimate(
         .collect();
 
     // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let main_idx = geoms.iter().position(|g| std::ptr::eq(g, main)).unwrap();
-    let series = side_series(&prepared[main_idx], 0.0);
+    let series = side_series(&prepared[setup.main_line], 0.0);
     let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
     let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
 

@@ -1,6 +1,7 @@
 //! Readers and writers, one module per format. Conventions are converted at this boundary.
 //! Every writer goes through [`write_atomic_with`]: the output appears whole or not at all.
 
+pub mod asc;
 pub mod gsf;
 pub mod text;
 

@@ -393,8 +393,10 @@ mod tests {
         let mid = line.beam_range(100).start + 63;
         assert!((a[mid][1] - b[mid][1]).abs() < 1.0, "{:?} vs {:?}", a[mid], b[mid]);
         assert!((a[mid][0] - b[mid][0]).abs() < 4.0, "{:?} vs {:?}", a[mid], b[mid]);
+        // Course 35° true; the sway (3 m over 300 s) and the grid convergence (0.1° here)
+        // turn the first-to-last direction on the UTM grid by less than a degree.
         let c = course_made_good(line, zone).unwrap().to_degrees();
-        assert!((c - 35.0).abs() < 0.5, "{c}");
+        assert!((c - 35.0).abs() < 1.0, "{c}");
     }
 
     #[test]

@@ -297,7 +297,8 @@ pub fn build(
     next("estimating α");
     let (alpha_deg, alpha_stderr_deg, alpha_source, est) = match &cfg.alpha {
         AlphaChoice::Estimate => {
-            let e = estimate::estimate(lines, &cfg.estimate, engine, &|_, _, _| {})?;
+            let inner = |what: &str, _: usize, _: usize| progress(&format!("estimating α: {what}"), 0, BUILD_STEPS);
+            let e = estimate::estimate(lines, &cfg.estimate, engine, &inner)?;
             (e.alpha_deg, Some(e.alpha_stderr_deg).filter(|s| s.is_finite()), "estimated".to_string(), Some(e))
         }
         AlphaChoice::Given { alpha_deg } => (*alpha_deg, None, "given".to_string(), None),

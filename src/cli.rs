@@ -464,6 +464,8 @@ fn report_cmd(a: &ReportArgs) -> Result<()> {
     let engine = a.backend.engine()?;
     let lines = read_lines(&a.files)?;
     let pb = progress_bar((report::BUILD_STEPS + report::WRITE_STEPS) as u64, "report");
+    // Steps last seconds: keep the spinner turning between them.
+    pb.enable_steady_tick(std::time::Duration::from_millis(150));
     let build_progress = |what: &str, done: usize, _total: usize| {
         pb.set_message(what.to_string());
         pb.set_position(done as u64);

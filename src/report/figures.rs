@@ -7,7 +7,9 @@
 use super::hillshade::Light;
 use super::{s44, Report, ReportError, ScatterPoint, Spectra, Terrain, TerrainFrame};
 use crate::spectrum::Spectrum;
-use plotters::coord::Shift;
+use plotters::chart::{ChartContext, MeshStyle};
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::element::BitMapElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -94,6 +96,32 @@ fn tick(v: f64, digits: usize) -> String {
 
 fn font(size: u32) -> TextStyle<'static> {
     (SANS, size).into_font().color(&BLACK)
+}
+
+/// The axes' text and grid of every chart.
+fn axes<'m, 'a, 'b, X, Y, XT, YT>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, BitMapBackend<'a>>,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, BitMapBackend<'a>>
+where
+    X: Ranged<ValueType = XT> + ValueFormatter<XT>,
+    Y: Ranged<ValueType = YT> + ValueFormatter<YT>,
+{
+    mesh.label_style(font(13)).axis_desc_style(font(15)).light_line_style(RGBColor(235, 235, 235))
+}
+
+/// The legend box of every chart.
+fn legend<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(font(13))
+        .draw()
+        .map_err(err)
 }
 
 /// All figures of a report.
@@ -216,15 +244,12 @@ fn draw_panel(area: &Area, t: &Terrain, p: &Panel, range: (f64, f64)) -> Result<
         .y_label_area_size(Y_LABEL_AREA)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    chart
-        .configure_mesh()
+    axes(&mut chart.configure_mesh())
         .disable_mesh()
         .x_desc(p.labels.0)
         .y_desc(p.labels.1)
         .x_labels(if p.plot_width < 200 { 3 } else { 6 })
         .y_labels(10)
-        .label_style(font(13))
-        .axis_desc_style(font(15))
         .x_label_formatter(&|v| format!("{v:.0}"))
         .y_label_formatter(&|v| format!("{v:.0}"))
         .draw()
@@ -250,13 +275,10 @@ fn colour_bar(area: &Area, range: (f64, f64), light: &Light) -> Result<(), Strin
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..1.0, hi..lo)
         .map_err(err)?;
-    chart
-        .configure_mesh()
+    axes(&mut chart.configure_mesh())
         .disable_mesh()
         .disable_x_axis()
         .y_desc("Depth (m), shaded")
-        .label_style(font(13))
-        .axis_desc_style(font(15))
         .y_label_formatter(&|v| format!("{v:.1}"))
         .draw()
         .map_err(err)?;
@@ -405,13 +427,9 @@ fn scatter_figure(r: &Report) -> Result<Figure, ReportError> {
                 .y_label_area_size(70)
                 .build_cartesian_2d(-lim..lim, -ylim..ylim)
                 .map_err(err)?;
-            chart
-                .configure_mesh()
+            axes(&mut chart.configure_mesh())
                 .x_desc(format!("{axis} (measured by the MRU)"))
                 .y_desc("Depth error (% of depth)")
-                .label_style(font(13))
-                .axis_desc_style(font(15))
-                .light_line_style(RGBColor(235, 235, 235))
                 .x_label_formatter(&|v| tick(*v, 2))
                 .y_label_formatter(&|v| tick(*v, 1))
                 .draw()
@@ -438,14 +456,7 @@ fn scatter_figure(r: &Report) -> Result<Figure, ReportError> {
                         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dark.stroke_width(3)));
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(font(13))
-                .draw()
-                .map_err(err)?;
+            legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     })
@@ -474,7 +485,7 @@ fn slope_panel(
     c: &super::SlopeCurve,
     [x0, x1]: [f64; 2],
     title: &str,
-    legend: bool,
+    with_legend: bool,
 ) -> Result<(), String> {
     let inside = |i: usize| c.alphas_deg[i] >= x0 && c.alphas_deg[i] <= x1;
     let ys: Vec<f64> = (0..c.alphas_deg.len())
@@ -493,13 +504,9 @@ fn slope_panel(
         .build_cartesian_2d(x0..x1, ymin..ymax)
         .map_err(err)?;
     let digits = if x1 - x0 < 1.0 { 2 } else { 1 };
-    chart
-        .configure_mesh()
+    axes(&mut chart.configure_mesh())
         .x_desc("Candidate α (degrees)")
         .y_desc("Partial slope (fraction of depth per unit regressor)")
-        .label_style(font(14))
-        .axis_desc_style(font(16))
-        .light_line_style(RGBColor(235, 235, 235))
         .x_labels(8)
         .x_label_formatter(&|v| tick(*v, digits))
         .y_label_formatter(&|v| tick(*v, if ymax - ymin < 0.01 { 4 } else { 3 }))
@@ -543,15 +550,8 @@ fn slope_panel(
             .label(format!("α used for the correction: {a:.3}°"))
             .legend(move |(x, y)| PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], red.stroke_width(2)));
     }
-    if legend {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(font(13))
-            .draw()
-            .map_err(err)?;
+    if with_legend {
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -608,13 +608,9 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
                 .y_label_area_size(90)
                 .build_cartesian_2d(0.0..f_max, (lo..hi).log_scale())
                 .map_err(err)?;
-            chart
-                .configure_mesh()
+            axes(&mut chart.configure_mesh())
                 .x_desc("Frequency (Hz)")
                 .y_desc(*ylabel)
-                .label_style(font(13))
-                .axis_desc_style(font(15))
-                .light_line_style(RGBColor(235, 235, 235))
                 .y_label_formatter(&|v| format!("{v:.0e}"))
                 .draw()
                 .map_err(err)?;
@@ -647,14 +643,7 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
                     .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], c.stroke_width(1)));
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .label_font(font(14))
-                .draw()
-                .map_err(err)?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
     })
@@ -682,8 +671,7 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..128.0)
             .map_err(err)?;
         let names: Vec<String> = c.iter().map(|o| s44::display_name(o.order)).collect();
-        chart
-            .configure_mesh()
+        axes(&mut chart.configure_mesh())
             .disable_x_mesh()
             .x_labels(n)
             .x_label_formatter(&|x| {
@@ -698,9 +686,6 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .y_label_formatter(&|v| if *v <= 100.0 { format!("{v:.0}") } else { String::new() })
             .x_desc("TVU = √(a² + (b·d)²): Exclusive 0.15 m, 0.0075; Special 0.25 m, 0.0075; 1a, 1b 0.5 m, 0.013; 2 1.0 m, 0.023")
             .y_desc("Residuals within the TVU (%)")
-            .label_style(font(12))
-            .axis_desc_style(font(15))
-            .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(err)?;
         let w = 0.36;
@@ -730,14 +715,7 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .map_err(err)?
             .label("S-44: 95 % of the soundings within the TVU")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(font(13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
 
         // Per beam angle, for the strictest orders.
         let a = &by_angle.angle_deg;
@@ -752,13 +730,9 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..101.0)
             .map_err(err)?;
-        chart
-            .configure_mesh()
+        axes(&mut chart.configure_mesh())
             .x_desc("Beam angle from the vertical (degrees, starboard positive)")
             .y_desc("Residuals within the TVU (%)")
-            .label_style(font(13))
-            .axis_desc_style(font(15))
-            .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(err)?;
         for (k, order) in [0usize, 1, 2].into_iter().enumerate() {
@@ -781,14 +755,7 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
         chart
             .draw_series(DashedLineSeries::new([(x0, limit), (x1, limit)], 8, 5, BLACK.stroke_width(2)))
             .map_err(err)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerMiddle)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(font(13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerMiddle)?;
         Ok(())
     })
 }

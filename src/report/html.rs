@@ -73,34 +73,19 @@ pub fn page(r: &Report, figures: &[Figure]) -> String {
     );
     // Key numbers.
     h.push_str("<table>\n<tr><th>quantity</th><th>before</th><th>after</th></tr>\n");
-    let row = |name: &str, a: String, b: String| format!("<tr><td>{name}</td><td>{a}</td><td>{b}</td></tr>\n");
-    h.push_str(&row(
-        "partial slope on tanθ·sin p′",
-        format!("{:.5}", s.slope_pitch_before),
-        format!("{:.5}", s.slope_pitch_after),
-    ));
-    h.push_str(&row(
-        "partial slope on tanθ·sin r′",
-        format!("{:.5}", s.slope_roll_before),
-        format!("{:.5}", s.slope_roll_after),
-    ));
-    h.push_str(&row(
-        "RMS residual (% of depth)",
-        format!("{:.3}", s.residual_rms_before_pct),
-        format!("{:.3}", s.residual_rms_after_pct),
-    ));
-    h.push_str(&row(
-        "residual peak period",
-        opt(s.residual_period_before_s, 1, " s"),
-        opt(s.residual_period_after_s, 1, " s"),
-    ));
-    h.push_str(&row("diagnosis", s.diagnosis_before.as_str().into(), s.diagnosis_after.as_str().into()));
+    let num = |digits: usize, a: f64, b: f64| [a, b].map(|v| format!("{v:.digits$}"));
+    let mut rows = vec![
+        ("partial slope on tanθ·sin p′", num(5, s.slope_pitch_before, s.slope_pitch_after)),
+        ("partial slope on tanθ·sin r′", num(5, s.slope_roll_before, s.slope_roll_after)),
+        ("RMS residual (% of depth)", num(3, s.residual_rms_before_pct, s.residual_rms_after_pct)),
+        ("residual peak period", [s.residual_period_before_s, s.residual_period_after_s].map(|t| opt(t, 1, " s"))),
+        ("diagnosis", [s.diagnosis_before, s.diagnosis_after].map(|d| d.as_str().to_string())),
+    ];
     if let Some(st) = &s.stripes {
-        h.push_str(&row(
-            "hillshade power at the pitch wavenumber (grey²·m)",
-            format!("{:.3}", st.power_before),
-            format!("{:.3}", st.power_after),
-        ));
+        rows.push(("hillshade power at the pitch wavenumber (grey²·m)", num(3, st.power_before, st.power_after)));
+    }
+    for (name, [a, b]) in rows {
+        h.push_str(&format!("<tr><td>{name}</td><td>{a}</td><td>{b}</td></tr>\n"));
     }
     h.push_str("</table>\n");
     h.push_str(&format!(

@@ -441,6 +441,20 @@ impl Detrending {
     }
 }
 
+/// The joint regression at every candidate α (radians), pooled over the prepared lines.
+pub fn sweep_regressions(prepared: &[PreparedLine], alphas: &[f64], engine: &dyn Engine) -> Vec<Option<Regression>> {
+    let mut totals = vec![CandidateSums::default(); alphas.len()];
+    let mut reg = RegressorSums::default();
+    for p in prepared {
+        let sums = engine.sweep(&p.input, alphas, usize::MAX);
+        for (t, s) in totals.iter_mut().zip(&sums) {
+            *t += *s;
+        }
+        reg += engine::regressor_sums(&p.input, usize::MAX)[0];
+    }
+    totals.iter().map(|s| regress(&reg, s)).collect()
+}
+
 /// Progress callback: (what, done, total).
 pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
@@ -565,9 +579,10 @@ pub fn line_partial(
             )));
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let totals = engine.sweep(&p.input, &alphas, usize::MAX);
-        let reg = engine::regressor_sums(&p.input, usize::MAX)[0];
-        let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        let slopes: Vec<f64> = sweep_regressions(std::slice::from_ref(&p), &alphas, engine)
+            .iter()
+            .map(|r| r.map_or(f64::NAN, |r| r.slope_pitch))
+            .collect();
         // A line too short to cross zero on its own keeps its base; the pooled sweep decides.
         let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break p };
         history.push(alpha_hat);

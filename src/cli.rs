@@ -54,6 +54,8 @@ pub enum Command {
     Demo(DemoArgs),
     /// Write a report a hydrographer can look at: terrain, scatter plots, spectra, S-44.
     Report(ReportArgs),
+    /// Combine partials written by `estimate --partial` into one estimate.
+    Merge(MergeArgs),
 }
 
 /// Parses "a,b,c" into three numbers.
@@ -173,6 +175,9 @@ pub struct EstimateArgs {
     /// Write the estimate as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write the lines' partial statistics, for `mrualign merge`.
+    #[arg(long)]
+    pub partial: Option<PathBuf>,
     #[command(flatten)]
     pub backend: BackendArgs,
 }
@@ -194,6 +199,16 @@ pub struct EstimateOptions {
     pub level: Option<usize>,
     #[arg(long, default_value_t = 500)]
     pub bootstrap: usize,
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Partial files (`estimate --partial`), in survey order.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Write the estimate as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -404,6 +419,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench_cmd(&a),
         Command::Demo(a) => demo(&a),
         Command::Report(a) => report_cmd(&a),
+        Command::Merge(a) => merge_cmd(&a),
     }
 }
 
@@ -639,8 +655,8 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let cfg = estimate_config(&a.options)?;
     let engine = a.backend.engine()?;
-    let lines = read_lines(&a.files)?;
     if a.joint {
+        let lines = read_lines(&a.files)?;
         let mut free = [false; crate::joint::model::PARAMS];
         for name in &a.free {
             let k = crate::joint::model::NAMES.iter().position(|n| n == name).with_context(|| {
@@ -662,12 +678,41 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         }
         return print_joint(&e);
     }
-    let e = run_estimate(&lines, &cfg, engine.as_ref())?;
-    // The JSON first: a closed stdout must not lose it.
-    if let Some(j) = &a.json {
-        write_json(j, &e)?;
+    // One line at a time: read, reduce to its partial, let go.
+    let start = std::time::Instant::now();
+    let files = expand_inputs(&a.files)?;
+    let pb = progress_bar(files.len() as u64, "estimating");
+    let mut partials = Vec::with_capacity(files.len());
+    for f in &files {
+        let mut line = read_line(f)?;
+        line.name = f.display().to_string();
+        pb.set_message(format!("estimating {}", f.display()));
+        partials.push(estimate::line_partial(&line, &cfg, engine.as_ref(), &|_, _, _| {})?);
+        pb.inc(1);
     }
-    print_estimate(&e)
+    pb.finish_and_clear();
+    if let Some(p) = &a.partial {
+        crate::partial::write(p, &cfg, &partials)?;
+    }
+    let e = estimate::combine(&partials, &cfg, &engine.name(), start)?;
+    report_estimate(&e, a.json.as_deref())
+}
+
+/// The JSON first (a closed stdout must not lose it), then the terminal.
+fn report_estimate(e: &Estimate, json: Option<&Path>) -> Result<()> {
+    if let Some(j) = json {
+        write_json(j, e)?;
+    }
+    print_estimate(e)
+}
+
+fn merge_cmd(a: &MergeArgs) -> Result<()> {
+    let start = std::time::Instant::now();
+    let files = a.files.iter().map(|f| crate::partial::read(f)).collect::<Result<Vec<_>>>()?;
+    let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
+    let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
+    let e = estimate::combine(&lines, &cfg, "merge of partials", start)?;
+    report_estimate(&e, a.json.as_deref())
 }
 
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {

@@ -391,6 +391,16 @@ pub struct Estimate {
     pub groups: crate::groups::Grouping,
     pub backend: String,
     pub elapsed_s: f64,
+    /// Peak resident memory of the process, MiB, where the platform tells (Linux).
+    pub peak_resident_mib: Option<f64>,
+}
+
+/// The peak resident memory of this process so far, MiB (Linux: VmHWM).
+pub fn peak_resident_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 /// The detrending settings of a set of lines, from the attitude spectra of the longest.
@@ -791,6 +801,7 @@ pub fn combine(
         groups,
         backend: backend.to_string(),
         elapsed_s: start.elapsed().as_secs_f64(),
+        peak_resident_mib: peak_resident_mib(),
     })
 }
 

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod groups;
 pub mod io;
 pub mod joint;
+pub mod partial;
 pub mod report;
 pub mod sim;
 pub mod spectrum;

@@ -1,0 +1,122 @@
+//! Partial statistics of a survey, in a file: the map step of spreading a survey over many
+//! machines. `estimate LINES --partial OUT.stats` writes the partials of its lines;
+//! `merge A.stats B.stats …` combines any number of them into the estimate one run over all
+//! the lines would give (the same code combines them: engine sums add exactly).
+//!
+//! The file is JSON: `{"format": "mrualign-partial", "version": 1, "config": {…},
+//! "lines": [LinePartial, …]}`. `config` holds every setting that changes the sums or their
+//! combination (candidate range, wavelet and level, lever arm, bootstrap, seed, significance);
+//! merging files written with different settings is an error that names the setting.
+//! Numbers are written in full precision, so a merge is exact.
+
+use crate::estimate::{EstimateConfig, LinePartial};
+use crate::wavelet::Wavelet;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const FORMAT: &str = "mrualign-partial";
+pub const VERSION: u32 = 1;
+
+/// The settings a partial was computed with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PartialConfig {
+    pub alpha_range_deg: [f64; 3],
+    pub lever_arm_m: Option<[f64; 3]>,
+    pub wavelet: String,
+    pub level: Option<usize>,
+    pub min_coverage: f64,
+    pub max_iterations: usize,
+    pub tolerance_deg: f64,
+    pub bootstrap_replicates: usize,
+    pub seed: u64,
+    pub significance_z: f64,
+}
+
+impl PartialConfig {
+    pub fn of(c: &EstimateConfig) -> Self {
+        Self {
+            alpha_range_deg: [c.alpha_min_deg, c.alpha_max_deg, c.alpha_step_deg],
+            lever_arm_m: c.lever_arm_m,
+            wavelet: c.wavelet.name().to_string(),
+            level: c.level,
+            min_coverage: c.min_coverage,
+            max_iterations: c.max_iterations,
+            tolerance_deg: c.tolerance_deg,
+            bootstrap_replicates: c.bootstrap_replicates,
+            seed: c.seed,
+            significance_z: c.significance_z,
+        }
+    }
+
+    pub fn to_config(&self) -> Result<EstimateConfig, String> {
+        let [min, max, step] = self.alpha_range_deg;
+        Ok(EstimateConfig {
+            alpha_min_deg: min,
+            alpha_max_deg: max,
+            alpha_step_deg: step,
+            lever_arm_m: self.lever_arm_m,
+            wavelet: Wavelet::from_name(&self.wavelet).ok_or_else(|| format!("unknown wavelet `{}`", self.wavelet))?,
+            level: self.level,
+            min_coverage: self.min_coverage,
+            max_iterations: self.max_iterations,
+            tolerance_deg: self.tolerance_deg,
+            bootstrap_replicates: self.bootstrap_replicates,
+            seed: self.seed,
+            significance_z: self.significance_z,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PartialFile {
+    pub format: String,
+    pub version: u32,
+    pub config: PartialConfig,
+    pub lines: Vec<LinePartial>,
+}
+
+pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> anyhow::Result<()> {
+    #[derive(Serialize)]
+    struct Out<'a> {
+        format: &'a str,
+        version: u32,
+        config: PartialConfig,
+        lines: &'a [LinePartial],
+    }
+    let out = Out { format: FORMAT, version: VERSION, config: PartialConfig::of(cfg), lines };
+    crate::io::write_atomic_with(path, |f| {
+        let mut w = std::io::BufWriter::new(f);
+        serde_json::to_writer(&mut w, &out).map_err(std::io::Error::other)?;
+        std::io::Write::flush(&mut w)
+    })
+    .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))
+}
+
+pub fn read(path: &Path) -> anyhow::Result<PartialFile> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let head: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: not a partial (not JSON: {e})", path.display()))?;
+    if head.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
+        anyhow::bail!("{}: not a {FORMAT} file", path.display());
+    }
+    let version = head.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
+    if version != VERSION as u64 {
+        anyhow::bail!("{}: partial version {version}, this build reads version {VERSION}", path.display());
+    }
+    serde_json::from_value(head).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// The lines of several partial files, checked to share one configuration.
+pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig, Vec<LinePartial>), String> {
+    let first = files.first().ok_or("no partial files")?;
+    for (f, name) in files.iter().zip(names).skip(1) {
+        if f.config != first.config {
+            return Err(format!(
+                "{name}: computed with other settings than {} ({:?} against {:?})",
+                names[0], f.config, first.config
+            ));
+        }
+    }
+    let lines = files.iter().flat_map(|f| f.lines.iter().cloned()).collect();
+    Ok((first.config.to_config()?, lines))
+}

@@ -661,33 +661,74 @@ pub fn combine(
     backend: &str,
     start: std::time::Instant,
 ) -> Result<Estimate, EstimateError> {
+    combine_from(
+        &|visit: &mut dyn FnMut(&LinePartial)| {
+            partials.iter().for_each(&mut *visit);
+            Ok(())
+        },
+        cfg,
+        backend,
+        start,
+    )
+}
+
+/// Partials visited in survey order, as often as asked (twice): from memory, or read back
+/// from a file, so that a survey's estimate holds one line's partial at a time.
+pub type PartialSource<'a> = &'a dyn Fn(&mut dyn FnMut(&LinePartial)) -> Result<(), EstimateError>;
+
+/// What the combination keeps of each line.
+struct LineMeta {
+    name: String,
+    pings: usize,
+    beams_used: usize,
+    block_pings: usize,
+    iterations: usize,
+    lever_arm_m: [f64; 3],
+}
+
+/// [`combine`] over partials from a source: one pass for the sweep, one for the blocks.
+pub fn combine_from(
+    source: PartialSource,
+    cfg: &EstimateConfig,
+    backend: &str,
+    start: std::time::Instant,
+) -> Result<Estimate, EstimateError> {
     check_range(cfg)?;
-    let main = (0..partials.len())
-        .max_by_key(|&i| partials[i].pings)
-        .ok_or_else(|| EstimateError::NoBeams("no lines".into()))?;
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
-    let per_line: Vec<Vec<CandidateSums>> = partials.iter().map(|p| p.sweep(&alphas, usize::MAX)).collect();
     let mut totals = vec![CandidateSums::default(); alphas.len()];
     let mut reg = RegressorSums::default();
-    for (p, sums) in partials.iter().zip(&per_line) {
-        for (t, s) in totals.iter_mut().zip(sums) {
-            *t += *s;
+    let mut meta: Vec<LineMeta> = Vec::new();
+    source(&mut |p: &LinePartial| {
+        for (t, s) in totals.iter_mut().zip(p.sweep(&alphas, usize::MAX)) {
+            *t += s;
         }
         reg += p.regressor_sums(usize::MAX).into_iter().next().unwrap_or_default();
-    }
+        meta.push(LineMeta {
+            name: p.name.clone(),
+            pings: p.pings,
+            beams_used: p.beams_used,
+            block_pings: p.block_pings,
+            iterations: p.alpha_history_deg.len(),
+            lever_arm_m: p.lever_arm_m,
+        });
+    })?;
+    let main =
+        (0..meta.len()).max_by_key(|&i| meta[i].pings).ok_or_else(|| EstimateError::NoBeams("no lines".into()))?;
     let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
     let alpha_hat = zero_crossing(&alphas_deg, &slopes)
         .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
 
-    // Bootstrap and before/after statistics from per-block sums at four candidates.
+    // Bootstrap and before/after statistics from per-block sums at four candidates; the
+    // diagnosis from the longest line.
     let h = 0.2f64;
     let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
     let mut block_reg: Vec<RegressorSums> = Vec::new();
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
-    for p in partials {
+    let mut main_line = None;
+    source(&mut |p: &LinePartial| {
         let sums = p.sweep(&probe, p.block_pings);
         let reg = p.regressor_sums(p.block_pings);
         let nb = reg.len();
@@ -696,8 +737,22 @@ pub fn combine(
             block_reg.push(reg[b]);
             block_sums.push(std::array::from_fn(|c| sums[c * nb + b]));
         }
+        if line_blocks.len() == main {
+            let (roll, pitch) = p.attitude_spectra();
+            main_line = Some((
+                roll,
+                pitch,
+                spectrum::periodogram(&p.side_series(0.0), p.ping_rate_hz),
+                p.wavelet_levels,
+                p.trend_max_frequency_hz,
+                p.lowest_attitude_frequency_hz,
+                p.alpha_history_deg.clone(),
+            ));
+        }
         line_blocks.push(first..block_reg.len());
-    }
+    })?;
+    let (roll_spec, pitch_spec, residual_spec, wavelet_levels, trend_max_hz, f_a, main_history) =
+        main_line.ok_or_else(|| EstimateError::NoBeams("the partials changed between passes".into()))?;
     let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
         let mut r = RegressorSums::default();
         let mut s = [CandidateSums::default(); 4];
@@ -736,7 +791,7 @@ pub fn combine(
     let all = fit(&mut (0..block_reg.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
     let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
     let alpha_se = alpha_se.unwrap_or(f64::NAN);
-    let lines_out: Vec<LineEstimate> = partials
+    let lines_out: Vec<LineEstimate> = meta
         .iter()
         .zip(&line_blocks)
         .enumerate()
@@ -753,9 +808,6 @@ pub fn combine(
         .collect();
 
     // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let m = &partials[main];
-    let (roll_spec, pitch_spec) = m.attitude_spectra();
-    let residual_spec = spectrum::periodogram(&m.side_series(0.0), m.ping_rate_hz);
     let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
 
     let z = alpha_hat / alpha_se;
@@ -783,18 +835,18 @@ pub fn combine(
         pitch_period_s: evidence.pitch_period_s,
         spectral_evidence: evidence,
         wavelet: cfg.wavelet.name().to_string(),
-        wavelet_levels: m.wavelet_levels,
-        trend_max_frequency_hz: m.trend_max_frequency_hz,
-        lowest_attitude_frequency_hz: m.lowest_attitude_frequency_hz,
-        iterations: partials.iter().map(|p| p.alpha_history_deg.len()).max().unwrap_or(0),
-        alpha_history_deg: m.alpha_history_deg.clone(),
+        wavelet_levels,
+        trend_max_frequency_hz: trend_max_hz,
+        lowest_attitude_frequency_hz: f_a,
+        iterations: meta.iter().map(|p| p.iterations).max().unwrap_or(0),
+        alpha_history_deg: main_history,
         candidates: alphas.len(),
         alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
-        beams_used: partials.iter().map(|p| p.beams_used).sum(),
-        pings: partials.iter().map(|p| p.pings).sum(),
-        lever_arm_m: partials[0].lever_arm_m,
+        beams_used: meta.iter().map(|p| p.beams_used).sum(),
+        pings: meta.iter().map(|p| p.pings).sum(),
+        lever_arm_m: meta[0].lever_arm_m,
         bootstrap_replicates: cfg.bootstrap_replicates,
-        bootstrap_block_pings: partials.iter().map(|p| p.block_pings).max().unwrap_or(0),
+        bootstrap_block_pings: meta.iter().map(|p| p.block_pings).max().unwrap_or(0),
         residual_rms_before_pct: 100.0 * all[0].residual_rms,
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
         lines: lines_out,

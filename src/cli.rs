@@ -2,8 +2,8 @@
 //! parses and calls [`run`].
 
 use crate::correct::{self, Correction};
-use crate::engine::{cpu::CpuEngine, Engine};
-use crate::estimate::{self, Estimate, EstimateConfig};
+use crate::engine::{cpu::CpuEngine, gpu::GpuEngine, Engine};
+use crate::estimate::{self, Estimate, EstimateConfig, Metric};
 use crate::io;
 use crate::sim::{self, SimConfig, Terrain};
 use crate::survey::Line;
@@ -120,22 +120,62 @@ pub struct EstimateArgs {
     /// Write the estimate as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// How each candidate is judged: ls (least squares) or robust (Huber regression by
+    /// iteratively reweighted least squares: spikes and multipath do not drag α).
+    #[arg(long, value_enum, default_value_t = Metric::Ls)]
+    pub metric: Metric,
     #[command(flatten)]
     pub backend: BackendArgs,
 }
 
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Engine: cpu (f64 reference). The GPU engine is a later addition.
-    #[arg(long, default_value = "cpu")]
-    pub backend: String,
+    /// Engine: auto (a GPU adapter where there is one, else the CPU), cpu (the f64
+    /// reference) or gpu (WGSL through wgpu; WGPU_BACKEND and WGPU_ADAPTER_NAME choose the
+    /// adapter).
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Backend {
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+/// The engine a command runs on.
+pub enum ChosenEngine {
+    Cpu(CpuEngine),
+    Gpu(GpuEngine),
+}
+
+impl ChosenEngine {
+    pub fn engine(&self) -> &dyn Engine {
+        match self {
+            ChosenEngine::Cpu(e) => e,
+            ChosenEngine::Gpu(e) => e,
+        }
+    }
 }
 
 impl BackendArgs {
-    fn engine(&self) -> Result<Box<dyn Engine>> {
-        match self.backend.as_str() {
-            "cpu" | "auto" => Ok(Box::new(CpuEngine)),
-            other => bail!("unknown backend `{other}` (this build has: cpu)"),
+    /// The engine asked for. `auto` says on stderr which adapter it took, or in one line
+    /// why it fell back to the CPU; `gpu` without an adapter is an error.
+    pub fn choose(&self) -> Result<ChosenEngine> {
+        match self.backend {
+            Backend::Cpu => Ok(ChosenEngine::Cpu(CpuEngine)),
+            Backend::Gpu => Ok(ChosenEngine::Gpu(GpuEngine::new().context("--backend gpu")?)),
+            Backend::Auto => match GpuEngine::new() {
+                Ok(g) => {
+                    eprintln!("mrualign: backend auto: {}", g.name());
+                    Ok(ChosenEngine::Gpu(g))
+                }
+                Err(e) => {
+                    eprintln!("mrualign: backend auto: no GPU ({e}); using the CPU engine");
+                    Ok(ChosenEngine::Cpu(CpuEngine))
+                }
+            },
         }
     }
 }
@@ -151,6 +191,8 @@ pub struct CorrectArgs {
     pub lever: Option<[f64; 3]>,
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub backend: BackendArgs,
 }
 
 #[derive(Args, Debug)]
@@ -283,6 +325,7 @@ fn estimate_config(a: &EstimateArgs) -> Result<EstimateConfig> {
         wavelet,
         level: a.level,
         bootstrap_replicates: a.bootstrap,
+        metric: a.metric,
         ..Default::default()
     })
 }
@@ -335,7 +378,8 @@ fn print_estimate(e: &Estimate) {
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let cfg = estimate_config(a)?;
-    let engine = a.backend.engine()?;
+    let chosen = a.backend.choose()?;
+    let engine = chosen.engine();
     let files = expand_inputs(&a.files)?;
     let lines = files
         .iter()
@@ -345,7 +389,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             Ok(l)
         })
         .collect::<Result<Vec<_>>>()?;
-    let e = run_estimate(&lines, &cfg, engine.as_ref())?;
+    let e = run_estimate(&lines, &cfg, engine)?;
     print_estimate(&e);
     if let Some(j) = &a.json {
         write_json(j, &e)?;
@@ -355,8 +399,13 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
 
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {
     let line = read_line(&a.file)?;
-    let fixed = correct::correct_line(&line, &Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever })
-        .map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+    let c = Correction { alpha_deg: a.alpha_deg, lever_arm_m: a.lever };
+    let fixed = match a.backend.choose()? {
+        ChosenEngine::Cpu(_) => {
+            correct::correct_line(&line, &c).map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?
+        }
+        ChosenEngine::Gpu(g) => g.correct_line(&line, &c).with_context(|| format!("{}", a.file.display()))?,
+    };
     write_line(&a.out, &fixed)?;
     println!(
         "corrected {} beams of {} pings with α = {}° → {}",
@@ -389,27 +438,50 @@ struct BenchRow {
     pings: usize,
     beams: usize,
     candidates: usize,
+    /// Median time of one sweep (for the GPU: with beams and deltas on the device).
     seconds: f64,
+    /// GPU only: putting the beams on the device, and computing (f64) and putting the
+    /// candidates' coefficient differences there.
+    upload_beams_s: Option<f64>,
+    upload_candidates_s: Option<f64>,
 }
 
-fn bench_cmd(a: &BenchArgs) -> Result<()> {
-    let engine = a.backend.engine()?;
-    let input = crate::bench::synthetic_input(a.pings, a.beams);
-    let alphas: Vec<f64> =
-        (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();
+/// The median of `repeat` timings of `f`.
+fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64> {
+    let pb = progress_bar(repeat as u64, "benchmarking");
     let mut times = Vec::new();
-    let pb = progress_bar(a.repeat as u64, "benchmarking");
-    for _ in 0..a.repeat.max(1) {
+    for _ in 0..repeat.max(1) {
         let t = std::time::Instant::now();
-        let sums = engine.sweep(&input, &alphas, usize::MAX);
+        std::hint::black_box(f()?);
         times.push(t.elapsed().as_secs_f64());
-        std::hint::black_box(sums);
         pb.inc(1);
     }
     pb.finish_and_clear();
     times.sort_by(f64::total_cmp);
-    let secs = times[times.len() / 2];
-    let evals = (a.pings * a.beams * a.candidates) as f64 / secs;
+    Ok(times[times.len() / 2])
+}
+
+fn bench_cmd(a: &BenchArgs) -> Result<()> {
+    let chosen = a.backend.choose()?;
+    let input = crate::bench::synthetic_input(a.pings, a.beams);
+    let alphas: Vec<f64> =
+        (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();
+    let (secs, uploads) = match &chosen {
+        ChosenEngine::Cpu(e) => (median_time(a.repeat, || Ok(e.sweep(&input, &alphas, usize::MAX)?))?, None),
+        ChosenEngine::Gpu(g) => {
+            let t = std::time::Instant::now();
+            let resident = g.upload(&input)?;
+            let t_beams = t.elapsed().as_secs_f64();
+            let t = std::time::Instant::now();
+            let cands = g.upload_candidates(&resident, &input, &alphas)?;
+            let t_cands = t.elapsed().as_secs_f64();
+            let secs = median_time(a.repeat, || Ok(g.sweep_resident(&resident, &cands, usize::MAX)?))?;
+            (secs, Some((t_beams, t_cands)))
+        }
+    };
+    let engine = chosen.engine();
+    let beams = input.beam_count();
+    let evals = (beams * a.candidates) as f64 / secs;
     println!(
         "{}: {:.4e} beam-candidate evaluations/s ({}×{} beams, {} candidates, {:.3} s, median of {})",
         engine.name(),
@@ -418,8 +490,11 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
         a.beams,
         a.candidates,
         secs,
-        times.len()
+        a.repeat.max(1)
     );
+    if let Some((b, c)) = uploads {
+        println!("  upload: beams {b:.3} s, candidates' coefficient differences {c:.3} s (f64 on the host, then f32 to the device)");
+    }
     if let Some(j) = &a.json {
         write_json(
             j,
@@ -430,6 +505,8 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
                 beams: a.beams,
                 candidates: a.candidates,
                 seconds: secs,
+                upload_beams_s: uploads.map(|u| u.0),
+                upload_candidates_s: uploads.map(|u| u.1),
             }],
         )?;
     }

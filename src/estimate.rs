@@ -15,8 +15,9 @@
 //! `significance_z` standard errors.
 
 use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
-use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
+use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineError, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
+use crate::robust;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
@@ -41,6 +42,18 @@ pub struct EstimateConfig {
     pub bootstrap_replicates: usize,
     pub seed: u64,
     pub significance_z: f64,
+    pub metric: Metric,
+}
+
+/// The regression each candidate is judged by.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Metric {
+    /// Ordinary least squares.
+    #[default]
+    Ls,
+    /// Huber regression by iteratively reweighted least squares ([`crate::robust`]).
+    Robust,
 }
 
 impl Default for EstimateConfig {
@@ -58,6 +71,7 @@ impl Default for EstimateConfig {
             bootstrap_replicates: 500,
             seed: 1,
             significance_z: 3.0,
+            metric: Metric::Ls,
         }
     }
 }
@@ -80,6 +94,8 @@ pub enum EstimateError {
     NoCrossing { min: f64, max: f64 },
     #[error("no usable beams: {0}")]
     NoBeams(String),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
 }
 
 /// What one line contributes, prepared for the engine under one base candidate.
@@ -331,6 +347,7 @@ pub struct Estimate {
     pub residual_rms_before_pct: f64,
     pub residual_rms_after_pct: f64,
     pub lines: Vec<LineEstimate>,
+    pub metric: Metric,
     pub backend: String,
     pub elapsed_s: f64,
 }
@@ -387,16 +404,15 @@ pub fn estimate(
             )));
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let mut totals = vec![CandidateSums::default(); alphas.len()];
-        let mut reg = RegressorSums::default();
-        for p in &prepared {
-            let sums = engine.sweep(&p.input, &alphas, usize::MAX);
-            for (t, s) in totals.iter_mut().zip(&sums) {
-                *t += *s;
+        let whole = vec![usize::MAX; prepared.len()];
+        let mut totals = vec![(RegressorSums::default(), CandidateSums::default()); alphas.len()];
+        for line in blocked_sums(engine, &prepared, &alphas, cfg.metric, &whole)? {
+            for (t, s) in totals.iter_mut().zip(&line) {
+                t.0 += s.0;
+                t.1 += s.1;
             }
-            reg += engine::regressor_sums(&p.input, usize::MAX)[0];
         }
-        let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        let slopes: Vec<f64> = totals.iter().map(|(r, s)| regress(r, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
         let alpha_hat = zero_crossing(&alphas_deg, &slopes)
             .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
         history.push(alpha_hat);
@@ -418,34 +434,32 @@ pub fn estimate(
         .flatten()
         .fold(0.0f64, f64::max)
         .max(pmin);
-    let mut block_reg: Vec<RegressorSums> = Vec::new();
-    let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
+    // Per block: the regression sums at each probe (under the robust metric, with the
+    // weights of the fit to all the data).
+    let mut block_sums: Vec<[(RegressorSums, CandidateSums); 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
-    let mut block_pings_used = 0;
-    for p in &prepared {
-        let pings = p.input.ping_count();
-        let block_pings = ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(pings / 10).max(1);
-        block_pings_used = block_pings_used.max(block_pings);
-        let sums = engine.sweep(&p.input, &probe, block_pings);
-        let reg = engine::regressor_sums(&p.input, block_pings);
-        let nb = reg.len();
-        let first = block_reg.len();
+    let block_pings: Vec<usize> = prepared
+        .iter()
+        .map(|p| ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(p.input.ping_count() / 10).max(1))
+        .collect();
+    let block_pings_used = block_pings.iter().copied().max().unwrap_or(1);
+    for line in blocked_sums(engine, &prepared, &probe, cfg.metric, &block_pings)? {
+        let nb = line.len() / probe.len();
+        let first = block_sums.len();
         for b in 0..nb {
-            block_reg.push(reg[b]);
-            block_sums.push(std::array::from_fn(|c| sums[c * nb + b]));
+            block_sums.push(std::array::from_fn(|c| line[c * nb + b]));
         }
-        line_blocks.push(first..block_reg.len());
+        line_blocks.push(first..block_sums.len());
     }
     let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
-        let mut r = RegressorSums::default();
-        let mut s = [CandidateSums::default(); 4];
+        let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
         for b in blocks {
-            r += block_reg[b];
             for c in 0..4 {
-                s[c] += block_sums[b][c];
+                s[c].0 += block_sums[b][c].0;
+                s[c].1 += block_sums[b][c].1;
             }
         }
-        let out: Vec<Regression> = s.iter().filter_map(|s| regress(&r, s)).collect();
+        let out: Vec<Regression> = s.iter().filter_map(|(r, s)| regress(r, s)).collect();
         out.try_into().ok()
     };
     let crossing = |f: &[Regression; 4]| {
@@ -471,8 +485,8 @@ pub fn estimate(
         }
         (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
     };
-    let all = fit(&mut (0..block_reg.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
-    let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
+    let all = fit(&mut (0..block_sums.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
+    let (alpha_se, before_se, after_se) = bootstrap(0..block_sums.len(), cfg.seed);
     let alpha_se = alpha_se.unwrap_or(f64::NAN);
     let lines_out: Vec<LineEstimate> = prepared
         .iter()
@@ -530,9 +544,41 @@ pub fn estimate(
         residual_rms_before_pct: 100.0 * all[0].residual_rms,
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
         lines: lines_out,
+        metric: cfg.metric,
         backend: engine.name(),
         elapsed_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Per line, per block of `block_pings[line]` pings, each candidate's regression sums under
+/// the metric: `out[line][candidate * blocks + block]`. Under the robust metric the weights
+/// are those of each candidate's fit to all the lines.
+fn blocked_sums(
+    engine: &dyn Engine,
+    prepared: &[PreparedLine],
+    alphas: &[f64],
+    metric: Metric,
+    block_pings: &[usize],
+) -> Result<Vec<Vec<(RegressorSums, CandidateSums)>>, EngineError> {
+    let fits = match metric {
+        Metric::Ls => None,
+        Metric::Robust => {
+            let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
+            Some(robust::huber_fits(engine, &inputs, alphas)?.0)
+        }
+    };
+    prepared
+        .iter()
+        .zip(block_pings)
+        .map(|(p, &bp)| match &fits {
+            None => {
+                let reg = engine::regressor_sums(&p.input, bp);
+                let sums = engine.sweep(&p.input, alphas, bp)?;
+                Ok(sums.iter().enumerate().map(|(i, s)| (reg[i % reg.len()], *s)).collect())
+            }
+            Some(f) => Ok(engine.sweep_huber(&p.input, alphas, f, bp)?.iter().map(|w| w.regression_sums()).collect()),
+        })
+        .collect()
 }
 
 fn std_dev(x: &[f64]) -> f64 {

@@ -9,6 +9,7 @@ pub mod engine;
 pub mod estimate;
 pub mod geometry;
 pub mod io;
+pub mod robust;
 pub mod sim;
 pub mod spectrum;
 pub mod survey;

@@ -6,7 +6,10 @@
 //! The beam loop keeps four independent lanes of each sum so that it vectorises; on x86-64
 //! with AVX2 and FMA a second copy of the kernel is compiled for those and chosen at run time.
 
-use super::{candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineInput, BASIS, LANES};
+use super::{
+    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineError, EngineInput, HuberFit,
+    WeightedSums, BASIS, LANES,
+};
 use rayon::prelude::*;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -121,41 +124,110 @@ fn chunk_sums_dispatch(
     chunk_sums::<false>(input, sc, alpha_sc, p_lo, p_hi, out)
 }
 
+/// Runs `chunk(lo, hi, out)` over chunks of pings that do not straddle a block (about eight
+/// per thread at least) in parallel, each adding into its own `out[candidate]`, and gathers
+/// the chunks into `result[candidate * blocks + block]`.
+fn per_block<S>(
+    input: &EngineInput,
+    k: usize,
+    block_pings: usize,
+    chunk: impl Fn(usize, usize, &mut [S]) + Sync,
+) -> Vec<S>
+where
+    S: Default + Copy + Send + std::ops::AddAssign,
+{
+    let p = input.ping_count();
+    let block_pings = block_pings.max(1);
+    let blocks = p.div_ceil(block_pings);
+    let target = (p / (8 * rayon::current_num_threads()).max(1)).clamp(1, 64);
+    let tasks: Vec<(usize, usize, usize)> = (0..blocks)
+        .flat_map(|b| {
+            let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
+            (lo..hi).step_by(target).map(move |s| (b, s, (s + target).min(hi)))
+        })
+        .collect();
+    let partials: Vec<Vec<S>> = tasks
+        .par_iter()
+        .map(|&(_, lo, hi)| {
+            let mut out = vec![S::default(); k];
+            chunk(lo, hi, &mut out);
+            out
+        })
+        .collect();
+    let mut result = vec![S::default(); k * blocks];
+    for (&(b, _, _), part) in tasks.iter().zip(&partials) {
+        for (c, s) in part.iter().enumerate() {
+            result[c * blocks + b] += *s;
+        }
+    }
+    result
+}
+
+/// The robust sums of pings `p_lo..p_hi`, added into `out[candidate]`: ping → candidate →
+/// beam, as the least-squares kernel.
+fn chunk_huber_sums(
+    input: &EngineInput,
+    sc: &[[f64; 4]],
+    alpha_sc: &[(f64, f64)],
+    fits: &[HuberFit],
+    p_lo: usize,
+    p_hi: usize,
+    out: &mut [WeightedSums],
+) {
+    for p in p_lo..p_hi {
+        let n = input.beams_in_ping(p);
+        let groups = &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]];
+        for (c, &(sa, ca)) in alpha_sc.iter().enumerate() {
+            let coef = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
+            let d: [f64; BASIS] = std::array::from_fn(|k| coef[k] - input.base[p][k]);
+            let mut s = WeightedSums::default();
+            for (gi, g) in groups.iter().enumerate() {
+                for l in 0..LANES.min(n - gi * LANES) {
+                    let mut e = g.eps0[l];
+                    for k in 0..BASIS {
+                        e += d[k] * g.u[k][l];
+                    }
+                    let (gp, gr) = (g.g_pitch[l], g.g_roll[l]);
+                    let (w, rc2) = fits[c].weigh(e, gp, gr);
+                    s += WeightedSums::beam(w, rc2, e, gp, gr);
+                }
+            }
+            out[c] += s;
+        }
+    }
+}
+
 impl Engine for CpuEngine {
     fn name(&self) -> String {
         format!("cpu (f64, {} threads)", rayon::current_num_threads())
     }
 
-    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
-        let p = input.ping_count();
-        let block_pings = block_pings.max(1);
-        let blocks = p.div_ceil(block_pings);
-        let k = alphas.len();
+    fn sweep(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        block_pings: usize,
+    ) -> Result<Vec<CandidateSums>, EngineError> {
         let sc = measured_sin_cos(&input.measured);
         let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
-        // Tasks: chunks of pings that do not straddle a block, ~8 per thread at least.
-        let target = (p / (8 * rayon::current_num_threads()).max(1)).clamp(1, 64);
-        let tasks: Vec<(usize, usize, usize)> = (0..blocks)
-            .flat_map(|b| {
-                let (lo, hi) = (b * block_pings, ((b + 1) * block_pings).min(p));
-                (lo..hi).step_by(target).map(move |s| (b, s, (s + target).min(hi)))
-            })
-            .collect();
-        let partials: Vec<Vec<CandidateSums>> = tasks
-            .par_iter()
-            .map(|&(_, lo, hi)| {
-                let mut out = vec![CandidateSums::default(); k];
-                chunk_sums_dispatch(input, &sc, &alpha_sc, lo, hi, &mut out);
-                out
-            })
-            .collect();
-        let mut result = vec![CandidateSums::default(); k * blocks];
-        for (&(b, _, _), part) in tasks.iter().zip(&partials) {
-            for (c, s) in part.iter().enumerate() {
-                result[c * blocks + b] += *s;
-            }
-        }
-        result
+        Ok(per_block(input, alphas.len(), block_pings, |lo, hi, out| {
+            chunk_sums_dispatch(input, &sc, &alpha_sc, lo, hi, out)
+        }))
+    }
+
+    fn sweep_huber(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        fits: &[HuberFit],
+        block_pings: usize,
+    ) -> Result<Vec<WeightedSums>, EngineError> {
+        super::check_fits(alphas, fits)?;
+        let sc = measured_sin_cos(&input.measured);
+        let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
+        Ok(per_block(input, alphas.len(), block_pings, |lo, hi, out| {
+            chunk_huber_sums(input, &sc, &alpha_sc, fits, lo, hi, out)
+        }))
     }
 }
 
@@ -211,7 +283,7 @@ mod tests {
     fn sweep_matches_the_oracle_per_block() {
         let inp = input(37, |p| 11 + p % 5);
         let alphas = [-0.05, 0.0, 0.013, 0.08];
-        let got = CpuEngine.sweep(&inp, &alphas, 10);
+        let got = CpuEngine.sweep(&inp, &alphas, 10).unwrap();
         assert_eq!(got.len(), alphas.len() * 4);
         let totals = super::super::total_per_candidate(&got, alphas.len());
         for (c, &a) in alphas.iter().enumerate() {
@@ -233,8 +305,8 @@ mod tests {
     fn blocks_add_up_to_one_block() {
         let inp = input(50, |_| 7);
         let alphas = [0.01, -0.02];
-        let one = CpuEngine.sweep(&inp, &alphas, 1000);
-        let many = super::super::total_per_candidate(&CpuEngine.sweep(&inp, &alphas, 3), 2);
+        let one = CpuEngine.sweep(&inp, &alphas, 1000).unwrap();
+        let many = super::super::total_per_candidate(&CpuEngine.sweep(&inp, &alphas, 3).unwrap(), 2);
         for c in 0..2 {
             assert!((one[c].eps_gp - many[c].eps_gp).abs() < 1e-13);
             assert!((one[c].eps2 - many[c].eps2).abs() < 1e-13);
@@ -244,7 +316,7 @@ mod tests {
     #[test]
     fn empty_pings_and_no_candidates() {
         let inp = input(5, |p| [0, 3, 0, 12, 0][p]);
-        assert_eq!(CpuEngine.sweep(&inp, &[0.01], 2).len(), 3);
-        assert!(CpuEngine.sweep(&inp, &[], 2).is_empty());
+        assert_eq!(CpuEngine.sweep(&inp, &[0.01], 2).unwrap().len(), 3);
+        assert!(CpuEngine.sweep(&inp, &[], 2).unwrap().is_empty());
     }
 }

@@ -13,7 +13,9 @@
 //! Δε to a residual computed once in f64. The per-ping coefficients need no trigonometry:
 //! the depth row of A(p, r) is the last row of A(p′, r′)·Rz(−α) ([`geometry::vessel_from_mru_fast`]).
 
+pub mod compare;
 pub mod cpu;
+pub mod gpu;
 
 use crate::geometry::RollPitch;
 
@@ -210,6 +212,117 @@ impl std::ops::AddAssign for RegressorSums {
     }
 }
 
+/// A candidate's current robust fit, which its weights come from: ε ≈ intercept +
+/// slope_pitch·g_p + slope_roll·g_r, and a beam whose residual r from it exceeds `clip`
+/// (k·s, Huber's k times the scale) weighs clip/|r| instead of 1.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HuberFit {
+    pub intercept: f64,
+    pub slope_pitch: f64,
+    pub slope_roll: f64,
+    pub clip: f64,
+}
+
+impl HuberFit {
+    /// The weight of a beam with residual `eps` and regressors `g_pitch`, `g_roll`, and its
+    /// squared residual clipped at the clip, min(r², clip²).
+    #[inline]
+    pub fn weigh(&self, eps: f64, g_pitch: f64, g_roll: f64) -> (f64, f64) {
+        let r = (eps - (self.intercept + self.slope_pitch * g_pitch + self.slope_roll * g_roll)).abs();
+        let w = if r > self.clip { self.clip / r } else { 1.0 };
+        let rc = r.min(self.clip);
+        (w, rc * rc)
+    }
+}
+
+/// The weighted sums of one candidate over some beams under its [`HuberFit`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WeightedSums {
+    /// Σw, Σw·g_p, Σw·g_r, Σw·g_p², Σw·g_r², Σw·g_p·g_r
+    pub w: f64,
+    pub w_gp: f64,
+    pub w_gr: f64,
+    pub w_gp2: f64,
+    pub w_gr2: f64,
+    pub w_gpgr: f64,
+    /// Σw·ε, Σw·ε², Σw·ε·g_p, Σw·ε·g_r
+    pub w_eps: f64,
+    pub w_eps2: f64,
+    pub w_eps_gp: f64,
+    pub w_eps_gr: f64,
+    /// Σ min(r², clip²): the next scale (Huber's proposal 2).
+    pub clipped_r2: f64,
+}
+
+impl WeightedSums {
+    /// One beam.
+    #[inline]
+    pub fn beam(w: f64, clipped_r2: f64, eps: f64, gp: f64, gr: f64) -> Self {
+        let (wgp, wgr, we) = (w * gp, w * gr, w * eps);
+        Self {
+            w,
+            w_gp: wgp,
+            w_gr: wgr,
+            w_gp2: wgp * gp,
+            w_gr2: wgr * gr,
+            w_gpgr: wgp * gr,
+            w_eps: we,
+            w_eps2: we * eps,
+            w_eps_gp: we * gp,
+            w_eps_gr: we * gr,
+            clipped_r2,
+        }
+    }
+
+    /// The sums of the weighted regression in the form [`crate::estimate::regress`] takes.
+    pub fn regression_sums(&self) -> (RegressorSums, CandidateSums) {
+        (
+            RegressorSums {
+                n: self.w,
+                gp: self.w_gp,
+                gr: self.w_gr,
+                gp2: self.w_gp2,
+                gr2: self.w_gr2,
+                gpgr: self.w_gpgr,
+            },
+            CandidateSums { eps: self.w_eps, eps2: self.w_eps2, eps_gp: self.w_eps_gp, eps_gr: self.w_eps_gr },
+        )
+    }
+
+    /// The sums as an array, in field order (for tests and comparisons).
+    pub fn to_array(&self) -> [f64; 11] {
+        [
+            self.w,
+            self.w_gp,
+            self.w_gr,
+            self.w_gp2,
+            self.w_gr2,
+            self.w_gpgr,
+            self.w_eps,
+            self.w_eps2,
+            self.w_eps_gp,
+            self.w_eps_gr,
+            self.clipped_r2,
+        ]
+    }
+}
+
+impl std::ops::AddAssign for WeightedSums {
+    fn add_assign(&mut self, o: Self) {
+        self.w += o.w;
+        self.w_gp += o.w_gp;
+        self.w_gr += o.w_gr;
+        self.w_gp2 += o.w_gp2;
+        self.w_gr2 += o.w_gr2;
+        self.w_gpgr += o.w_gpgr;
+        self.w_eps += o.w_eps;
+        self.w_eps2 += o.w_eps2;
+        self.w_eps_gp += o.w_eps_gp;
+        self.w_eps_gr += o.w_eps_gr;
+        self.clipped_r2 += o.clipped_r2;
+    }
+}
+
 /// Regressor sums per block of `block_pings` pings.
 pub fn regressor_sums(input: &EngineInput, block_pings: usize) -> Vec<RegressorSums> {
     let p = input.ping_count();
@@ -235,13 +348,41 @@ pub fn regressor_sums(input: &EngineInput, block_pings: usize) -> Vec<RegressorS
         .collect()
 }
 
+/// Why an engine could not evaluate.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("GPU engine: {0}")]
+    Gpu(#[from] gpu::GpuError),
+    #[error("{fits} robust fits for {candidates} candidates")]
+    FitsMismatch { fits: usize, candidates: usize },
+}
+
+/// One fit per candidate, or the error that says otherwise.
+pub fn check_fits(alphas: &[f64], fits: &[HuberFit]) -> Result<(), EngineError> {
+    if fits.len() == alphas.len() {
+        Ok(())
+    } else {
+        Err(EngineError::FitsMismatch { fits: fits.len(), candidates: alphas.len() })
+    }
+}
+
 /// An engine evaluates every candidate over every beam of an input.
 pub trait Engine: Sync {
     /// What ran: "cpu (f64, N threads)" or "gpu: ADAPTER".
     fn name(&self) -> String;
     /// Sums of every candidate (α in radians) per block of `block_pings` pings:
     /// `result[candidate * blocks + block]`, blocks = ceil(pings / block_pings).
-    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums>;
+    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize)
+        -> Result<Vec<CandidateSums>, EngineError>;
+    /// The robust metric's step: weighted sums of every candidate under its fit
+    /// (`fits[candidate]`), laid out as [`sweep`](Self::sweep)'s.
+    fn sweep_huber(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        fits: &[HuberFit],
+        block_pings: usize,
+    ) -> Result<Vec<WeightedSums>, EngineError>;
 }
 
 /// Adds the blocks of a sweep up: one CandidateSums per candidate.

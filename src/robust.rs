@@ -1,0 +1,123 @@
+//! The robust metric (`--metric robust`): per candidate, a Huber regression of the residual ε
+//! on (1, g_p, g_r) by iteratively reweighted least squares, so that spikes and multipath do
+//! not drag the slope, and so α̂. Only per-beam evaluation gives it: the weights depend on
+//! each beam's residual under each candidate. Each step is one sweep of the engine
+//! ([`Engine::sweep_huber`]) from every candidate's current fit; the scale follows Huber's
+//! proposal 2, s² = Σ min(r², (k·s)²) / ((n − 3)·β), with β = E[min(Z², k²)] for a standard
+//! normal Z so that s is the standard deviation for normal residuals. Huber's loss is convex:
+//! the fit does not depend on where the iteration starts.
+
+use crate::engine::{regressor_sums, CandidateSums, Engine, EngineError, EngineInput, HuberFit, RegressorSums};
+use crate::estimate::regress;
+
+/// Huber's tuning constant: 95% efficiency at the normal.
+pub const HUBER_K: f64 = 1.345;
+/// E[min(Z², k²)] for a standard normal Z at k = [`HUBER_K`].
+pub const HUBER_BETA: f64 = 0.710_165;
+/// Steps of reweighting at most, and the change of every slope below which it stops.
+pub const MAX_STEPS: usize = 30;
+pub const SLOPE_TOLERANCE: f64 = 1e-8;
+
+/// The fit of every candidate after the reweighting has settled, over all the inputs (the
+/// lines of a survey), and the weighted sums it was computed from.
+pub fn huber_fits(
+    engine: &dyn Engine,
+    inputs: &[&EngineInput],
+    alphas: &[f64],
+) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+    let k = alphas.len();
+    let beams: f64 = inputs.iter().map(|i| i.beam_count() as f64).sum();
+    // Start from least squares.
+    let mut sums = vec![(RegressorSums::default(), CandidateSums::default()); k];
+    for input in inputs {
+        let reg = regressor_sums(input, usize::MAX);
+        let ls = engine.sweep(input, alphas, usize::MAX)?;
+        for (c, s) in sums.iter_mut().enumerate() {
+            if let (Some(r), Some(l)) = (reg.first(), ls.get(c)) {
+                s.0 += *r;
+                s.1 += *l;
+            }
+        }
+    }
+    let mut fits: Vec<HuberFit> = sums
+        .iter()
+        .map(|(r, s)| {
+            let f = regress(r, s);
+            let scale = f.map_or(0.0, |f| f.residual_rms);
+            fit_of(f.as_ref(), scale)
+        })
+        .collect();
+    for _ in 0..MAX_STEPS {
+        let mut ws = vec![crate::engine::WeightedSums::default(); k];
+        for input in inputs {
+            for (t, s) in ws.iter_mut().zip(engine.sweep_huber(input, alphas, &fits, usize::MAX)?) {
+                *t += s;
+            }
+        }
+        let mut moved = 0.0f64;
+        for c in 0..k {
+            sums[c] = ws[c].regression_sums();
+            let f = regress(&sums[c].0, &sums[c].1);
+            let scale = (ws[c].clipped_r2 / ((beams - 3.0).max(1.0) * HUBER_BETA)).sqrt();
+            let next = fit_of(f.as_ref(), scale);
+            moved = moved.max((next.slope_pitch - fits[c].slope_pitch).abs());
+            fits[c] = next;
+        }
+        if !(moved > SLOPE_TOLERANCE) {
+            break;
+        }
+    }
+    Ok((fits, sums))
+}
+
+fn fit_of(f: Option<&crate::estimate::Regression>, scale: f64) -> HuberFit {
+    // A zero scale would weigh every beam off a perfect fit to nothing.
+    let clip = HUBER_K * scale.max(1e-12);
+    match f {
+        Some(f) => HuberFit { intercept: f.intercept, slope_pitch: f.slope_pitch, slope_roll: f.slope_roll, clip },
+        None => HuberFit { clip, ..Default::default() },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::cpu::CpuEngine;
+    use crate::engine::{BeamValues, BASIS};
+    use crate::geometry::RollPitch;
+
+    /// Beams whose residual is exactly 0.01·g_p plus small noise, and a few large spikes.
+    fn spiky_input(spikes: bool) -> EngineInput {
+        let mut input = EngineInput::new([0.0; 3]);
+        for p in 0..50 {
+            for b in 0..40 {
+                let gp = ((p * 7 + b * 13) % 41) as f64 / 41.0 - 0.5;
+                let gr = ((p * 11 + b * 3) % 37) as f64 / 37.0 - 0.5;
+                let noise = (((p * 31 + b * 17) % 23) as f64 / 23.0 - 0.5) * 1e-4;
+                let spike = if spikes && (p * 40 + b) % 97 == 0 { 0.05 * gp.signum() } else { 0.0 };
+                input.push_beam(BeamValues {
+                    eps0: 0.01 * gp + noise + spike,
+                    u: [0.0; BASIS],
+                    g_pitch: gp,
+                    g_roll: gr,
+                });
+            }
+            input.end_ping(RollPitch::new(0.0, 0.0), [0.0; BASIS]);
+        }
+        input
+    }
+
+    #[test]
+    fn huber_resists_spikes_that_drag_least_squares() {
+        let clean = spiky_input(false);
+        let spiky = spiky_input(true);
+        let (fits, _) = huber_fits(&CpuEngine, &[&spiky], &[0.0]).unwrap();
+        let ls =
+            regress(&regressor_sums(&spiky, usize::MAX)[0], &CpuEngine.sweep(&spiky, &[0.0], usize::MAX).unwrap()[0])
+                .unwrap();
+        let (clean_fit, _) = huber_fits(&CpuEngine, &[&clean], &[0.0]).unwrap();
+        assert!((ls.slope_pitch - 0.01).abs() > 5e-4, "the spikes drag least squares: {}", ls.slope_pitch);
+        assert!((fits[0].slope_pitch - 0.01).abs() < 1e-4, "Huber: {}", fits[0].slope_pitch);
+        assert!((clean_fit[0].slope_pitch - 0.01).abs() < 1e-5, "{}", clean_fit[0].slope_pitch);
+    }
+}

@@ -46,8 +46,9 @@ fn sweep_huber(@builtin(global_invocation_id) gid: vec3<u32>) {
         fit[j] = fits[params.candidate_base + min(c0 + j, params.candidates - 1u)];
     }
     var acc: array<WeightedSums, CANDIDATES_PER_INVOCATION>;
+    var d: array<array<f32, 6>, CANDIDATES_PER_INVOCATION>;
     for (var p = block.ping_lo; p < block.ping_hi; p++) {
-        let d = invocation_deltas(p, c0);
+        load_invocation_deltas(p, c0, &d);
         let g_lo = group_offsets[p];
         let beams = ping_beams[p];
         for (var i = g_lo; i < group_offsets[p + 1u]; i++) {

@@ -28,8 +28,9 @@ fn sweep_ls(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c0 = gid.y * CANDIDATES_PER_INVOCATION;
     let block = blocks[b];
     var acc: array<DeltaSums, CANDIDATES_PER_INVOCATION>;
+    var d: array<array<f32, 6>, CANDIDATES_PER_INVOCATION>;
     for (var p = block.ping_lo; p < block.ping_hi; p++) {
-        let d = invocation_deltas(p, c0);
+        load_invocation_deltas(p, c0, &d);
         for (var i = group_offsets[p]; i < group_offsets[p + 1u]; i++) {
             let g = groups[i];
             for (var j = 0u; j < CANDIDATES_PER_INVOCATION; j++) {

@@ -130,9 +130,9 @@ pub struct EstimateArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Engine: auto (a GPU adapter where there is one, else the CPU), cpu (the f64
-    /// reference) or gpu (WGSL through wgpu; WGPU_BACKEND and WGPU_ADAPTER_NAME choose the
-    /// adapter).
+    /// Engine: auto (a GPU where there is one, else the CPU; a software adapter such as
+    /// lavapipe only if WGPU_ADAPTER_NAME names it), cpu (the f64 reference) or gpu (WGSL
+    /// through wgpu, any adapter; WGPU_BACKEND and WGPU_ADAPTER_NAME choose it).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
 }
@@ -166,13 +166,13 @@ impl BackendArgs {
         match self.backend {
             Backend::Cpu => Ok(ChosenEngine::Cpu(CpuEngine)),
             Backend::Gpu => Ok(ChosenEngine::Gpu(GpuEngine::new().context("--backend gpu")?)),
-            Backend::Auto => match GpuEngine::new() {
+            Backend::Auto => match GpuEngine::new_hardware() {
                 Ok(g) => {
                     eprintln!("mrualign: backend auto: {}", g.name());
                     Ok(ChosenEngine::Gpu(g))
                 }
                 Err(e) => {
-                    eprintln!("mrualign: backend auto: no GPU ({e}); using the CPU engine");
+                    eprintln!("mrualign: backend auto: {e}; using the CPU engine");
                     Ok(ChosenEngine::Cpu(CpuEngine))
                 }
             },

@@ -11,9 +11,10 @@
 @group(0) @binding(4) var<storage, read> blocks: array<PingBlock>;
 
 // Candidates one invocation evaluates, held in registers: each beam group loaded serves them
-// all. On llvmpipe a load whose address differs between invocations costs a scalar loop over
-// the SIMD lanes, so the fewer loads per evaluation the better; more candidates spill.
-const CANDIDATES_PER_INVOCATION: u32 = 8u;
+// all. On llvmpipe a load whose address is not a constant costs a scalar loop over the SIMD
+// lanes, so the fewer loads per evaluation the better, but more candidates spill registers:
+// 2, 4, 8, 16 ran at 2.1, 3.8, 3.6 and 3.3 ×10⁸ evaluations/s there.
+const CANDIDATES_PER_INVOCATION: u32 = 4u;
 
 fn ping_deltas(ping: u32, candidate: u32) -> array<f32, 6> {
     let row = ping * 6u;
@@ -29,12 +30,12 @@ fn ping_deltas(ping: u32, candidate: u32) -> array<f32, 6> {
     );
 }
 
-// The deltas of the invocation's candidates c0, c0 + 1, …; past the last candidate of the
-// dispatch, the last one again (evaluated, never written).
-fn invocation_deltas(ping: u32, c0: u32) -> array<array<f32, 6>, CANDIDATES_PER_INVOCATION> {
-    var d: array<array<f32, 6>, CANDIDATES_PER_INVOCATION>;
+// The deltas of the invocation's candidates c0, c0 + 1, … into `d`; past the last candidate
+// of the dispatch, the last one again (evaluated, never written). `d` must be a `var`: a
+// dynamic index into a `let` array makes naga copy the whole array at every access (5× slower
+// on lavapipe in the innermost loop).
+fn load_invocation_deltas(ping: u32, c0: u32, d: ptr<function, array<array<f32, 6>, CANDIDATES_PER_INVOCATION>>) {
     for (var j = 0u; j < CANDIDATES_PER_INVOCATION; j++) {
-        d[j] = ping_deltas(ping, min(c0 + j, params.candidates - 1u));
+        (*d)[j] = ping_deltas(ping, min(c0 + j, params.candidates - 1u));
     }
-    return d;
 }

@@ -36,12 +36,13 @@ fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
 }
 
 impl GpuContext {
-    /// Opens the adapter the environment asks for, else the best one there is.
-    pub fn new() -> Result<Self, GpuError> {
-        pollster::block_on(Self::new_async())
+    /// Opens the adapter the environment asks for, else the best one there is; with
+    /// `hardware_only`, refuses a software rasterizer unless WGPU_ADAPTER_NAME names it.
+    pub fn new(hardware_only: bool) -> Result<Self, GpuError> {
+        pollster::block_on(Self::new_async(hardware_only))
     }
 
-    async fn new_async() -> Result<Self, GpuError> {
+    async fn new_async(hardware_only: bool) -> Result<Self, GpuError> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         // Without WGPU_BACKEND: Vulkan, Metal or DX12 (OpenGL's compute is no better, and
         // probing it prints EGL's complaints on headless machines).
@@ -65,6 +66,9 @@ impl GpuContext {
                 .ok_or_else(|| GpuError::NoAdapter { backends: format!("{backends:?}") })?,
         };
         let info = adapter.get_info();
+        if hardware_only && wanted.is_none() && info.device_type == wgpu::DeviceType::Cpu {
+            return Err(GpuError::SoftwareOnly { adapter: info.name });
+        }
         let limits = adapter.limits();
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {

@@ -46,6 +46,8 @@ pub enum GpuError {
     TooManyWorkgroups { columns: usize, rows: usize },
     #[error("the line: {0}")]
     BadLine(String),
+    #[error("the only adapter is a software one ({adapter}), slower than the CPU engine")]
+    SoftwareOnly { adapter: String },
 }
 
 /// The GPU engine on one device.
@@ -58,10 +60,19 @@ pub struct GpuEngine {
 }
 
 impl GpuEngine {
-    /// Opens the device the environment asks for (or the best there is) and builds the
-    /// pipelines.
+    /// Opens the device the environment asks for (or the best there is, a software
+    /// rasterizer such as lavapipe included) and builds the pipelines.
     pub fn new() -> Result<Self, GpuError> {
-        let ctx = GpuContext::new()?;
+        Self::with_context(GpuContext::new(false)?)
+    }
+
+    /// As [`new`](Self::new), but a software rasterizer only where WGPU_ADAPTER_NAME names
+    /// it: on lavapipe the engine is slower than the CPU engine (`--backend auto`).
+    pub fn new_hardware() -> Result<Self, GpuError> {
+        Self::with_context(GpuContext::new(true)?)
+    }
+
+    fn with_context(ctx: GpuContext) -> Result<Self, GpuError> {
         Ok(Self {
             sweep_ls: pipeline(&ctx, Shader::SweepLs)?,
             sweep_huber: pipeline(&ctx, Shader::SweepHuber)?,

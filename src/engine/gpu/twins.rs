@@ -9,7 +9,7 @@ use super::layout::{
 use crate::engine::BASIS;
 
 /// shared/sweep_inputs.wgsl `CANDIDATES_PER_INVOCATION`.
-pub const CANDIDATES_PER_INVOCATION: u32 = 8;
+pub const CANDIDATES_PER_INVOCATION: u32 = 4;
 
 type V4 = [f32; 4];
 
@@ -52,8 +52,8 @@ impl SweepBuffers<'_> {
         std::array::from_fn(|k| self.deltas[(row + k) * s + c])
     }
 
-    /// shared/sweep_inputs.wgsl `invocation_deltas`.
-    pub fn invocation_deltas(&self, ping: u32, c0: u32) -> [[f32; BASIS]; CANDIDATES_PER_INVOCATION as usize] {
+    /// shared/sweep_inputs.wgsl `load_invocation_deltas`.
+    pub fn load_invocation_deltas(&self, ping: u32, c0: u32) -> [[f32; BASIS]; CANDIDATES_PER_INVOCATION as usize] {
         std::array::from_fn(|j| self.ping_deltas(ping, (c0 + j as u32).min(self.params.candidates - 1)))
     }
 
@@ -71,7 +71,7 @@ pub fn sweep_ls(buf: &SweepBuffers, partials: &mut [DeltaSums]) {
         let block = buf.blocks[b as usize];
         let mut acc = [DeltaSums::default(); CANDIDATES_PER_INVOCATION as usize];
         for p in block.ping_lo..block.ping_hi {
-            let d = buf.invocation_deltas(p, c0);
+            let d = buf.load_invocation_deltas(p, c0);
             for i in buf.group_offsets[p as usize]..buf.group_offsets[p as usize + 1] {
                 let g = &buf.groups[i as usize];
                 for (j, a) in acc.iter_mut().enumerate() {
@@ -102,7 +102,7 @@ pub fn sweep_huber(buf: &SweepBuffers, fits: &[HuberFitF32], ping_beams: &[u32],
         });
         let mut acc = [WeightedSumsF32::default(); CANDIDATES_PER_INVOCATION as usize];
         for p in block.ping_lo..block.ping_hi {
-            let d = buf.invocation_deltas(p, c0);
+            let d = buf.load_invocation_deltas(p, c0);
             let g_lo = buf.group_offsets[p as usize];
             let beams = ping_beams[p as usize];
             for i in g_lo..buf.group_offsets[p as usize + 1] {

@@ -40,6 +40,12 @@ fn check(out: &mut Vec<Mismatch>, index: usize, sum: &'static str, want: f64, go
     }
 }
 
+fn check_lengths(out: &mut Vec<Mismatch>, want: usize, got: usize) {
+    if want != got {
+        out.push(Mismatch { index: want.min(got), sum: "length", want: want as f64, got: got as f64, bound: 1.0 });
+    }
+}
+
 /// Least-squares sums `got` against `want` (same layout), with `reg[i]` the regressor sums
 /// of entry i's beams (for n, Σg²).
 pub fn ls_mismatches(want: &[CandidateSums], got: &[CandidateSums], reg: &[RegressorSums], rel: f64) -> Vec<Mismatch> {
@@ -50,15 +56,7 @@ pub fn ls_mismatches(want: &[CandidateSums], got: &[CandidateSums], reg: &[Regre
         check(&mut out, i, "Σε·g_p", w.eps_gp, g.eps_gp, (w.eps2 * r.gp2).sqrt(), rel);
         check(&mut out, i, "Σε·g_r", w.eps_gr, g.eps_gr, (w.eps2 * r.gr2).sqrt(), rel);
     }
-    if want.len() != got.len() {
-        out.push(Mismatch {
-            index: want.len().min(got.len()),
-            sum: "length",
-            want: want.len() as f64,
-            got: got.len() as f64,
-            bound: 1.0,
-        });
-    }
+    check_lengths(&mut out, want.len(), got.len());
     out
 }
 
@@ -79,15 +77,7 @@ pub fn weighted_mismatches(want: &[WeightedSums], got: &[WeightedSums], rel: f64
         c(&mut out, "Σw·ε·g_r", w.w_eps_gr, g.w_eps_gr, (w.w_eps2 * w.w_gr2).sqrt());
         c(&mut out, "Σmin(r², clip²)", w.clipped_r2, g.clipped_r2, w.clipped_r2);
     }
-    if want.len() != got.len() {
-        out.push(Mismatch {
-            index: want.len().min(got.len()),
-            sum: "length",
-            want: want.len() as f64,
-            got: got.len() as f64,
-            bound: 1.0,
-        });
-    }
+    check_lengths(&mut out, want.len(), got.len());
     out
 }
 

@@ -3,9 +3,10 @@
 //! the per-ping per-candidate coefficient differences (in f64, stored as f32), and the f64
 //! sums of the base residuals that turn the shader's Δε sums into the engine's sums.
 
-use super::layout::{BeamGroupF32, DeltaSums, PingBlock, WeightedSumsF32};
+use super::layout::{BeamGroupF32, DeltaSums, HuberFitF32, PingBlock, WeightedSumsF32};
 use crate::engine::{
-    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, EngineInput, WeightedSums, BASIS, LANES,
+    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, EngineInput, HuberFit, WeightedSums, BASIS,
+    LANES,
 };
 use rayon::prelude::*;
 
@@ -135,6 +136,15 @@ pub fn add_delta_sums(out: &mut CandidateSums, d: &DeltaSums) {
     out.eps2 += 2.0 * d.de_eps0 as f64 + d.de2 as f64;
     out.eps_gp += d.de_gp as f64;
     out.eps_gr += d.de_gr as f64;
+}
+
+pub fn fit_f32(f: &HuberFit) -> HuberFitF32 {
+    HuberFitF32 {
+        intercept: f.intercept as f32,
+        slope_pitch: f.slope_pitch as f32,
+        slope_roll: f.slope_roll as f32,
+        clip: f.clip as f32,
+    }
 }
 
 pub fn weighted_sums_f64(p: &WeightedSumsF32) -> WeightedSums {

@@ -120,15 +120,7 @@ impl GpuEngine {
     ) -> Result<Vec<WeightedSums>, GpuError> {
         let block_pings = block_pings.max(1);
         let blocks_out = resident.pings.div_ceil(block_pings);
-        let fits32: Vec<HuberFitF32> = fits
-            .iter()
-            .map(|f| HuberFitF32 {
-                intercept: f.intercept as f32,
-                slope_pitch: f.slope_pitch as f32,
-                slope_roll: f.slope_roll as f32,
-                clip: f.clip as f32,
-            })
-            .collect();
+        let fits32: Vec<HuberFitF32> = fits.iter().map(plan::fit_f32).collect();
         let mut out = vec![WeightedSums::default(); cands.candidates * blocks_out];
         self.dispatch_sweeps(resident, cands, block_pings, Kernel::Huber(&fits32), |c, b, p: &WeightedSumsF32| {
             out[c * blocks_out + b] += plan::weighted_sums_f64(p)

@@ -177,16 +177,7 @@ pub fn sweep_on_twins(
     let mut ls = vec![crate::engine::CandidateSums::default(); k * blocks_out];
     let mut huber = vec![crate::engine::WeightedSums::default(); k * blocks_out];
     let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
-    let fits32: Vec<HuberFitF32> = fits
-        .unwrap_or(&[])
-        .iter()
-        .map(|f| HuberFitF32 {
-            intercept: f.intercept as f32,
-            slope_pitch: f.slope_pitch as f32,
-            slope_roll: f.slope_roll as f32,
-            clip: f.clip as f32,
-        })
-        .collect();
+    let fits32: Vec<HuberFitF32> = fits.unwrap_or(&[]).iter().map(plan::fit_f32).collect();
     for (lo, hi) in plan::chunk_ranges(input, max_bytes).expect("pings fit") {
         let data = plan::chunk_data(input, lo, hi);
         let beams: Vec<u32> = (lo..hi).map(|p| input.beams_in_ping(p) as u32).collect();

@@ -2,8 +2,8 @@
 //! parses and calls [`run`].
 
 use crate::correct::{self, Correction};
-use crate::engine::{cpu::CpuEngine, Engine};
-use crate::estimate::{self, Estimate, EstimateConfig};
+use crate::engine::{cpu::CpuEngine, gpu::GpuEngine, moments::MomentsEngine, Engine};
+use crate::estimate::{self, Estimate, EstimateConfig, Metric};
 use crate::io::{self, gsf};
 use crate::report;
 use crate::sim::{self, AttitudeSource, SimConfig, Terrain};
@@ -199,6 +199,10 @@ pub struct EstimateOptions {
     pub level: Option<usize>,
     #[arg(long, default_value_t = 500)]
     pub bootstrap: usize,
+    /// How each candidate is judged: ls (least squares) or robust (Huber regression by
+    /// iteratively reweighted least squares: spikes and multipath do not drag α).
+    #[arg(long, value_enum, default_value_t = Metric::Ls)]
+    pub metric: Metric,
 }
 
 #[derive(Args, Debug)]
@@ -245,17 +249,58 @@ pub struct ReportArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Engine: cpu (f64, every beam under every candidate) or moments (f64, factorised per ping).
-    #[arg(long, default_value = "cpu")]
-    pub backend: String,
+    /// Engine: auto (a GPU where there is one, else the factorised CPU engine; a software
+    /// adapter such as lavapipe only if WGPU_ADAPTER_NAME names it), cpu (the f64 reference,
+    /// every beam under every candidate), moments (f64, factorised per ping: the fast path
+    /// for least squares) or gpu (WGSL through wgpu, any adapter; WGPU_BACKEND and
+    /// WGPU_ADAPTER_NAME choose it).
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Backend {
+    Auto,
+    Cpu,
+    Moments,
+    Gpu,
+}
+
+/// The engine a command runs on.
+pub enum ChosenEngine {
+    Cpu(CpuEngine),
+    Moments(MomentsEngine),
+    Gpu(GpuEngine),
+}
+
+impl ChosenEngine {
+    pub fn engine(&self) -> &dyn Engine {
+        match self {
+            ChosenEngine::Cpu(e) => e,
+            ChosenEngine::Moments(e) => e,
+            ChosenEngine::Gpu(e) => e,
+        }
+    }
 }
 
 impl BackendArgs {
-    fn engine(&self) -> Result<Box<dyn Engine>> {
-        match self.backend.as_str() {
-            "cpu" | "auto" => Ok(Box::new(CpuEngine)),
-            "moments" => Ok(Box::new(crate::engine::moments::MomentsEngine)),
-            other => bail!("unknown backend `{other}` (this build has: cpu, moments)"),
+    /// The engine asked for. `auto` says on stderr which adapter it took, or in one line
+    /// why it fell back to the CPU; `gpu` without an adapter is an error.
+    pub fn choose(&self) -> Result<ChosenEngine> {
+        match self.backend {
+            Backend::Cpu => Ok(ChosenEngine::Cpu(CpuEngine)),
+            Backend::Moments => Ok(ChosenEngine::Moments(MomentsEngine)),
+            Backend::Gpu => Ok(ChosenEngine::Gpu(GpuEngine::new().context("--backend gpu")?)),
+            Backend::Auto => match GpuEngine::new_hardware() {
+                Ok(g) => {
+                    eprintln!("mrualign: backend auto: {}", g.name());
+                    Ok(ChosenEngine::Gpu(g))
+                }
+                Err(e) => {
+                    eprintln!("mrualign: backend auto: {e}; using the factorised CPU engine");
+                    Ok(ChosenEngine::Moments(MomentsEngine))
+                }
+            },
         }
     }
 }
@@ -290,6 +335,8 @@ pub struct CorrectArgs {
     /// on top and the file records the sum.
     #[arg(long)]
     pub force_reapply: bool,
+    #[command(flatten)]
+    pub backend: BackendArgs,
 }
 
 #[derive(Args, Debug)]
@@ -552,6 +599,7 @@ fn estimate_config(a: &EstimateOptions) -> Result<EstimateConfig> {
         wavelet,
         level: a.level,
         bootstrap_replicates: a.bootstrap,
+        metric: a.metric,
         ..Default::default()
     })
 }
@@ -654,7 +702,8 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let cfg = estimate_config(&a.options)?;
-    let engine = a.backend.engine()?;
+    let chosen = a.backend.choose()?;
+    let engine = chosen.engine();
     if a.joint {
         let lines = read_lines(&a.files)?;
         let mut free = [false; crate::joint::model::PARAMS];
@@ -678,6 +727,15 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         }
         return print_joint(&e);
     }
+    if cfg.metric == Metric::Robust {
+        // The robust metric weighs every beam: no moments, the lines are evaluated together.
+        let lines = read_lines(&a.files)?;
+        if a.partial.is_some() {
+            bail!("--partial holds least-squares moments: it does not go with --metric robust");
+        }
+        let e = run_estimate(&lines, &cfg, engine)?;
+        return report_estimate(&e, a.json.as_deref());
+    }
     // One line at a time: read, reduce to its partial, let go.
     let start = std::time::Instant::now();
     let files = expand_inputs(&a.files)?;
@@ -687,7 +745,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         let mut line = read_line(f)?;
         line.name = f.display().to_string();
         pb.set_message(format!("estimating {}", f.display()));
-        partials.push(estimate::line_partial(&line, &cfg, engine.as_ref(), &|_, _, _| {})?);
+        partials.push(estimate::line_partial(&line, &cfg, engine, &|_, _, _| {})?);
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -831,7 +889,8 @@ fn report_cmd(a: &ReportArgs) -> Result<()> {
         z_factor: a.z_factor,
         ..Default::default()
     };
-    let engine = a.backend.engine()?;
+    let chosen = a.backend.choose()?;
+    let engine = chosen.engine();
     let lines = read_lines(&a.files)?;
     let pb = progress_bar((report::BUILD_STEPS + report::WRITE_STEPS) as u64, "report");
     // Steps last seconds: keep the spinner turning between them.
@@ -840,7 +899,7 @@ fn report_cmd(a: &ReportArgs) -> Result<()> {
         pb.set_message(what.to_string());
         pb.set_position(done as u64);
     };
-    let built = report::build(&lines, &cfg, engine.as_ref(), &build_progress);
+    let built = report::build(&lines, &cfg, engine, &build_progress);
     let written = built.and_then(|mut r| {
         let write_progress = |what: &str, done: usize, _total: usize| {
             pb.set_message(what.to_string());
@@ -949,27 +1008,51 @@ struct BenchRow {
     pings: usize,
     beams: usize,
     candidates: usize,
+    /// Median time of one sweep (for the GPU: with beams and deltas on the device).
     seconds: f64,
+    /// GPU only: putting the beams on the device, and computing (f64) and putting the
+    /// candidates' coefficient differences there.
+    upload_beams_s: Option<f64>,
+    upload_candidates_s: Option<f64>,
 }
 
-fn bench_cmd(a: &BenchArgs) -> Result<()> {
-    let engine = a.backend.engine()?;
-    let input = crate::bench::synthetic_input(a.pings, a.beams);
-    let alphas: Vec<f64> =
-        (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();
+/// The median of `repeat` timings of `f`.
+fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64> {
+    let pb = progress_bar(repeat as u64, "benchmarking");
     let mut times = Vec::new();
-    let pb = progress_bar(a.repeat as u64, "benchmarking");
-    for _ in 0..a.repeat.max(1) {
+    for _ in 0..repeat.max(1) {
         let t = std::time::Instant::now();
-        let sums = engine.sweep(&input, &alphas, usize::MAX);
+        std::hint::black_box(f()?);
         times.push(t.elapsed().as_secs_f64());
-        std::hint::black_box(sums);
         pb.inc(1);
     }
     pb.finish_and_clear();
     times.sort_by(f64::total_cmp);
-    let secs = times[times.len() / 2];
-    let evals = (a.pings * a.beams * a.candidates) as f64 / secs;
+    Ok(times[times.len() / 2])
+}
+
+fn bench_cmd(a: &BenchArgs) -> Result<()> {
+    let chosen = a.backend.choose()?;
+    let input = crate::bench::synthetic_input(a.pings, a.beams);
+    let alphas: Vec<f64> =
+        (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();
+    let (secs, uploads) = match &chosen {
+        ChosenEngine::Cpu(e) => (median_time(a.repeat, || Ok(e.sweep(&input, &alphas, usize::MAX)?))?, None),
+        ChosenEngine::Moments(e) => (median_time(a.repeat, || Ok(e.sweep(&input, &alphas, usize::MAX)?))?, None),
+        ChosenEngine::Gpu(g) => {
+            let t = std::time::Instant::now();
+            let resident = g.upload(&input)?;
+            let t_beams = t.elapsed().as_secs_f64();
+            let t = std::time::Instant::now();
+            let cands = g.upload_candidates(&resident, &input, &alphas)?;
+            let t_cands = t.elapsed().as_secs_f64();
+            let secs = median_time(a.repeat, || Ok(g.sweep_resident(&resident, &cands, usize::MAX)?))?;
+            (secs, Some((t_beams, t_cands)))
+        }
+    };
+    let engine = chosen.engine();
+    let beams = input.beam_count();
+    let evals = (beams * a.candidates) as f64 / secs;
     say!(
         "{}: {:.4e} beam-candidate evaluations/s ({}×{} beams, {} candidates, {:.3} s, median of {})",
         engine.name(),
@@ -978,8 +1061,11 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
         a.beams,
         a.candidates,
         secs,
-        times.len()
+        a.repeat.max(1)
     );
+    if let Some((b, c)) = uploads {
+        say!("  upload: beams {b:.3} s, candidates' coefficient differences {c:.3} s (f64 on the host, then f32 to the device)");
+    }
     if let Some(j) = &a.json {
         write_json(
             j,
@@ -990,6 +1076,8 @@ fn bench_cmd(a: &BenchArgs) -> Result<()> {
                 beams: a.beams,
                 candidates: a.candidates,
                 seconds: secs,
+                upload_beams_s: uploads.map(|u| u.0),
+                upload_candidates_s: uploads.map(|u| u.1),
             }],
         )?;
     }

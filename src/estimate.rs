@@ -16,8 +16,9 @@
 
 use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
 use crate::engine::moments::{ping_moments, sweep_moments, PingMoments};
-use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
+use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineError, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
+use crate::robust;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
@@ -42,6 +43,18 @@ pub struct EstimateConfig {
     pub bootstrap_replicates: usize,
     pub seed: u64,
     pub significance_z: f64,
+    pub metric: Metric,
+}
+
+/// The regression each candidate is judged by.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Metric {
+    /// Ordinary least squares.
+    #[default]
+    Ls,
+    /// Huber regression by iteratively reweighted least squares ([`crate::robust`]).
+    Robust,
 }
 
 impl Default for EstimateConfig {
@@ -59,6 +72,7 @@ impl Default for EstimateConfig {
             bootstrap_replicates: 500,
             seed: 1,
             significance_z: 3.0,
+            metric: Metric::Ls,
         }
     }
 }
@@ -81,6 +95,8 @@ pub enum EstimateError {
     NoCrossing { min: f64, max: f64 },
     #[error("no usable beams: {0}")]
     NoBeams(String),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
 }
 
 /// What one line contributes, prepared for the engine under one base candidate.
@@ -389,6 +405,7 @@ pub struct Estimate {
     pub lines: Vec<LineEstimate>,
     /// Lines grouped by their own α (was the MRU re-mounted?).
     pub groups: crate::groups::Grouping,
+    pub metric: Metric,
     pub backend: String,
     pub elapsed_s: f64,
     /// Peak resident memory of the process, MiB, where the platform tells (Linux).
@@ -452,17 +469,21 @@ impl Detrending {
 }
 
 /// The joint regression at every candidate α (radians), pooled over the prepared lines.
-pub fn sweep_regressions(prepared: &[PreparedLine], alphas: &[f64], engine: &dyn Engine) -> Vec<Option<Regression>> {
+pub fn sweep_regressions(
+    prepared: &[PreparedLine],
+    alphas: &[f64],
+    engine: &dyn Engine,
+) -> Result<Vec<Option<Regression>>, EngineError> {
     let mut totals = vec![CandidateSums::default(); alphas.len()];
     let mut reg = RegressorSums::default();
     for p in prepared {
-        let sums = engine.sweep(&p.input, alphas, usize::MAX);
+        let sums = engine.sweep(&p.input, alphas, usize::MAX)?;
         for (t, s) in totals.iter_mut().zip(&sums) {
             *t += *s;
         }
         reg += engine::regressor_sums(&p.input, usize::MAX)[0];
     }
-    totals.iter().map(|s| regress(&reg, s)).collect()
+    Ok(totals.iter().map(|s| regress(&reg, s)).collect())
 }
 
 /// Progress callback: (what, done, total).
@@ -589,7 +610,7 @@ pub fn line_partial(
             )));
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let slopes: Vec<f64> = sweep_regressions(std::slice::from_ref(&p), &alphas, engine)
+        let slopes: Vec<f64> = sweep_regressions(std::slice::from_ref(&p), &alphas, engine)?
             .iter()
             .map(|r| r.map_or(f64::NAN, |r| r.slope_pitch))
             .collect();
@@ -649,6 +670,9 @@ pub fn estimate(
     engine: &dyn Engine,
     progress: Progress,
 ) -> Result<Estimate, EstimateError> {
+    if cfg.metric == Metric::Robust {
+        return estimate_per_beam(lines, cfg, engine, progress);
+    }
     let start = std::time::Instant::now();
     let partials = lines.iter().map(|l| line_partial(l, cfg, engine, progress)).collect::<Result<Vec<_>, _>>()?;
     combine(&partials, cfg, &engine.name(), start)
@@ -851,10 +875,247 @@ pub fn combine_from(
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
         lines: lines_out,
         groups,
+        metric: cfg.metric,
         backend: backend.to_string(),
         elapsed_s: start.elapsed().as_secs_f64(),
         peak_resident_mib: peak_resident_mib(),
     })
+}
+
+/// The estimate with every beam evaluated under every candidate by the engine, the lines
+/// detrended together: the path of the robust metric, whose weights depend on each beam and
+/// so have no moments.
+fn estimate_per_beam(
+    lines: &[Line],
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<Estimate, EstimateError> {
+    let start = std::time::Instant::now();
+    if !(cfg.alpha_step_deg > 0.0) || !(cfg.alpha_max_deg > cfg.alpha_min_deg) {
+        return Err(EstimateError::BadRange {
+            min: cfg.alpha_min_deg,
+            max: cfg.alpha_max_deg,
+            step: cfg.alpha_step_deg,
+        });
+    }
+    let geoms: Vec<LineGeometry> =
+        lines.iter().map(|l| LineGeometry::new(l, cfg.lever_arm_m)).collect::<Result<_, _>>()?;
+    if geoms.is_empty() {
+        return Err(EstimateError::NoBeams("no lines".into()));
+    }
+    // Attitude spectra of the longest line: periods, and f_a for the wavelet level (eq. 12).
+    let main = geoms.iter().max_by_key(|g| g.line.ping_count()).unwrap();
+    let (roll_spec, pitch_spec) = main.attitude_spectra();
+    let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
+    let f_a = [&roll_spec, &pitch_spec]
+        .iter()
+        .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
+        .fold(f64::INFINITY, f64::min);
+    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
+    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
+    let level = cfg.level.unwrap_or(auto_level);
+    let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
+    let detrend_cfg = DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage };
+
+    let alphas_deg = cfg.candidates_deg();
+    let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
+    let mut base_deg: f64 = 0.0;
+    let mut history = Vec::new();
+    let mut prepared: Vec<PreparedLine>;
+    loop {
+        progress("detrending", history.len(), cfg.max_iterations);
+        prepared = geoms.iter().map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg)).collect();
+        let beams: usize = prepared.iter().map(|p| p.input.beam_count()).sum();
+        if beams < 10 {
+            return Err(EstimateError::NoBeams(format!(
+                "{beams} beams have a trend (is the swath too narrow or the line too short?)"
+            )));
+        }
+        progress("sweeping candidates", history.len(), cfg.max_iterations);
+        let whole = vec![usize::MAX; prepared.len()];
+        let mut totals = vec![(RegressorSums::default(), CandidateSums::default()); alphas.len()];
+        for line in blocked_sums(engine, &prepared, &alphas, cfg.metric, &whole)? {
+            for (t, s) in totals.iter_mut().zip(&line) {
+                t.0 += s.0;
+                t.1 += s.1;
+            }
+        }
+        let slopes: Vec<f64> = totals.iter().map(|(r, s)| regress(r, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        let alpha_hat = zero_crossing(&alphas_deg, &slopes)
+            .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
+        history.push(alpha_hat);
+        let moved = (alpha_hat - base_deg).abs();
+        base_deg = alpha_hat;
+        if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
+            break;
+        }
+    }
+    let alpha_hat = base_deg;
+    // The final prepared input was built at the previous base (within the tolerance of α̂).
+
+    // Bootstrap and before/after statistics from per-block sums at four candidates.
+    let h = 0.2f64;
+    let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
+    let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
+    let longest_period = [roll_spec.peak_period_s(pmin, pmax), pitch_spec.peak_period_s(pmin, pmax)]
+        .into_iter()
+        .flatten()
+        .fold(0.0f64, f64::max)
+        .max(pmin);
+    // Per block: the regression sums at each probe (under the robust metric, with the
+    // weights of the fit to all the data).
+    let mut block_sums: Vec<[(RegressorSums, CandidateSums); 4]> = Vec::new();
+    let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
+    let block_pings: Vec<usize> = prepared
+        .iter()
+        .map(|p| ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(p.input.ping_count() / 10).max(1))
+        .collect();
+    let block_pings_used = block_pings.iter().copied().max().unwrap_or(1);
+    for line in blocked_sums(engine, &prepared, &probe, cfg.metric, &block_pings)? {
+        let nb = line.len() / probe.len();
+        let first = block_sums.len();
+        for b in 0..nb {
+            block_sums.push(std::array::from_fn(|c| line[c * nb + b]));
+        }
+        line_blocks.push(first..block_sums.len());
+    }
+    let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
+        let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
+        for b in blocks {
+            for c in 0..4 {
+                s[c].0 += block_sums[b][c].0;
+                s[c].1 += block_sums[b][c].1;
+            }
+        }
+        let out: Vec<Regression> = s.iter().filter_map(|(r, s)| regress(r, s)).collect();
+        out.try_into().ok()
+    };
+    let crossing = |f: &[Regression; 4]| {
+        let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
+        probe_deg[2] + (probe_deg[3] - probe_deg[2]) * b0 / (b0 - b1)
+    };
+    let bootstrap = |blocks: std::ops::Range<usize>, seed: u64| -> (Option<f64>, f64, f64) {
+        let n = blocks.len();
+        if n < 2 {
+            return (None, f64::NAN, f64::NAN);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut alpha = Vec::with_capacity(cfg.bootstrap_replicates);
+        let mut before = Vec::new();
+        let mut after = Vec::new();
+        for _ in 0..cfg.bootstrap_replicates {
+            let picks: Vec<usize> = (0..n).map(|_| blocks.start + rng.gen_range(0..n)).collect();
+            if let Some(f) = fit(&mut picks.into_iter()) {
+                alpha.push(crossing(&f));
+                before.push(f[0].slope_pitch);
+                after.push(f[1].slope_pitch);
+            }
+        }
+        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
+    };
+    let all = fit(&mut (0..block_sums.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
+    let (alpha_se, before_se, after_se) = bootstrap(0..block_sums.len(), cfg.seed);
+    let alpha_se = alpha_se.unwrap_or(f64::NAN);
+    let lines_out: Vec<LineEstimate> = prepared
+        .iter()
+        .zip(&line_blocks)
+        .zip(&geoms)
+        .enumerate()
+        .map(|(i, ((p, blocks), g))| {
+            let f = fit(&mut blocks.clone());
+            LineEstimate {
+                file: g.line.name.clone(),
+                pings: g.line.ping_count(),
+                beams_used: p.input.beam_count(),
+                alpha_deg: f.as_ref().map(crossing),
+                alpha_stderr_deg: bootstrap(blocks.clone(), cfg.seed + 1 + i as u64).0,
+            }
+        })
+        .collect();
+
+    // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
+    let main_idx = geoms.iter().position(|g| std::ptr::eq(g, main)).unwrap();
+    let series = side_series(&prepared[main_idx], 0.0);
+    let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
+    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
+
+    let z = alpha_hat / alpha_se;
+    Ok(Estimate {
+        alpha_deg: alpha_hat,
+        alpha_stderr_deg: alpha_se,
+        alpha_z: z,
+        misalignment_significant: z.abs() > cfg.significance_z,
+        diagnosis,
+        slope_pitch_before: all[0].slope_pitch,
+        slope_pitch_after: all[1].slope_pitch,
+        slope_roll_before: all[0].slope_roll,
+        slope_roll_after: all[1].slope_roll,
+        slope_pitch_before_stderr: before_se,
+        slope_pitch_after_stderr: after_se,
+        residual_period_s: evidence.residual_period_s,
+        roll_period_s: evidence.roll_period_s,
+        pitch_period_s: evidence.pitch_period_s,
+        spectral_evidence: evidence,
+        wavelet: cfg.wavelet.name().to_string(),
+        wavelet_levels: level,
+        trend_max_frequency_hz: trend_max_hz,
+        lowest_attitude_frequency_hz: f_a,
+        iterations: history.len(),
+        alpha_history_deg: history,
+        candidates: alphas.len(),
+        alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
+        beams_used: prepared.iter().map(|p| p.input.beam_count()).sum(),
+        pings: lines.iter().map(|l| l.ping_count()).sum(),
+        lever_arm_m: geoms[0].lever_arm_m,
+        bootstrap_replicates: cfg.bootstrap_replicates,
+        bootstrap_block_pings: block_pings_used,
+        residual_rms_before_pct: 100.0 * all[0].residual_rms,
+        residual_rms_after_pct: 100.0 * all[1].residual_rms,
+        groups: crate::groups::group_lines(
+            &lines_out
+                .iter()
+                .map(|l| (l.file.clone(), l.alpha_deg.unwrap_or(f64::NAN), l.alpha_stderr_deg.unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>(),
+            cfg.significance_z,
+        ),
+        lines: lines_out,
+        metric: cfg.metric,
+        backend: engine.name(),
+        elapsed_s: start.elapsed().as_secs_f64(),
+        peak_resident_mib: peak_resident_mib(),
+    })
+}
+
+/// Per line, per block of `block_pings[line]` pings, each candidate's regression sums under
+/// the metric: `out[line][candidate * blocks + block]`. Under the robust metric the weights
+/// are those of each candidate's fit to all the lines.
+fn blocked_sums(
+    engine: &dyn Engine,
+    prepared: &[PreparedLine],
+    alphas: &[f64],
+    metric: Metric,
+    block_pings: &[usize],
+) -> Result<Vec<Vec<(RegressorSums, CandidateSums)>>, EngineError> {
+    let fits = match metric {
+        Metric::Ls => None,
+        Metric::Robust => {
+            let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
+            Some(robust::huber_fits(engine, &inputs, alphas)?.0)
+        }
+    };
+    prepared
+        .iter()
+        .zip(block_pings)
+        .map(|(p, &bp)| match &fits {
+            None => {
+                let reg = engine::regressor_sums(&p.input, bp);
+                let sums = engine.sweep(&p.input, alphas, bp)?;
+                Ok(sums.iter().enumerate().map(|(i, s)| (reg[i % reg.len()], *s)).collect())
+            }
+            Some(f) => Ok(engine.sweep_huber(&p.input, alphas, f, bp)?.iter().map(|w| w.regression_sums()).collect()),
+        })
+        .collect()
 }
 
 fn std_dev(x: &[f64]) -> f64 {

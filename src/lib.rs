@@ -13,6 +13,7 @@ pub mod io;
 pub mod joint;
 pub mod partial;
 pub mod report;
+pub mod robust;
 pub mod sim;
 pub mod spectrum;
 pub mod survey;

@@ -63,6 +63,7 @@ impl PartialConfig {
             bootstrap_replicates: self.bootstrap_replicates,
             seed: self.seed,
             significance_z: self.significance_z,
+            metric: crate::estimate::Metric::Ls,
         })
     }
 }

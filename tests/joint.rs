@@ -157,8 +157,8 @@ fn both_engines_evaluate_joint_candidates_alike() {
             coef.iter().zip(&prepared.input.base).map(|(a, b)| std::array::from_fn(|k| a[k] - b[k])).collect()
         })
         .collect();
-    let per_beam = CpuEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX);
-    let moments = mrualign::engine::moments::MomentsEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX);
+    let per_beam = CpuEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX).unwrap();
+    let moments = mrualign::engine::moments::MomentsEngine.sweep_deltas(&prepared.input, &deltas, usize::MAX).unwrap();
     for (c, p) in candidates.iter().enumerate() {
         let js = jl.sums(p);
         for (name, a, b, j) in [

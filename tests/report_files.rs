@@ -49,7 +49,8 @@ fn one_line_with_alpha_from_an_estimate() {
     let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     ok(&["simulate", "--out", &p("line.csv"), "--pings", "800", "--seed", "4"]);
     ok(&["estimate", &p("line.csv"), "--json", &p("e.json"), "--bootstrap", "50"]);
-    let out = ok(&["report", &p("line.csv"), "--out", &p("rep"), "--from", &p("e.json")]);
+    // The CPU backend: `auto` would say on stderr which adapter it took.
+    let out = ok(&["report", &p("line.csv"), "--out", &p("rep"), "--from", &p("e.json"), "--backend", "cpu"]);
     // Not a terminal: no progress bar on stderr.
     assert!(out.stderr.is_empty(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8(out.stdout).unwrap();

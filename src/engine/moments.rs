@@ -10,7 +10,10 @@
 //! operations per ping instead of per beam. The moments are also what a partial of a survey
 //! stores: they hold the sums of every candidate.
 
-use super::{candidate_coefficients, measured_sin_cos, CandidateSums, Engine, EngineInput, BASIS, LANES};
+use super::{
+    candidate_coefficients, measured_sin_cos, CandidateSums, Engine, EngineError, EngineInput, HuberFit, WeightedSums,
+    BASIS, LANES,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -150,10 +153,27 @@ impl Engine for MomentsEngine {
         format!("cpu moments (f64, {} threads)", rayon::current_num_threads())
     }
 
-    fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
+    fn sweep(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        block_pings: usize,
+    ) -> Result<Vec<CandidateSums>, EngineError> {
         let moments = ping_moments(input);
         let sc = measured_sin_cos(&input.measured);
-        sweep_moments(&moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings)
+        Ok(sweep_moments(&moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings))
+    }
+
+    /// The robust metric weighs every beam: there are no moments for it, so the per-beam
+    /// CPU engine evaluates it.
+    fn sweep_huber(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        fits: &[HuberFit],
+        block_pings: usize,
+    ) -> Result<Vec<WeightedSums>, EngineError> {
+        super::cpu::CpuEngine.sweep_huber(input, alphas, fits, block_pings)
     }
 }
 
@@ -168,8 +188,8 @@ mod tests {
         let input = synthetic_input(37, 13);
         let alphas: Vec<f64> = [-4.0, -0.5, 0.0, 0.01, 2.0, 5.0].iter().map(|a: &f64| a.to_radians()).collect();
         for block in [1, 5, 100] {
-            let a = CpuEngine.sweep(&input, &alphas, block);
-            let b = MomentsEngine.sweep(&input, &alphas, block);
+            let a = CpuEngine.sweep(&input, &alphas, block).unwrap();
+            let b = MomentsEngine.sweep(&input, &alphas, block).unwrap();
             assert_eq!(a.len(), b.len());
             for (x, y) in a.iter().zip(&b) {
                 for (u, v) in [(x.eps, y.eps), (x.eps2, y.eps2), (x.eps_gp, y.eps_gp), (x.eps_gr, y.eps_gr)] {

@@ -327,13 +327,15 @@ pub fn build(
         alphas_deg = (0..=((hi - lo) / step).round() as usize).map(|i| lo + i as f64 * step).collect();
     }
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
-    let regs = estimate::sweep_regressions(&after, &alphas, engine);
+    let regs = estimate::sweep_regressions(&after, &alphas, engine).map_err(EstimateError::from)?;
     let slope_pitch: Vec<f64> = regs.iter().map(|r| r.map_or(f64::NAN, |r| r.slope_pitch)).collect();
     let slope_roll: Vec<f64> = regs.iter().map(|r| r.map_or(f64::NAN, |r| r.slope_roll)).collect();
     let zero_crossing_deg = estimate::zero_crossing(&alphas_deg, &slope_pitch);
     let interval = alpha_stderr_deg.map(|s| [alpha_deg - 1.96 * s, alpha_deg + 1.96 * s]);
-    let at = |prepared: &[PreparedLine], a: f64| estimate::sweep_regressions(prepared, &[a], engine)[0];
-    let (reg_before, reg_after) = (at(&before, 0.0), at(&after, alpha));
+    let at = |prepared: &[PreparedLine], a: f64| -> Result<Option<estimate::Regression>, ReportError> {
+        Ok(estimate::sweep_regressions(prepared, &[a], engine).map_err(EstimateError::from)?[0])
+    };
+    let (reg_before, reg_after) = (at(&before, 0.0)?, at(&after, alpha)?);
     let curve =
         SlopeCurve { alphas_deg, slope_pitch, slope_roll, zero_crossing_deg, alpha_deg, interval_deg: interval };
 

@@ -171,3 +171,46 @@ fn estimate_and_correct_agree_on_a_simulated_line() {
     assert_eq!(got.pings.roll, want.pings.roll);
     assert_eq!(got.lever_arm_m, want.lever_arm_m);
 }
+
+#[test]
+fn joint_model_candidates_on_the_gpu_agree_with_the_cpu() {
+    // A 3×3×3 grid over α, roll scale and latency, as the joint refinement evaluates it:
+    // candidates given as per-ping coefficient differences (joint/model.rs).
+    let Some(g) = gpu() else { return };
+    use mrualign::estimate::{Detrending, EstimateConfig, LineGeometry};
+    use mrualign::joint::model::{AttitudeSeries, Params};
+    use mrualign::sim::{simulate, SimConfig};
+    let s =
+        simulate(&SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, pings: 300, ..Default::default() });
+    let geom = LineGeometry::new(&s.recorded, None).unwrap();
+    let d = Detrending::choose(std::slice::from_ref(&geom), &EstimateConfig::default());
+    let prepared = geom.prepare(0.0, &d.config);
+    let series = AttitudeSeries {
+        time_s: s.recorded.pings.time_s.clone(),
+        roll: s.recorded.pings.roll.clone(),
+        pitch: s.recorded.pings.pitch.clone(),
+        lever_arm_m: s.recorded.lever_arm_m,
+    };
+    let mut deltas = Vec::new();
+    for a in [1.4, 1.5, 1.6] {
+        for sc in [0.015, 0.02, 0.025] {
+            for t in [0.04, 0.05, 0.06] {
+                let p = Params { alpha_deg: a, roll_scale: sc, latency_s: t, lever_delta_m: [0.0; 3] };
+                let coef = series.coefficients(&p);
+                deltas.push(
+                    coef.iter()
+                        .zip(&prepared.input.base)
+                        .map(|(c, b)| std::array::from_fn(|k| c[k] - b[k]))
+                        .collect::<Vec<[f64; 6]>>(),
+                );
+            }
+        }
+    }
+    for block in [usize::MAX, 37] {
+        let cpu = CpuEngine.sweep_deltas(&prepared.input, &deltas, block).unwrap();
+        let gpu = g.sweep_deltas(&prepared.input, &deltas, block).unwrap();
+        assert_eq!(cpu.len(), gpu.len());
+        let reg = per_entry(&prepared.input, deltas.len(), block);
+        assert_none("joint candidates", &ls_mismatches(&cpu, &gpu, &reg, REL));
+    }
+}

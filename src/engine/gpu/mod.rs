@@ -17,7 +17,7 @@ pub mod shaders;
 pub mod sweep;
 pub mod twins;
 
-use super::{check_fits, CandidateSums, Engine, EngineError, EngineInput, HuberFit, WeightedSums};
+use super::{check_fits, CandidateSums, Engine, EngineError, EngineInput, HuberFit, WeightedSums, BASIS};
 use device::GpuContext;
 use shaders::Shader;
 pub use sweep::{ResidentCandidates, ResidentInput};
@@ -135,6 +135,17 @@ impl Engine for GpuEngine {
     ) -> Result<Vec<CandidateSums>, EngineError> {
         let resident = self.upload(input)?;
         let cands = self.upload_candidates(&resident, input, alphas)?;
+        Ok(self.sweep_resident(&resident, &cands, block_pings)?)
+    }
+
+    fn sweep_deltas(
+        &self,
+        input: &EngineInput,
+        deltas: &[Vec<[f64; BASIS]>],
+        block_pings: usize,
+    ) -> Result<Vec<CandidateSums>, EngineError> {
+        let resident = self.upload(input)?;
+        let cands = self.upload_candidate_deltas(&resident, deltas)?;
         Ok(self.sweep_resident(&resident, &cands, block_pings)?)
     }
 

@@ -111,6 +111,31 @@ pub fn deltas_f32(input: &EngineInput, ping_lo: usize, ping_hi: usize, alpha_sc:
     out
 }
 
+/// [`deltas_f32`]'s layout for candidates given as per-ping coefficient differences,
+/// `deltas[candidate][ping]`, candidates `c_lo..c_hi` of pings `ping_lo..ping_hi`.
+pub fn given_deltas_f32(
+    deltas: &[Vec<[f64; BASIS]>],
+    ping_lo: usize,
+    ping_hi: usize,
+    c_lo: usize,
+    c_hi: usize,
+) -> Vec<f32> {
+    let n = c_hi - c_lo;
+    let mut out = vec![0f32; (ping_hi - ping_lo) * BASIS * n];
+    if n == 0 {
+        return out;
+    }
+    out.par_chunks_mut(BASIS * n).enumerate().for_each(|(i, rows)| {
+        for c in 0..n {
+            let d = &deltas[c_lo + c][ping_lo + i];
+            for k in 0..BASIS {
+                rows[k * n + c] = d[k] as f32;
+            }
+        }
+    });
+    out
+}
+
 /// Per ping, the candidate-independent sums of the base residual, in f64:
 /// (Σε0, Σε0², Σε0·g_p, Σε0·g_r).
 pub fn base_sums_per_ping(input: &EngineInput) -> Vec<CandidateSums> {

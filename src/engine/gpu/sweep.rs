@@ -8,7 +8,7 @@ use super::layout::{DeltaSums, HuberFitF32, SweepParams, WeightedSumsF32};
 use super::plan::{self, MAX_WORKGROUPS};
 use super::twins::CANDIDATES_PER_INVOCATION;
 use super::{GpuEngine, GpuError};
-use crate::engine::{CandidateSums, EngineInput, HuberFit, WeightedSums};
+use crate::engine::{CandidateSums, EngineInput, HuberFit, WeightedSums, BASIS};
 
 pub(super) const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_DST);
 
@@ -88,6 +88,34 @@ impl GpuEngine {
             deltas.push(bufs);
         }
         Ok(ResidentCandidates { candidates: alphas.len(), deltas })
+    }
+
+    /// Candidates given as per-ping coefficient differences (`deltas[candidate][ping]`, any
+    /// attitude model: joint/model.rs) put on the device.
+    pub fn upload_candidate_deltas(
+        &self,
+        resident: &ResidentInput,
+        given: &[Vec<[f64; BASIS]>],
+    ) -> Result<ResidentCandidates, GpuError> {
+        if let Some(c) = given.iter().position(|d| d.len() != resident.pings) {
+            return Err(GpuError::BadLine(format!(
+                "candidate {c} has coefficients for {} pings, the input has {}",
+                given[c].len(),
+                resident.pings
+            )));
+        }
+        let mut deltas = Vec::with_capacity(resident.chunks.len());
+        for ch in &resident.chunks {
+            let per = plan::candidate_chunk(given.len(), ch.ping_hi - ch.ping_lo, 0, 0, self.max_binding_bytes);
+            let mut bufs = Vec::new();
+            for lo in (0..given.len()).step_by(per) {
+                let hi = (lo + per).min(given.len());
+                let d = plan::given_deltas_f32(given, ch.ping_lo, ch.ping_hi, lo, hi);
+                bufs.push((lo, hi - lo, self.ctx.buffer_init("deltas", bytemuck::cast_slice(&d), STORAGE)?));
+            }
+            deltas.push(bufs);
+        }
+        Ok(ResidentCandidates { candidates: given.len(), deltas })
     }
 
     /// The least-squares sums of every candidate per block of `block_pings` pings, as

@@ -687,6 +687,14 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
             g.distance_steps,
             n = g.points_per_axis
         );
+        say!(
+            "  on {}: least variance at α {:.4}°, s {:.5}, τ {:.5} s ({:.2} standard errors from the solution)",
+            g.engine,
+            g.engine_minimum[0],
+            g.engine_minimum[1],
+            g.engine_minimum[2],
+            g.engine_distance_stderr
+        );
     }
     say!(
         "residual RMS {:.3}% → {:.3}% of depth; {} iterations, {} beams, {} in {:.2} s",
@@ -719,7 +727,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             pb.set_message(what.to_string());
             pb.set_position(done as u64);
         };
-        let e = crate::joint::estimate_joint(&lines, &jcfg, &progress);
+        let e = crate::joint::estimate_joint(&lines, &jcfg, engine, &progress);
         pb.finish_and_clear();
         let e = e?;
         if let Some(j) = &a.json {

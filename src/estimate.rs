@@ -247,7 +247,11 @@ impl<'a> LineGeometry<'a> {
 
     /// Everything the engine needs under base candidate `base_alpha` (radians).
     pub fn prepare(&self, base_alpha: f64, detrend_cfg: &DetrendConfig) -> PreparedLine {
-        let base = self.alpha_coefficients(base_alpha);
+        self.prepare_with_base(self.alpha_coefficients(base_alpha), detrend_cfg)
+    }
+
+    /// Everything the engine needs under base coefficients of any attitude model.
+    pub fn prepare_with_base(&self, base: Vec<[f64; BASIS]>, detrend_cfg: &DetrendConfig) -> PreparedLine {
         let signatures = |geo: &Georeferenced| -> Vec<Vec<f64>> {
             let mut g_p = vec![0.0; geo.depth.len()];
             let mut g_r = vec![0.0; geo.depth.len()];

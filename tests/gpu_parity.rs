@@ -214,3 +214,20 @@ fn joint_model_candidates_on_the_gpu_agree_with_the_cpu() {
         assert_none("joint candidates", &ls_mismatches(&cpu, &gpu, &reg, REL));
     }
 }
+
+#[test]
+fn the_joint_refinement_grid_finds_the_same_point_on_the_gpu() {
+    let Some(g) = gpu() else { return };
+    use mrualign::joint::{estimate_joint, JointConfig};
+    use mrualign::sim::{simulate, SimConfig};
+    let s =
+        simulate(&SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, pings: 600, ..Default::default() });
+    let cfg = JointConfig { grid_points: 9, ..Default::default() };
+    let lines = std::slice::from_ref(&s.recorded);
+    let on_cpu = estimate_joint(lines, &cfg, &CpuEngine, &|_, _, _| {}).unwrap().grid.unwrap();
+    let on_gpu = estimate_joint(lines, &cfg, g, &|_, _, _| {}).unwrap().grid.unwrap();
+    eprintln!("grid minimum: cpu {:?}, gpu {:?}", on_cpu.engine_minimum, on_gpu.engine_minimum);
+    assert!(on_gpu.engine.starts_with("gpu"), "{}", on_gpu.engine);
+    assert_eq!(on_cpu.engine_minimum, on_gpu.engine_minimum, "the engines' grids disagree");
+    assert!(on_gpu.engine_distance_stderr <= 2.0);
+}

@@ -12,7 +12,7 @@ use mrualign::survey::Line;
 
 fn joint(lines: &[Line], grid_points: usize) -> JointEstimate {
     let cfg = JointConfig { grid_points, ..Default::default() };
-    estimate_joint(lines, &cfg, &|_, _, _| {}).expect("joint estimate")
+    estimate_joint(lines, &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate")
 }
 
 fn present(e: &JointEstimate) -> Vec<&str> {
@@ -45,8 +45,14 @@ fn alpha_roll_scale_and_latency_together_over_sand_waves() {
             assert!((e.correlation[k][k] - 1.0).abs() < 1e-9);
         }
         if let Some(g) = &e.grid {
-            // The refinement grid's minimum is the Newton solution, within a grid step.
+            // The refinement grid's minimum is the Newton solution, within a grid step; the
+            // engine's grid (every beam) finds its least variance within two standard errors.
             assert!(g.distance_steps <= 1.0, "grid minimum {:?} vs solution", g.minimum);
+            println!(
+                "engine grid on {}: {:?}, {} standard errors away",
+                g.engine, g.engine_minimum, g.engine_distance_stderr
+            );
+            assert!(g.engine_distance_stderr <= 2.0, "engine grid minimum {:?}", g.engine_minimum);
         }
     }
 }
@@ -84,7 +90,7 @@ fn the_papers_field_case_joint_beats_one_at_a_time() {
     // One at a time, as the paper does: the roll scale first, then α on the scale-corrected line.
     let scale_only =
         JointConfig { free: [false, true, false, false, false, false], grid_points: 0, ..Default::default() };
-    let s1 = estimate_joint(std::slice::from_ref(&s.recorded), &scale_only, &|_, _, _| {}).unwrap();
+    let s1 = estimate_joint(std::slice::from_ref(&s.recorded), &scale_only, &CpuEngine, &|_, _, _| {}).unwrap();
     let step1 = correct_line(&s.recorded, &Correction { roll_scale: s1.roll_scale, ..Default::default() }).unwrap();
     let a2 = estimate(std::slice::from_ref(&step1), &EstimateConfig::default(), &CpuEngine, &|_, _, _| {}).unwrap();
     let step2 = correct_line(&step1, &Correction::alpha(a2.alpha_deg)).unwrap();

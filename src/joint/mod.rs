@@ -6,6 +6,7 @@
 pub mod fit;
 pub mod model;
 
+use crate::engine::{Engine, BASIS};
 use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
@@ -51,6 +52,12 @@ pub struct GridCheck {
     pub minimum: [f64; 3],
     /// How far the grid minimum is from the solution, in grid steps (≤ 1 where they agree).
     pub distance_steps: f64,
+    /// The same grid evaluated by the engine (every beam under every candidate on the CPU or
+    /// the GPU, the trend at the solution): the point of least residual variance.
+    pub engine_minimum: [f64; 3],
+    /// Its distance from the solution in standard errors.
+    pub engine_distance_stderr: f64,
+    pub engine: String,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -135,8 +142,14 @@ fn t_values(r: &JointRegression) -> [f64; REGRESSORS] {
     std::array::from_fn(|k| r.slopes[k] / r.ols_stderr[k])
 }
 
-/// Estimates every parameter of the joint model from one or more lines.
-pub fn estimate_joint(lines: &[Line], cfg: &JointConfig, progress: Progress) -> Result<JointEstimate, EstimateError> {
+/// Estimates every parameter of the joint model from one or more lines; `engine` evaluates
+/// the refinement grid.
+pub fn estimate_joint(
+    lines: &[Line],
+    cfg: &JointConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<JointEstimate, EstimateError> {
     let start = std::time::Instant::now();
     let ecfg = &cfg.estimate;
     let geoms: Vec<LineGeometry> =
@@ -232,7 +245,16 @@ pub fn estimate_joint(lines: &[Line], cfg: &JointConfig, progress: Progress) -> 
     let (diagnosis, spectral_evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum);
 
     progress("refinement grid", 0, 1);
-    let grid = (cfg.grid_points >= 3).then(|| refinement_grid(&prepared, &theta, &stderr, cfg.grid_points));
+    let grid = if cfg.grid_points >= 3 {
+        let mut g = refinement_grid(&prepared, &theta, &stderr, cfg.grid_points);
+        let (m, dist) = engine_grid(&geoms, &prepared, &d.config, &theta, &stderr, &g, engine)?;
+        g.engine_minimum = m;
+        g.engine_distance_stderr = dist;
+        g.engine = engine.name();
+        Some(g)
+    } else {
+        None
+    };
 
     // Each line's own solution, from the pooled one.
     let lines_out: Vec<LineJoint> = prepared
@@ -362,5 +384,68 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
         .unwrap_or([t[0], t[1], t[2]]);
     let distance_steps =
         (0..3).map(|k| ((best[k] - t[k]) / (2.0 * half[k] / (n - 1) as f64)).powi(2)).sum::<f64>().sqrt();
-    GridCheck { points_per_axis: n, half_width: half, minimum: best, distance_steps }
+    GridCheck {
+        points_per_axis: n,
+        half_width: half,
+        minimum: best,
+        distance_steps,
+        engine_minimum: [f64::NAN; 3],
+        engine_distance_stderr: f64::NAN,
+        engine: String::new(),
+    }
+}
+
+/// The grid of [`refinement_grid`] on an engine: every line prepared with its trend under θ̂,
+/// every grid point's per-ping coefficients evaluated over every beam, the point of least
+/// residual variance (at the solution's own trend its minimum is the solution, to within
+/// the noise).
+fn engine_grid(
+    geoms: &[LineGeometry],
+    lines: &[JointLine],
+    detrend: &crate::detrend::DetrendConfig,
+    theta: &Params,
+    stderr: &[f64; PARAMS],
+    grid: &GridCheck,
+    engine: &dyn Engine,
+) -> Result<([f64; 3], f64), EstimateError> {
+    let n = grid.points_per_axis;
+    let t = theta.to_array();
+    let axis = |k: usize, i: usize| t[k] - grid.half_width[k] + 2.0 * grid.half_width[k] * i as f64 / (n - 1) as f64;
+    let mut totals = vec![(0.0f64, 0.0f64, 0.0f64); n * n * n];
+    for (geom, line) in geoms.iter().zip(lines) {
+        let base = line.series.coefficients(theta);
+        let prepared = geom.prepare_with_base(base.clone(), detrend);
+        let count = prepared.input.beam_count() as f64;
+        // One α slice of the grid at a time keeps the coefficient differences small.
+        for i in 0..n {
+            let deltas: Vec<Vec<[f64; BASIS]>> = (0..n * n)
+                .into_par_iter()
+                .map(|jl| {
+                    let mut a = t;
+                    a[0] = axis(0, i);
+                    a[1] = axis(1, jl / n);
+                    a[2] = axis(2, jl % n);
+                    let coef = line.series.coefficients(&Params::from_array(a));
+                    coef.iter().zip(&base).map(|(c, b)| std::array::from_fn(|k| c[k] - b[k])).collect()
+                })
+                .collect();
+            let sums = engine.sweep_deltas(&prepared.input, &deltas, usize::MAX)?;
+            for (jl, s) in sums.iter().enumerate() {
+                let tot = &mut totals[i * n * n + jl];
+                tot.0 += count;
+                tot.1 += s.eps;
+                tot.2 += s.eps2;
+            }
+        }
+    }
+    let best = (0..n * n * n)
+        .min_by(|&x, &y| {
+            let var = |k: usize| totals[k].2 - totals[k].1 * totals[k].1 / totals[k].0;
+            var(x).total_cmp(&var(y))
+        })
+        .unwrap_or(0);
+    let (i, j, l) = (best / (n * n), (best / n) % n, best % n);
+    let m = [axis(0, i), axis(1, j), axis(2, l)];
+    let dist = (0..3).map(|k| ((m[k] - t[k]) / stderr[k]).powi(2)).sum::<f64>().sqrt();
+    Ok((m, dist))
 }

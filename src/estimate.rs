@@ -781,57 +781,21 @@ pub fn combine_from(
     })?;
     let (roll_spec, pitch_spec, residual_spec, wavelet_levels, trend_max_hz, f_a, main_history) =
         main_line.ok_or_else(|| EstimateError::NoBeams("the partials changed between passes".into()))?;
-    let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
-        let mut r = RegressorSums::default();
-        let mut s = [CandidateSums::default(); 4];
-        for b in blocks {
-            r += block_reg[b];
-            for c in 0..4 {
-                s[c] += block_sums[b][c];
-            }
-        }
-        let out: Vec<Regression> = s.iter().filter_map(|s| regress(&r, s)).collect();
-        out.try_into().ok()
+    let probes = ProbeBlocks {
+        probe_deg,
+        sums: block_sums.iter().zip(&block_reg).map(|(c, r)| std::array::from_fn(|k| (*r, c[k]))).collect(),
+        line_blocks,
     };
-    let crossing = |f: &[Regression; 4]| {
-        let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
-        probe_deg[2] + (probe_deg[3] - probe_deg[2]) * b0 / (b0 - b1)
-    };
-    let bootstrap = |blocks: std::ops::Range<usize>, seed: u64| -> (Option<f64>, f64, f64) {
-        let n = blocks.len();
-        if n < 2 {
-            return (None, f64::NAN, f64::NAN);
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut alpha = Vec::with_capacity(cfg.bootstrap_replicates);
-        let mut before = Vec::new();
-        let mut after = Vec::new();
-        for _ in 0..cfg.bootstrap_replicates {
-            let picks: Vec<usize> = (0..n).map(|_| blocks.start + rng.gen_range(0..n)).collect();
-            if let Some(f) = fit(&mut picks.into_iter()) {
-                alpha.push(crossing(&f));
-                before.push(f[0].slope_pitch);
-                after.push(f[1].slope_pitch);
-            }
-        }
-        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
-    };
-    let all = fit(&mut (0..block_reg.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
-    let (alpha_se, before_se, after_se) = bootstrap(0..block_reg.len(), cfg.seed);
-    let alpha_se = alpha_se.unwrap_or(f64::NAN);
+    let (all, alpha_se, before_se, after_se, per_line) = probes.summarise(cfg)?;
     let lines_out: Vec<LineEstimate> = meta
         .iter()
-        .zip(&line_blocks)
-        .enumerate()
-        .map(|(i, (p, blocks))| {
-            let f = fit(&mut blocks.clone());
-            LineEstimate {
-                file: p.name.clone(),
-                pings: p.pings,
-                beams_used: p.beams_used,
-                alpha_deg: f.as_ref().map(crossing),
-                alpha_stderr_deg: bootstrap(blocks.clone(), cfg.seed + 1 + i as u64).0,
-            }
+        .zip(per_line)
+        .map(|(p, (alpha_deg, alpha_stderr_deg))| LineEstimate {
+            file: p.name.clone(),
+            pings: p.pings,
+            beams_used: p.beams_used,
+            alpha_deg,
+            alpha_stderr_deg,
         })
         .collect();
 
@@ -984,57 +948,18 @@ fn estimate_per_beam(
         }
         line_blocks.push(first..block_sums.len());
     }
-    let fit = |blocks: &mut dyn Iterator<Item = usize>| -> Option<[Regression; 4]> {
-        let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
-        for b in blocks {
-            for c in 0..4 {
-                s[c].0 += block_sums[b][c].0;
-                s[c].1 += block_sums[b][c].1;
-            }
-        }
-        let out: Vec<Regression> = s.iter().filter_map(|(r, s)| regress(r, s)).collect();
-        out.try_into().ok()
-    };
-    let crossing = |f: &[Regression; 4]| {
-        let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
-        probe_deg[2] + (probe_deg[3] - probe_deg[2]) * b0 / (b0 - b1)
-    };
-    let bootstrap = |blocks: std::ops::Range<usize>, seed: u64| -> (Option<f64>, f64, f64) {
-        let n = blocks.len();
-        if n < 2 {
-            return (None, f64::NAN, f64::NAN);
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut alpha = Vec::with_capacity(cfg.bootstrap_replicates);
-        let mut before = Vec::new();
-        let mut after = Vec::new();
-        for _ in 0..cfg.bootstrap_replicates {
-            let picks: Vec<usize> = (0..n).map(|_| blocks.start + rng.gen_range(0..n)).collect();
-            if let Some(f) = fit(&mut picks.into_iter()) {
-                alpha.push(crossing(&f));
-                before.push(f[0].slope_pitch);
-                after.push(f[1].slope_pitch);
-            }
-        }
-        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
-    };
-    let all = fit(&mut (0..block_sums.len())).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
-    let (alpha_se, before_se, after_se) = bootstrap(0..block_sums.len(), cfg.seed);
-    let alpha_se = alpha_se.unwrap_or(f64::NAN);
+    let probes = ProbeBlocks { probe_deg, sums: block_sums, line_blocks };
+    let (all, alpha_se, before_se, after_se, per_line) = probes.summarise(cfg)?;
     let lines_out: Vec<LineEstimate> = prepared
         .iter()
-        .zip(&line_blocks)
         .zip(&geoms)
-        .enumerate()
-        .map(|(i, ((p, blocks), g))| {
-            let f = fit(&mut blocks.clone());
-            LineEstimate {
-                file: g.line.name.clone(),
-                pings: g.line.ping_count(),
-                beams_used: p.input.beam_count(),
-                alpha_deg: f.as_ref().map(crossing),
-                alpha_stderr_deg: bootstrap(blocks.clone(), cfg.seed + 1 + i as u64).0,
-            }
+        .zip(per_line)
+        .map(|((p, g), (alpha_deg, alpha_stderr_deg))| LineEstimate {
+            file: g.line.name.clone(),
+            pings: g.line.ping_count(),
+            beams_used: p.input.beam_count(),
+            alpha_deg,
+            alpha_stderr_deg,
         })
         .collect();
 
@@ -1120,6 +1045,79 @@ fn blocked_sums(
             Some(f) => Ok(engine.sweep_huber(&p.input, alphas, f, bp)?.iter().map(|w| w.regression_sums()).collect()),
         })
         .collect()
+}
+
+/// Per-block regression sums at the four probe candidates (α = 0, α̂, α̂ ∓ h) of every line,
+/// in survey order: what the block bootstrap of the zero crossing resamples.
+struct ProbeBlocks {
+    probe_deg: [f64; 4],
+    /// Per block, at each probe: the regressor and candidate sums.
+    sums: Vec<[(RegressorSums, CandidateSums); 4]>,
+    /// The blocks of each line.
+    line_blocks: Vec<std::ops::Range<usize>>,
+}
+
+impl ProbeBlocks {
+    /// The regressions at the four probes over the given blocks.
+    fn fit(&self, blocks: impl Iterator<Item = usize>) -> Option<[Regression; 4]> {
+        let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
+        for b in blocks {
+            for c in 0..4 {
+                s[c].0 += self.sums[b][c].0;
+                s[c].1 += self.sums[b][c].1;
+            }
+        }
+        let out: Vec<Regression> = s.iter().filter_map(|(r, s)| regress(r, s)).collect();
+        out.try_into().ok()
+    }
+
+    /// The zero crossing between the two bracketing probes.
+    fn crossing(&self, f: &[Regression; 4]) -> f64 {
+        let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
+        self.probe_deg[2] + (self.probe_deg[3] - self.probe_deg[2]) * b0 / (b0 - b1)
+    }
+
+    /// Bootstrap standard deviations of the crossing and of the pitch slope before and after,
+    /// resampling `blocks` with replacement.
+    fn bootstrap(&self, blocks: std::ops::Range<usize>, replicates: usize, seed: u64) -> (Option<f64>, f64, f64) {
+        let n = blocks.len();
+        if n < 2 {
+            return (None, f64::NAN, f64::NAN);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (mut alpha, mut before, mut after) = (Vec::with_capacity(replicates), Vec::new(), Vec::new());
+        for _ in 0..replicates {
+            let picks: Vec<usize> = (0..n).map(|_| blocks.start + rng.gen_range(0..n)).collect();
+            if let Some(f) = self.fit(picks.into_iter()) {
+                alpha.push(self.crossing(&f));
+                before.push(f[0].slope_pitch);
+                after.push(f[1].slope_pitch);
+            }
+        }
+        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
+    }
+
+    /// The fit over everything, its standard errors, and each line's own crossing and
+    /// standard error.
+    #[allow(clippy::type_complexity)]
+    fn summarise(
+        &self,
+        cfg: &EstimateConfig,
+    ) -> Result<([Regression; 4], f64, f64, f64, Vec<(Option<f64>, Option<f64>)>), EstimateError> {
+        let n = self.sums.len();
+        let all = self.fit(0..n).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
+        let (alpha_se, before_se, after_se) = self.bootstrap(0..n, cfg.bootstrap_replicates, cfg.seed);
+        let per_line = self
+            .line_blocks
+            .iter()
+            .enumerate()
+            .map(|(i, blocks)| {
+                let own = self.fit(blocks.clone()).map(|f| self.crossing(&f));
+                (own, self.bootstrap(blocks.clone(), cfg.bootstrap_replicates, cfg.seed + 1 + i as u64).0)
+            })
+            .collect();
+        Ok((all, alpha_se.unwrap_or(f64::NAN), before_se, after_se, per_line))
+    }
 }
 
 fn std_dev(x: &[f64]) -> f64 {

@@ -100,6 +100,26 @@ pub fn sweep_moments(
     alphas: &[f64],
     block_pings: usize,
 ) -> Vec<CandidateSums> {
+    if alphas.len() >= CHEBYSHEV_MIN_CANDIDATES {
+        if let Some(s) = chebyshev::sweep(moments, measured_sc, base, lever_arm_m, alphas, block_pings) {
+            return s;
+        }
+    }
+    sweep_moments_direct(moments, measured_sc, base, lever_arm_m, alphas, block_pings)
+}
+
+/// From this many candidates on, the sweep goes through the Chebyshev form.
+pub const CHEBYSHEV_MIN_CANDIDATES: usize = 64;
+
+/// [`sweep_moments`] candidate by candidate, ping by ping.
+pub fn sweep_moments_direct(
+    moments: &[PingMoments],
+    measured_sc: &[[f64; 4]],
+    base: &[[f64; BASIS]],
+    lever_arm_m: [f64; 3],
+    alphas: &[f64],
+    block_pings: usize,
+) -> Vec<CandidateSums> {
     let p = moments.len();
     let block_pings = block_pings.max(1);
     let blocks = p.div_ceil(block_pings);
@@ -118,6 +138,194 @@ pub fn sweep_moments(
             })
         })
         .collect()
+}
+
+/// The candidates' cost made independent of the number of pings: over the candidate range,
+/// each ping's coefficient differences d(α) are smooth (sines, cosines and a square root of
+/// them), so a Chebyshev series of degree [`chebyshev::DEGREE`] holds them to rounding.
+/// The sums, linear and quadratic in d, then reduce over a block's pings to Chebyshev
+/// coefficients once; each candidate costs a few hundred operations per block.
+pub mod chebyshev {
+    use super::*;
+
+    /// Degree of the series: over ±30° its remainder is below 1e-15 of the coefficients.
+    pub const DEGREE: usize = 16;
+    const N: usize = DEGREE + 1;
+
+    /// A block's sums as Chebyshev series in the normalised candidate x ∈ [−1, 1].
+    struct BlockSeries {
+        e0: f64,
+        e0e0: f64,
+        e0gp: f64,
+        e0gr: f64,
+        eps: [f64; N],
+        eps2_lin: [f64; N],
+        eps_gp: [f64; N],
+        eps_gr: [f64; N],
+        eps2_quad: [[f64; N]; N],
+    }
+
+    impl BlockSeries {
+        fn zero() -> Self {
+            Self {
+                e0: 0.0,
+                e0e0: 0.0,
+                e0gp: 0.0,
+                e0gr: 0.0,
+                eps: [0.0; N],
+                eps2_lin: [0.0; N],
+                eps_gp: [0.0; N],
+                eps_gr: [0.0; N],
+                eps2_quad: [[0.0; N]; N],
+            }
+        }
+
+        fn add(&mut self, o: &Self) {
+            self.e0 += o.e0;
+            self.e0e0 += o.e0e0;
+            self.e0gp += o.e0gp;
+            self.e0gr += o.e0gr;
+            for j in 0..N {
+                self.eps[j] += o.eps[j];
+                self.eps2_lin[j] += o.eps2_lin[j];
+                self.eps_gp[j] += o.eps_gp[j];
+                self.eps_gr[j] += o.eps_gr[j];
+                for l in 0..N {
+                    self.eps2_quad[j][l] += o.eps2_quad[j][l];
+                }
+            }
+        }
+
+        /// One ping with Chebyshev coefficients `c[k][j]` of its coefficient differences.
+        fn add_ping(&mut self, m: &PingMoments, c: &[[f64; N]; BASIS]) {
+            self.e0 += m.e0;
+            self.e0e0 += m.e0e0;
+            self.e0gp += m.e0gp;
+            self.e0gr += m.e0gr;
+            let mut uu = [[0.0; BASIS]; BASIS];
+            let mut i = 0;
+            for k in 0..BASIS {
+                for l in k..BASIS {
+                    uu[k][l] = m.uu[i];
+                    uu[l][k] = m.uu[i];
+                    i += 1;
+                }
+            }
+            for j in 0..N {
+                for k in 0..BASIS {
+                    self.eps[j] += m.u[k] * c[k][j];
+                    self.eps2_lin[j] += 2.0 * m.e0u[k] * c[k][j];
+                    self.eps_gp[j] += m.ugp[k] * c[k][j];
+                    self.eps_gr[j] += m.ugr[k] * c[k][j];
+                }
+            }
+            // W = U·C, then Cᵀ·W.
+            let mut w = [[0.0; N]; BASIS];
+            for k in 0..BASIS {
+                for l in 0..BASIS {
+                    for j in 0..N {
+                        w[k][j] += uu[k][l] * c[l][j];
+                    }
+                }
+            }
+            for j in 0..N {
+                for l in 0..N {
+                    let mut q = 0.0;
+                    for k in 0..BASIS {
+                        q += c[k][j] * w[k][l];
+                    }
+                    self.eps2_quad[j][l] += q;
+                }
+            }
+        }
+
+        fn at(&self, t: &[f64; N]) -> CandidateSums {
+            let dot = |a: &[f64; N]| (0..N).map(|j| a[j] * t[j]).sum::<f64>();
+            let quad: f64 = (0..N).map(|j| t[j] * dot(&self.eps2_quad[j])).sum();
+            CandidateSums {
+                eps: self.e0 + dot(&self.eps),
+                eps2: self.e0e0 + dot(&self.eps2_lin) + quad,
+                eps_gp: self.e0gp + dot(&self.eps_gp),
+                eps_gr: self.e0gr + dot(&self.eps_gr),
+            }
+        }
+    }
+
+    fn chebyshev_t(x: f64) -> [f64; N] {
+        let mut t = [0.0; N];
+        t[0] = 1.0;
+        if N > 1 {
+            t[1] = x;
+        }
+        for j in 2..N {
+            t[j] = 2.0 * x * t[j - 1] - t[j - 2];
+        }
+        t
+    }
+
+    /// The Chebyshev form of the sweep; None where the candidates span no range.
+    pub fn sweep(
+        moments: &[PingMoments],
+        measured_sc: &[[f64; 4]],
+        base: &[[f64; BASIS]],
+        lever_arm_m: [f64; 3],
+        alphas: &[f64],
+        block_pings: usize,
+    ) -> Option<Vec<CandidateSums>> {
+        let lo = alphas.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = alphas.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        if !(hi > lo) || hi - lo > 1.1 {
+            return None;
+        }
+        let (mid, half) = ((hi + lo) / 2.0, (hi - lo) / 2.0);
+        // Chebyshev nodes of the first kind and the values of T_j there.
+        let nodes: Vec<f64> = (0..N).map(|i| (std::f64::consts::PI * (i as f64 + 0.5) / N as f64).cos()).collect();
+        let t_nodes: Vec<[f64; N]> = nodes.iter().map(|&x| chebyshev_t(x)).collect();
+        let node_sc: Vec<(f64, f64)> = nodes.iter().map(|&x| (mid + half * x).sin_cos()).collect();
+        let p = moments.len();
+        let block_pings = block_pings.max(1);
+        let blocks = p.div_ceil(block_pings);
+        let series: Vec<BlockSeries> = (0..blocks)
+            .into_par_iter()
+            .map(|b| {
+                let pings = b * block_pings..((b + 1) * block_pings).min(p);
+                pings
+                    .into_par_iter()
+                    .with_min_len(64)
+                    .fold(BlockSeries::zero, |mut acc, i| {
+                        let mut c = [[0.0; N]; BASIS];
+                        for (n, &(sa, ca)) in node_sc.iter().enumerate() {
+                            let coef = candidate_coefficients(measured_sc[i], sa, ca, lever_arm_m);
+                            for k in 0..BASIS {
+                                let d = coef[k] - base[i][k];
+                                for j in 0..N {
+                                    c[k][j] += d * t_nodes[n][j];
+                                }
+                            }
+                        }
+                        for row in c.iter_mut() {
+                            for (j, v) in row.iter_mut().enumerate() {
+                                *v *= if j == 0 { 1.0 } else { 2.0 } / N as f64;
+                            }
+                        }
+                        acc.add_ping(&moments[i], &c);
+                        acc
+                    })
+                    .reduce(BlockSeries::zero, |mut a, b| {
+                        a.add(&b);
+                        a
+                    })
+            })
+            .collect();
+        let mut out = Vec::with_capacity(alphas.len() * blocks);
+        for &a in alphas {
+            let t = chebyshev_t(((a - mid) / half).clamp(-1.0, 1.0));
+            for s in &series {
+                out.push(s.at(&t));
+            }
+        }
+        Some(out)
+    }
 }
 
 /// Sums per candidate per block of pings from moments, candidates given as per-ping
@@ -184,16 +392,45 @@ mod tests {
     use crate::engine::cpu::CpuEngine;
 
     #[test]
+    fn the_chebyshev_form_gives_the_direct_sums() {
+        let input = synthetic_input(300, 13);
+        let m = ping_moments(&input);
+        let sc = measured_sin_cos(&input.measured);
+        for (lo, hi, n) in [(-5.0, 5.0, 1001usize), (1.0, 3.0, 101), (-30.0, 30.0, 121)] {
+            let alphas: Vec<f64> =
+                (0..n).map(|i| f64::to_radians(lo + (hi - lo) * i as f64 / (n - 1) as f64)).collect();
+            for block in [usize::MAX, 40] {
+                let direct = sweep_moments_direct(&m, &sc, &input.base, input.lever_arm_m, &alphas, block);
+                let cheb = chebyshev::sweep(&m, &sc, &input.base, input.lever_arm_m, &alphas, block).unwrap();
+                assert_eq!(direct.len(), cheb.len());
+                for (x, y) in direct.iter().zip(&cheb) {
+                    for (u, v) in [(x.eps, y.eps), (x.eps2, y.eps2), (x.eps_gp, y.eps_gp), (x.eps_gr, y.eps_gr)] {
+                        assert!(
+                            (u - v).abs() <= 1e-9 * x.eps2.abs().sqrt().max(u.abs()).max(1e-12),
+                            "±{hi}: {u} vs {v}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn moments_give_the_per_beam_sums() {
         let input = synthetic_input(37, 13);
-        let alphas: Vec<f64> = [-4.0, -0.5, 0.0, 0.01, 2.0, 5.0].iter().map(|a: &f64| a.to_radians()).collect();
-        for block in [1, 5, 100] {
-            let a = CpuEngine.sweep(&input, &alphas, block).unwrap();
-            let b = MomentsEngine.sweep(&input, &alphas, block).unwrap();
+        let few: Vec<f64> = [-4.0, -0.5, 0.0, 0.01, 2.0, 5.0].iter().map(|a: &f64| a.to_radians()).collect();
+        // And enough candidates for the Chebyshev form.
+        let many: Vec<f64> = (0..101).map(|i| f64::to_radians(-5.0 + 0.1 * i as f64)).collect();
+        for (alphas, block) in [(&few, 1), (&few, 5), (&few, 100), (&many, 7), (&many, usize::MAX)] {
+            let a = CpuEngine.sweep(&input, alphas, block).unwrap();
+            let b = MomentsEngine.sweep(&input, alphas, block).unwrap();
             assert_eq!(a.len(), b.len());
+            // Relative to each sum's scale: a sum near zero (Σε) is held to the size of the
+            // terms it adds, √Σε², not to its own value.
             for (x, y) in a.iter().zip(&b) {
+                let scale = x.eps2.sqrt();
                 for (u, v) in [(x.eps, y.eps), (x.eps2, y.eps2), (x.eps_gp, y.eps_gp), (x.eps_gr, y.eps_gr)] {
-                    assert!((u - v).abs() <= 1e-10 * (u.abs() + v.abs()).max(1e-12), "block {block}: {u} vs {v}");
+                    assert!((u - v).abs() <= 1e-9 * scale.max(u.abs()).max(1e-12), "block {block}: {u} vs {v}");
                 }
             }
         }

@@ -461,6 +461,12 @@ impl Detrending {
         }
     }
 
+    /// The bootstrap's block length in pings of a line: [`block_s`](Self::block_s) at its ping
+    /// rate, at most a tenth of the line (so that there are blocks to resample), at least one.
+    pub fn block_pings(&self, ping_rate_hz: f64, pings: usize) -> usize {
+        ((self.block_s() * ping_rate_hz).ceil() as usize).min(pings / 10).max(1)
+    }
+
     /// Twice the longest of the roll and pitch periods: the bootstrap's block length, seconds.
     pub fn block_s(&self) -> f64 {
         let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
@@ -628,7 +634,7 @@ pub fn line_partial(
         base_deg = alpha_hat;
     };
     let input = &prepared.input;
-    let block_pings = ((d.block_s() * geom.ping_rate_hz).ceil() as usize).min(input.ping_count() / 10).max(1);
+    let block_pings = d.block_pings(geom.ping_rate_hz, input.ping_count());
     let side = (0..input.ping_count())
         .map(|p| {
             let mut m = SideMoments::default();
@@ -803,13 +809,7 @@ pub fn combine_from(
     let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
 
     let z = alpha_hat / alpha_se;
-    let groups = crate::groups::group_lines(
-        &lines_out
-            .iter()
-            .map(|l| (l.file.clone(), l.alpha_deg.unwrap_or(f64::NAN), l.alpha_stderr_deg.unwrap_or(f64::NAN)))
-            .collect::<Vec<_>>(),
-        cfg.significance_z,
-    );
+    let groups = group_line_estimates(&lines_out, cfg.significance_z);
     Ok(Estimate {
         alpha_deg: alpha_hat,
         alpha_stderr_deg: alpha_se,
@@ -860,31 +860,16 @@ fn estimate_per_beam(
     progress: Progress,
 ) -> Result<Estimate, EstimateError> {
     let start = std::time::Instant::now();
-    if !(cfg.alpha_step_deg > 0.0) || !(cfg.alpha_max_deg > cfg.alpha_min_deg) {
-        return Err(EstimateError::BadRange {
-            min: cfg.alpha_min_deg,
-            max: cfg.alpha_max_deg,
-            step: cfg.alpha_step_deg,
-        });
-    }
+    check_range(cfg)?;
     let geoms: Vec<LineGeometry> =
         lines.iter().map(|l| LineGeometry::new(l, cfg.lever_arm_m)).collect::<Result<_, _>>()?;
     if geoms.is_empty() {
         return Err(EstimateError::NoBeams("no lines".into()));
     }
-    // Attitude spectra of the longest line: periods, and f_a for the wavelet level (eq. 12).
-    let main = geoms.iter().max_by_key(|g| g.line.ping_count()).unwrap();
-    let (roll_spec, pitch_spec) = main.attitude_spectra();
-    let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
-    let f_a = [&roll_spec, &pitch_spec]
-        .iter()
-        .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
-        .fold(f64::INFINITY, f64::min);
-    let f_a = if f_a.is_finite() { f_a } else { 1.0 / pmax };
-    let (auto_level, _) = detrend::wavelet_level(main.ping_rate_hz, f_a, main.line.ping_count(), cfg.wavelet);
-    let level = cfg.level.unwrap_or(auto_level);
-    let trend_max_hz = main.ping_rate_hz / 2.0 / 2f64.powi(level as i32);
-    let detrend_cfg = DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage };
+    let d = Detrending::choose(&geoms, cfg);
+    let main = &geoms[d.main];
+    let (level, trend_max_hz, f_a) = (d.config.level, d.trend_max_hz, d.lowest_attitude_hz);
+    let detrend_cfg = d.config;
 
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
@@ -926,19 +911,12 @@ fn estimate_per_beam(
     let h = 0.2f64;
     let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
-    let longest_period = [roll_spec.peak_period_s(pmin, pmax), pitch_spec.peak_period_s(pmin, pmax)]
-        .into_iter()
-        .flatten()
-        .fold(0.0f64, f64::max)
-        .max(pmin);
     // Per block: the regression sums at each probe (under the robust metric, with the
     // weights of the fit to all the data).
     let mut block_sums: Vec<[(RegressorSums, CandidateSums); 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
-    let block_pings: Vec<usize> = prepared
-        .iter()
-        .map(|p| ((2.0 * longest_period * p.ping_rate_hz).ceil() as usize).min(p.input.ping_count() / 10).max(1))
-        .collect();
+    let block_pings: Vec<usize> =
+        prepared.iter().map(|p| d.block_pings(p.ping_rate_hz, p.input.ping_count())).collect();
     let block_pings_used = block_pings.iter().copied().max().unwrap_or(1);
     for line in blocked_sums(engine, &prepared, &probe, cfg.metric, &block_pings)? {
         let nb = line.len() / probe.len();
@@ -964,10 +942,9 @@ fn estimate_per_beam(
         .collect();
 
     // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let main_idx = geoms.iter().position(|g| std::ptr::eq(g, main)).unwrap();
-    let series = side_series(&prepared[main_idx], 0.0);
+    let series = side_series(&prepared[d.main], 0.0);
     let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
-    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
+    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum);
 
     let z = alpha_hat / alpha_se;
     Ok(Estimate {
@@ -1001,13 +978,7 @@ fn estimate_per_beam(
         bootstrap_block_pings: block_pings_used,
         residual_rms_before_pct: 100.0 * all[0].residual_rms,
         residual_rms_after_pct: 100.0 * all[1].residual_rms,
-        groups: crate::groups::group_lines(
-            &lines_out
-                .iter()
-                .map(|l| (l.file.clone(), l.alpha_deg.unwrap_or(f64::NAN), l.alpha_stderr_deg.unwrap_or(f64::NAN)))
-                .collect::<Vec<_>>(),
-            cfg.significance_z,
-        ),
+        groups: group_line_estimates(&lines_out, cfg.significance_z),
         lines: lines_out,
         metric: cfg.metric,
         backend: engine.name(),
@@ -1118,6 +1089,15 @@ impl ProbeBlocks {
             .collect();
         Ok((all, alpha_se.unwrap_or(f64::NAN), before_se, after_se, per_line))
     }
+}
+
+/// The lines grouped by their own α (lines without one join the current group).
+fn group_line_estimates(lines: &[LineEstimate], z: f64) -> crate::groups::Grouping {
+    let own: Vec<(String, f64, f64)> = lines
+        .iter()
+        .map(|l| (l.file.clone(), l.alpha_deg.unwrap_or(f64::NAN), l.alpha_stderr_deg.unwrap_or(f64::NAN)))
+        .collect();
+    crate::groups::group_lines(&own, z)
 }
 
 fn std_dev(x: &[f64]) -> f64 {

@@ -12,7 +12,7 @@
 use super::model::{AttitudeSeries, Params, PARAMS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::{Georeferenced, LineGeometry};
+use crate::estimate::{Detrending, Georeferenced, LineGeometry};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
 
@@ -356,12 +356,34 @@ pub struct BlockSums {
     pub shifted: Vec<[JointSums; PARAMS]>,
 }
 
-pub fn block_sums(lines: &[JointLine], theta: &Params, block_s: f64) -> BlockSums {
+impl BlockSums {
+    /// One bootstrap replicate: the blocks resampled with replacement (seeded), and
+    /// θ* = θ + the Newton step of their sums.
+    pub fn replicate(&self, theta: &Params, free: &Free, seed: u64) -> Option<[f64; PARAMS]> {
+        use rand::{Rng, SeedableRng};
+        let n = self.at.len();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut at = JointSums::default();
+        let mut sh = [JointSums::default(); PARAMS];
+        for _ in 0..n {
+            let b = rng.gen_range(0..n);
+            at += self.at[b];
+            for k in 0..PARAMS {
+                sh[k] += self.shifted[b][k];
+            }
+        }
+        let step = newton_step(&at, &sh, free)?;
+        let t = theta.to_array();
+        Some(std::array::from_fn(|k| t[k] + step[k]))
+    }
+}
+
+pub fn block_sums(lines: &[JointLine], theta: &Params, detrending: &Detrending) -> BlockSums {
     let mut at = Vec::new();
     let mut sh: Vec<[JointSums; PARAMS]> = Vec::new();
     let shifts = shifted(theta);
     for l in lines {
-        let block_pings = ((block_s * l.ping_rate_hz).ceil() as usize).min(l.moments.len() / 10).max(1);
+        let block_pings = detrending.block_pings(l.ping_rate_hz, l.moments.len());
         let a = l.block_sums(theta, block_pings);
         let s: Vec<Vec<JointSums>> = shifts.iter().map(|p| l.block_sums(p, block_pings)).collect();
         for b in 0..a.len() {

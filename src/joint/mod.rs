@@ -12,8 +12,6 @@ use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use fit::{JointLine, JointRegression, REGRESSORS, REGRESSOR_NAMES};
 use model::{Params, NAMES, PARAMS};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -194,23 +192,8 @@ pub fn estimate_joint(
 
     // Linearised block bootstrap: θ* = θ̂ + Newton step of the resampled sums.
     progress("bootstrap", 0, 1);
-    let blocks = fit::block_sums(&prepared, &theta, d.block_s());
-    let nb = blocks.at.len();
-    let replicate = |seed: u64| -> Option<[f64; PARAMS]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut at = fit::JointSums::default();
-        let mut sh = [fit::JointSums::default(); PARAMS];
-        for _ in 0..nb {
-            let b = rng.gen_range(0..nb);
-            at += blocks.at[b];
-            for k in 0..PARAMS {
-                sh[k] += blocks.shifted[b][k];
-            }
-        }
-        let step = fit::newton_step(&at, &sh, &cfg.free)?;
-        let t = theta.to_array();
-        Some(std::array::from_fn(|k| t[k] + step[k]))
-    };
+    let blocks = fit::block_sums(&prepared, &theta, &d);
+    let replicate = |seed: u64| blocks.replicate(&theta, &cfg.free, seed);
     let reps: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates as u64)
         .into_par_iter()
         .filter_map(|i| replicate(ecfg.seed.wrapping_add(i)))
@@ -261,22 +244,9 @@ pub fn estimate_joint(
         .iter()
         .map(|l| {
             let own = fit::solve(std::slice::from_ref(l), theta, &cfg.free).unwrap_or(theta);
-            let b = fit::block_sums(std::slice::from_ref(l), &own, d.block_s());
-            let n = b.at.len();
+            let b = fit::block_sums(std::slice::from_ref(l), &own, &d);
             let alphas: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates.min(200) as u64)
-                .filter_map(|seed| {
-                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                    let mut at = fit::JointSums::default();
-                    let mut sh = [fit::JointSums::default(); PARAMS];
-                    for _ in 0..n {
-                        let k = rng.gen_range(0..n);
-                        at += b.at[k];
-                        for q in 0..PARAMS {
-                            sh[q] += b.shifted[k][q];
-                        }
-                    }
-                    fit::newton_step(&at, &sh, &cfg.free).map(|s| std::array::from_fn(|q| own.to_array()[q] + s[q]))
-                })
+                .filter_map(|seed| b.replicate(&own, &cfg.free, seed))
                 .collect();
             LineJoint {
                 file: l.name.clone(),

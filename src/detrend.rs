@@ -19,31 +19,111 @@ pub struct AcrossGrid {
     pub columns: usize,
 }
 
-impl AcrossGrid {
-    /// A grid over the span of the beams, with as many columns as the median ping has beams
-    /// (so the grid is about as fine as the beams near nadir, finer than them outside).
-    pub fn for_pings(ping_offsets: &[usize], across_m: &[f64], valid: &[bool]) -> Option<AcrossGrid> {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut counts = Vec::new();
-        for w in ping_offsets.windows(2) {
-            let mut n = 0;
-            for j in w[0]..w[1] {
-                if valid[j] && across_m[j].is_finite() {
-                    lo = lo.min(across_m[j]);
-                    hi = hi.max(across_m[j]);
-                    n += 1;
+/// How far one ping's valid beams reach: the across-track span, how many there are, and the
+/// largest level-frame beam angle (from the vertical).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PingExtent {
+    pub lo_m: f64,
+    pub hi_m: f64,
+    pub beams: usize,
+    /// NaN for a ping without valid beams.
+    pub outer_theta_rad: f64,
+}
+
+impl PingExtent {
+    /// The extent of one ping's beams (`vertical_m`: below the transducer, for the angle).
+    pub fn of(across_m: &[f64], vertical_m: &[f64], valid: &[bool]) -> PingExtent {
+        let mut e = PingExtent { lo_m: f64::INFINITY, hi_m: f64::NEG_INFINITY, beams: 0, outer_theta_rad: f64::NAN };
+        for j in 0..across_m.len() {
+            if valid[j] && across_m[j].is_finite() {
+                e.lo_m = e.lo_m.min(across_m[j]);
+                e.hi_m = e.hi_m.max(across_m[j]);
+                e.beams += 1;
+                let theta = (across_m[j] / vertical_m[j]).abs().atan();
+                if !(theta <= e.outer_theta_rad) {
+                    e.outer_theta_rad = theta;
                 }
             }
-            counts.push(n);
         }
+        e
+    }
+}
+
+impl AcrossGrid {
+    /// A grid over the span of the pings' beams, with as many columns as the median ping has
+    /// beams (so the grid is about as fine as the beams near nadir, finer than them outside).
+    pub fn for_extents(extents: &[PingExtent]) -> Option<AcrossGrid> {
+        let lo = extents.iter().map(|e| e.lo_m).fold(f64::INFINITY, f64::min);
+        let hi = extents.iter().map(|e| e.hi_m).fold(f64::NEG_INFINITY, f64::max);
         if !(hi > lo) {
             return None;
         }
+        let mut counts: Vec<usize> = extents.iter().map(|e| e.beams).collect();
         counts.sort_unstable();
         let median = counts[counts.len() / 2].max(2);
         let columns = median.clamp(8, 4096);
         let spacing_m = (hi - lo) / (columns - 1) as f64;
         Some(AcrossGrid { y0_m: lo, spacing_m, columns })
+    }
+
+    /// Position of column `k`, metres.
+    #[inline]
+    pub fn y_m(&self, k: usize) -> f64 {
+        self.y0_m + k as f64 * self.spacing_m
+    }
+}
+
+/// What the detrending of a line fixes once from all its pings, so that the line can be
+/// detrended window by window: the grid, and which of its columns enough pings reach.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Columns {
+    pub grid: AcrossGrid,
+    /// Share of pings that reach each column.
+    pub coverage: Vec<f64>,
+    /// Whether each column is used (coverage at least `min_coverage`).
+    pub usable: Vec<bool>,
+}
+
+impl Columns {
+    /// The grid of [`AcrossGrid::for_extents`] and the coverage of its columns: a ping with at
+    /// least two beams reaches the columns within its span. None where there is no span.
+    pub fn from_extents(extents: &[PingExtent], min_coverage: f64) -> Option<Columns> {
+        let grid = AcrossGrid::for_extents(extents)?;
+        let mut reach = vec![0i64; grid.columns + 1];
+        for e in extents.iter().filter(|e| e.beams >= 2) {
+            // First and last columns with lo ≤ y ≤ hi, by the same comparisons as the resampling.
+            let guess = ((e.lo_m - grid.y0_m) / grid.spacing_m).ceil().max(0.0) as usize;
+            let mut first = guess.min(grid.columns);
+            while first > 0 && grid.y_m(first - 1) >= e.lo_m {
+                first -= 1;
+            }
+            while first < grid.columns && grid.y_m(first) < e.lo_m {
+                first += 1;
+            }
+            let mut end = first;
+            let guess = ((e.hi_m - grid.y0_m) / grid.spacing_m).floor().max(0.0) as usize + 1;
+            end = end.max(guess.min(grid.columns));
+            while end > first && grid.y_m(end - 1) > e.hi_m {
+                end -= 1;
+            }
+            while end < grid.columns && grid.y_m(end) <= e.hi_m {
+                end += 1;
+            }
+            if end > first {
+                reach[first] += 1;
+                reach[end] -= 1;
+            }
+        }
+        let pings = extents.len().max(1) as f64;
+        let mut run = 0i64;
+        let coverage: Vec<f64> = (0..grid.columns)
+            .map(|k| {
+                run += reach[k];
+                run as f64 / pings
+            })
+            .collect();
+        let usable = coverage.iter().map(|&c| c >= min_coverage && !extents.is_empty()).collect();
+        Some(Columns { grid, coverage, usable })
     }
 }
 
@@ -102,8 +182,6 @@ pub struct Resampler {
     pub pings: usize,
     /// per (column, ping): (beam a, beam b, weight of b) or None for a gap.
     cells: Vec<Option<(u32, u32, f64)>>,
-    /// Share of pings that reach each column.
-    pub coverage: Vec<f64>,
 }
 
 impl Resampler {
@@ -120,7 +198,7 @@ impl Resampler {
             }
             let mut s = 0;
             for k in 0..grid.columns {
-                let y = grid.y0_m + k as f64 * grid.spacing_m;
+                let y = grid.y_m(k);
                 if y < across_m[order[0]] || y > across_m[order[order.len() - 1]] {
                     continue;
                 }
@@ -133,18 +211,14 @@ impl Resampler {
                 cells[k * pings + p] = Some((a as u32, b as u32, w));
             }
         }
-        let coverage = (0..grid.columns)
-            .map(|k| {
-                cells[k * pings..(k + 1) * pings].iter().filter(|c| c.is_some()).count() as f64 / pings.max(1) as f64
-            })
-            .collect();
-        Resampler { grid, pings, cells, coverage }
+        Resampler { grid, pings, cells }
     }
 
-    /// The trend surface of per-beam `values` (bridged gaps, wavelet approximation per column).
-    pub fn trend(&self, values: &[f64], cfg: &DetrendConfig) -> TrendSurface {
+    /// The trend surface of per-beam `values` (bridged gaps, wavelet approximation per column)
+    /// in the columns `usable` says.
+    pub fn trend(&self, values: &[f64], cfg: &DetrendConfig, usable: &[bool]) -> TrendSurface {
         let pings = self.pings;
-        let usable: Vec<bool> = self.coverage.iter().map(|&c| c >= cfg.min_coverage && pings > 0).collect();
+        let usable: Vec<bool> = usable.iter().map(|&u| u && pings > 0).collect();
         let columns: Vec<Vec<f64>> = (0..self.grid.columns)
             .into_par_iter()
             .map(|k| {
@@ -205,15 +279,38 @@ mod tests {
         (offsets, across, vec![true; pings * 21])
     }
 
+    /// The columns of pings at 50 m below the transducer, min coverage one half.
+    fn columns(off: &[usize], across: &[f64], valid: &[bool]) -> Columns {
+        let extents: Vec<PingExtent> = off
+            .windows(2)
+            .map(|w| PingExtent::of(&across[w[0]..w[1]], &vec![50.0; w[1] - w[0]], &valid[w[0]..w[1]]))
+            .collect();
+        Columns::from_extents(&extents, 0.5).unwrap()
+    }
+
+    /// The coverage of the extents is the share of pings whose resampling reaches a column.
+    #[test]
+    fn coverage_from_extents_is_the_resampling_reach() {
+        let pings = 300;
+        let (off, across, valid) = geometry(pings, |p| 13.0 * (p as f64 * 0.37).sin());
+        let c = columns(&off, &across, &valid);
+        let r = Resampler::new(c.grid, &off, &across, &valid);
+        for k in 0..c.grid.columns {
+            let reached = (0..pings).filter(|&p| r.cells[k * pings + p].is_some()).count();
+            assert_eq!(c.coverage[k], reached as f64 / pings as f64, "column {k}");
+        }
+        assert!(c.usable.iter().any(|u| !u) && c.usable.iter().any(|u| *u));
+    }
+
     #[test]
     fn a_plane_is_its_own_trend_wherever_the_beams_fall() {
         let pings = 256;
         let (off, across, valid) = geometry(pings, |p| 8.0 * (p as f64 * 0.7).sin());
         let depth: Vec<f64> = across.iter().map(|y| 50.0 + 0.02 * y).collect();
-        let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
-        let r = Resampler::new(grid, &off, &across, &valid);
+        let c = columns(&off, &across, &valid);
+        let r = Resampler::new(c.grid, &off, &across, &valid);
         let cfg = DetrendConfig { wavelet: Wavelet::Db4, level: 4, min_coverage: 0.5 };
-        let t = r.trend(&depth, &cfg);
+        let t = r.trend(&depth, &cfg, &c.usable);
         for p in [0, 17, 128, 255] {
             for j in off[p]..off[p + 1] {
                 if let Some((v, s)) = t.at(p, across[j]) {
@@ -241,9 +338,9 @@ mod tests {
                     + 0.01 * y * (2.0 * std::f64::consts::PI * p / 40.0).sin()
             })
             .collect();
-        let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
-        let r = Resampler::new(grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5 });
+        let c = columns(&off, &across, &valid);
+        let r = Resampler::new(c.grid, &off, &across, &valid);
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5 }, &c.usable);
         // At 100 m across the 40-ping error is 1 m and the terrain 2 m: the trend must follow
         // the terrain and drop the error (a trend that kept either would be ~1 m off).
         let mut worst = 0.0f64;
@@ -264,9 +361,9 @@ mod tests {
             valid[off[p] + 10] = false; // nadir beam flagged, with a wild depth
             depth[off[p] + 10] = 1e6;
         }
-        let grid = AcrossGrid::for_pings(&off, &across, &valid).unwrap();
-        let r = Resampler::new(grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5 });
+        let c = columns(&off, &across, &valid);
+        let r = Resampler::new(c.grid, &off, &across, &valid);
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5 }, &c.usable);
         let (v, _) = t.at(3, 0.0).unwrap();
         assert!((v - 40.0).abs() < 1e-9, "{v}");
     }

@@ -64,6 +64,7 @@ impl PartialConfig {
             seed: self.seed,
             significance_z: self.significance_z,
             metric: crate::estimate::Metric::Ls,
+            ..EstimateConfig::default()
         })
     }
 }

@@ -132,17 +132,112 @@ impl Line {
         Ok(())
     }
 
+    /// A copy of pings `pings` (with their beams) as a line of its own: same name and lever arm.
+    pub fn ping_slice(&self, pings: std::ops::Range<usize>) -> Line {
+        let (b0, b1) = (self.ping_offsets[pings.start], self.ping_offsets[pings.end]);
+        let per_ping = |v: &Vec<f64>| v[pings.clone()].to_vec();
+        let per_beam = |v: &Vec<f64>| v[b0..b1].to_vec();
+        Line {
+            name: self.name.clone(),
+            lever_arm_m: self.lever_arm_m,
+            pings: Pings {
+                time_s: per_ping(&self.pings.time_s),
+                roll: per_ping(&self.pings.roll),
+                pitch: per_ping(&self.pings.pitch),
+                heave_m: per_ping(&self.pings.heave_m),
+                heading: per_ping(&self.pings.heading),
+                latitude_deg: self.pings.latitude_deg.as_ref().map(per_ping),
+                longitude_deg: self.pings.longitude_deg.as_ref().map(per_ping),
+            },
+            ping_offsets: self.ping_offsets[pings.start..=pings.end].iter().map(|o| o - b0).collect(),
+            beams: Beams {
+                along_m: per_beam(&self.beams.along_m),
+                across_m: per_beam(&self.beams.across_m),
+                depth_m: per_beam(&self.beams.depth_m),
+                valid: self.beams.valid[b0..b1].to_vec(),
+                beam_angle_deg: self.beams.beam_angle_deg.as_ref().map(per_beam),
+                travel_time_s: self.beams.travel_time_s.as_ref().map(per_beam),
+            },
+        }
+    }
+
+    /// Appends the pings of `other` (a later piece of the same line). An optional array
+    /// stays only where both have it.
+    pub fn append(&mut self, other: &Line) {
+        fn both(a: &mut Option<Vec<f64>>, b: &Option<Vec<f64>>) {
+            match (a.as_mut(), b) {
+                (Some(a), Some(b)) => a.extend_from_slice(b),
+                _ => *a = None,
+            }
+        }
+        let empty = self.ping_count() == 0;
+        let base = self.beam_count();
+        let (p, o) = (&mut self.pings, &other.pings);
+        p.time_s.extend_from_slice(&o.time_s);
+        p.roll.extend_from_slice(&o.roll);
+        p.pitch.extend_from_slice(&o.pitch);
+        p.heave_m.extend_from_slice(&o.heave_m);
+        p.heading.extend_from_slice(&o.heading);
+        if empty {
+            p.latitude_deg = o.latitude_deg.clone();
+            p.longitude_deg = o.longitude_deg.clone();
+        } else {
+            both(&mut p.latitude_deg, &o.latitude_deg);
+            both(&mut p.longitude_deg, &o.longitude_deg);
+        }
+        if self.ping_offsets.is_empty() {
+            self.ping_offsets.push(0);
+        }
+        self.ping_offsets.extend(other.ping_offsets.iter().skip(1).map(|x| x + base));
+        let (b, o) = (&mut self.beams, &other.beams);
+        b.along_m.extend_from_slice(&o.along_m);
+        b.across_m.extend_from_slice(&o.across_m);
+        b.depth_m.extend_from_slice(&o.depth_m);
+        b.valid.extend_from_slice(&o.valid);
+        if empty {
+            b.beam_angle_deg = o.beam_angle_deg.clone();
+            b.travel_time_s = o.travel_time_s.clone();
+        } else {
+            both(&mut b.beam_angle_deg, &o.beam_angle_deg);
+            both(&mut b.travel_time_s, &o.travel_time_s);
+        }
+    }
+
     /// Ping rate in Hz from the median interval between pings.
     pub fn ping_rate_hz(&self) -> Option<f64> {
-        let t = &self.pings.time_s;
-        if t.len() < 2 {
-            return None;
+        ping_rate_hz(&self.pings.time_s)
+    }
+}
+
+/// Ping rate in Hz from the median positive interval between ping times `t`.
+pub fn ping_rate_hz(t: &[f64]) -> Option<f64> {
+    if t.len() < 2 {
+        return None;
+    }
+    let mut dt: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    if dt.is_empty() {
+        return None;
+    }
+    dt.sort_by(f64::total_cmp);
+    Some(1.0 / dt[dt.len() / 2])
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn slices_appended_in_order_are_the_line() {
+        let line = simulate(&SimConfig { pings: 50, beams: 9, ..Default::default() }).recorded;
+        let mut whole = line.ping_slice(0..0);
+        for r in [0..7, 7..8, 8..31, 31..50] {
+            whole.append(&line.ping_slice(r));
         }
-        let mut dt: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
-        if dt.is_empty() {
-            return None;
-        }
-        dt.sort_by(f64::total_cmp);
-        Some(1.0 / dt[dt.len() / 2])
+        assert_eq!(whole, line);
+        let piece = line.ping_slice(10..20);
+        assert_eq!(piece.ping_count(), 10);
+        assert_eq!(piece.beam_count(), 90);
+        assert_eq!(piece.beams.depth_m[..], line.beams.depth_m[90..180]);
+        piece.check_shape().unwrap();
     }
 }

@@ -385,6 +385,12 @@ pub trait Engine: Sync {
         block_pings: usize,
     ) -> Result<Vec<WeightedSums>, EngineError>;
 
+    /// Whether [`sweep`](Self::sweep) is the beam moments' sweep (engine/moments.rs): then a
+    /// line is swept once from its per-ping moments instead of window by window.
+    fn sweeps_moments(&self) -> bool {
+        false
+    }
+
     /// Sums of candidates given as per-ping coefficient differences from the base,
     /// `deltas[candidate][ping]` (any attitude model: joint/model.rs), laid out as
     /// [`sweep`](Self::sweep)'s. The default evaluates them through the beam moments (exact, f64).

@@ -361,6 +361,10 @@ impl Engine for MomentsEngine {
         format!("cpu moments (f64, {} threads)", rayon::current_num_threads())
     }
 
+    fn sweeps_moments(&self) -> bool {
+        true
+    }
+
     fn sweep(
         &self,
         input: &EngineInput,

@@ -12,7 +12,7 @@
 use super::model::{AttitudeSeries, Params, PARAMS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::{Detrending, Georeferenced, LineGeometry};
+use crate::estimate::{Detrending, Georeferenced, LineGeometry, SwathFrame};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
 
@@ -230,7 +230,9 @@ impl JointLine {
             lever_arm_m: geom.lever_arm_m,
         };
         let base = series.coefficients(base_params);
-        let r = geom.residuals(&base, &|geo| signatures(geom, &series, geo), detrend_cfg);
+        let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
+        let interior = 0..line.ping_count();
+        let r = geom.residuals(&base, &|geo| signatures(geom, &series, geo), detrend_cfg, frame.as_ref(), interior);
         let moments = (0..line.ping_count())
             .map(|p| {
                 let mut m = JointMoments::default();

@@ -14,7 +14,7 @@
 //! sums at two candidates around α̂. The misalignment is significant when |α̂| exceeds
 //! `significance_z` standard errors.
 
-use crate::detrend::{self, AcrossGrid, DetrendConfig, Resampler};
+use crate::detrend::{self, Columns, DetrendConfig, PingExtent, Resampler};
 use crate::engine::moments::{ping_moments, sweep_moments, PingMoments};
 use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineError, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
@@ -22,6 +22,10 @@ use crate::robust;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
+use rayon::prelude::*;
+use window::{LineSource, WindowPlan};
+
+pub mod window;
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -44,6 +48,8 @@ pub struct EstimateConfig {
     pub seed: u64,
     pub significance_z: f64,
     pub metric: Metric,
+    /// About how many beams a window of a long line holds (window.rs): the bound on memory.
+    pub window_beams: usize,
 }
 
 /// The regression each candidate is judged by.
@@ -73,6 +79,7 @@ impl Default for EstimateConfig {
             seed: 1,
             significance_z: 3.0,
             metric: Metric::Ls,
+            window_beams: 1 << 20,
         }
     }
 }
@@ -121,37 +128,47 @@ pub struct LineGeometry<'a> {
 
 impl<'a> LineGeometry<'a> {
     pub fn new(line: &'a Line, lever_arm_m: Option<[f64; 3]>) -> Result<Self, EstimateError> {
-        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         let ping_rate_hz = line.ping_rate_hz().ok_or_else(|| EstimateError::BadLine {
             line: line.name.clone(),
             message: "fewer than two pings with increasing times".into(),
         })?;
+        Self::with_rate(line, lever_arm_m, ping_rate_hz)
+    }
+
+    /// [`new`](Self::new) for a piece of a line, whose ping rate is the whole line's.
+    pub fn with_rate(line: &'a Line, lever_arm_m: Option<[f64; 3]>, ping_rate_hz: f64) -> Result<Self, EstimateError> {
+        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         let measured: Vec<RollPitch> =
             (0..line.ping_count()).map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
         let mut vectors = vec![[f64::NAN; 3]; line.beam_count()];
         let mut valid = vec![false; line.beam_count()];
+        // Pings in parallel: each writes its own beams.
+        let b = &line.beams;
+        let mut v_rest: &mut [[f64; 3]] = &mut vectors;
+        let mut ok_rest: &mut [bool] = &mut valid;
+        let mut per_ping = Vec::with_capacity(line.ping_count());
         for p in 0..line.ping_count() {
-            for j in line.beam_range(p) {
-                let b = &line.beams;
+            let n = line.beam_range(p).len();
+            let (v, vr) = std::mem::take(&mut v_rest).split_at_mut(n);
+            let (ok, okr) = std::mem::take(&mut ok_rest).split_at_mut(n);
+            (v_rest, ok_rest) = (vr, okr);
+            per_ping.push((p, v, ok));
+        }
+        per_ping.into_par_iter().for_each(|(p, v, ok)| {
+            let (heave, att) = (line.pings.heave_m[p], measured[p]);
+            for (k, j) in line.beam_range(p).enumerate() {
                 if !(b.valid[j] && b.depth_m[j].is_finite() && b.across_m[j].is_finite() && b.along_m[j].is_finite()) {
                     continue;
                 }
                 let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
-                let v = geometry::back_compute(rec, measured[p], line.pings.heave_m[p], line.lever_arm_m);
-                if v.z > 0.0 {
-                    vectors[j] = [v.x, v.y, v.z];
-                    valid[j] = true;
+                let t = geometry::back_compute(rec, att, heave, line.lever_arm_m);
+                if t.z > 0.0 {
+                    v[k] = [t.x, t.y, t.z];
+                    ok[k] = true;
                 }
             }
-        }
+        });
         Ok(Self { line, measured, vectors, valid, lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m), ping_rate_hz })
-    }
-
-    /// The lowest attitude frequency (f_a of eq. 12) and the roll and pitch spectra.
-    pub fn attitude_spectra(&self) -> (spectrum::Spectrum, spectrum::Spectrum) {
-        let roll: Vec<f64> = self.measured.iter().map(|m| m.roll.sin()).collect();
-        let pitch: Vec<f64> = self.measured.iter().map(|m| m.pitch.sin()).collect();
-        (spectrum::periodogram(&roll, self.ping_rate_hz), spectrum::periodogram(&pitch, self.ping_rate_hz))
     }
 
     /// Every valid beam re-georeferenced with per-ping coefficients `coefs`
@@ -175,39 +192,47 @@ impl<'a> LineGeometry<'a> {
         g
     }
 
-    /// The residuals of every beam that has a trend, under base coefficients `coefs`, with the
-    /// raw regressors that `regressors` makes from the georeferenced beams passed through the
-    /// same detrending as the depths.
+    /// How far each ping's valid beams reach where the sonar put them (α = 0 under the
+    /// attitude it applied): what fixes the line's detrending frame.
+    pub fn extents(&self) -> Vec<PingExtent> {
+        let geo = self.georeference_all(&self.alpha_coefficients(0.0));
+        let line = self.line;
+        (0..line.ping_count())
+            .map(|p| {
+                let r = line.beam_range(p);
+                PingExtent::of(&geo.across[r.clone()], &geo.vertical[r.clone()], &self.valid[r])
+            })
+            .collect()
+    }
+
+    /// The residuals of the beams of pings `interior` that have a trend, under base
+    /// coefficients `coefs` (one per ping of the geometry), with the raw regressors that
+    /// `regressors` makes from the georeferenced beams passed through the same detrending as
+    /// the depths. The trend runs over every ping of the geometry: a window of a line
+    /// detrends as the whole line does in its interior (see `window`).
     pub fn residuals(
         &self,
         coefs: &[[f64; BASIS]],
         regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
         detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
     ) -> Residuals {
         let line = self.line;
-        let p_count = line.ping_count();
         let geo = self.georeference_all(coefs);
         let raw = regressors(&geo);
         let mut out = Residuals { ping_offsets: vec![0], regressors: vec![vec![]; raw.len()], ..Default::default() };
-        let Some(grid) = AcrossGrid::for_pings(&line.ping_offsets, &geo.across, &self.valid) else {
-            out.ping_offsets = vec![0; p_count + 1];
+        let Some(frame) = frame else {
+            out.ping_offsets = vec![0; interior.len() + 1];
             return out;
         };
-        let resampler = Resampler::new(grid, &line.ping_offsets, &geo.across, &self.valid);
-        let trend = resampler.trend(&geo.depth, detrend_cfg);
-        let trends: Vec<_> = raw.iter().map(|r| resampler.trend(r, detrend_cfg)).collect();
-        // Mid-outer beams for the diagnosis: level angles between half and nine tenths of the
-        // typical outermost one (paper §2.2: the inner beams barely feel roll, the outermost
-        // are noisiest).
-        let mut outer: Vec<f64> = (0..p_count)
-            .filter_map(|p| {
-                line.beam_range(p).filter(|&j| self.valid[j]).map(|j| geo.tan_theta(j).abs().atan()).reduce(f64::max)
-            })
-            .collect();
-        outer.sort_by(f64::total_cmp);
-        let theta_max = outer.get(outer.len() / 2).copied().unwrap_or(0.0);
+        let usable = &frame.columns.usable;
+        let resampler = Resampler::new(frame.columns.grid, &line.ping_offsets, &geo.across, &self.valid);
+        let trend = resampler.trend(&geo.depth, detrend_cfg, usable);
+        let trends: Vec<_> = raw.iter().map(|r| resampler.trend(r, detrend_cfg, usable)).collect();
+        let theta_max = frame.outer_theta_rad;
         let mut detrended = vec![0.0; raw.len()];
-        for p in 0..p_count {
+        for p in interior {
             'beams: for j in line.beam_range(p) {
                 if !self.valid[j] {
                     continue;
@@ -239,10 +264,7 @@ impl<'a> LineGeometry<'a> {
 
     /// The base coefficients of candidate α (radians) for every ping.
     pub fn alpha_coefficients(&self, alpha: f64) -> Vec<[f64; BASIS]> {
-        self.measured
-            .iter()
-            .map(|m| PingCoefficients::new(geometry::vessel_from_mru(*m, alpha), self.lever_arm_m).flatten())
-            .collect()
+        alpha_coefficients(&self.measured, alpha, self.lever_arm_m)
     }
 
     /// Everything the engine needs under base candidate `base_alpha` (radians).
@@ -250,8 +272,22 @@ impl<'a> LineGeometry<'a> {
         self.prepare_with_base(self.alpha_coefficients(base_alpha), detrend_cfg)
     }
 
-    /// Everything the engine needs under base coefficients of any attitude model.
+    /// Everything the engine needs under base coefficients of any attitude model, the whole
+    /// line in its own frame.
     pub fn prepare_with_base(&self, base: Vec<[f64; BASIS]>, detrend_cfg: &DetrendConfig) -> PreparedLine {
+        let frame = SwathFrame::from_extents(&self.extents(), detrend_cfg.min_coverage);
+        self.prepare_window(&base, detrend_cfg, frame.as_ref(), 0..self.line.ping_count())
+    }
+
+    /// Everything the engine needs of pings `interior`, detrended over every ping of the
+    /// geometry in `frame` (the line's), under base coefficients `base` (one per ping).
+    pub fn prepare_window(
+        &self,
+        base: &[[f64; BASIS]],
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+    ) -> PreparedLine {
         let signatures = |geo: &Georeferenced| -> Vec<Vec<f64>> {
             let mut g_p = vec![0.0; geo.depth.len()];
             let mut g_r = vec![0.0; geo.depth.len()];
@@ -266,10 +302,10 @@ impl<'a> LineGeometry<'a> {
             }
             vec![g_p, g_r]
         };
-        let r = self.residuals(&base, &signatures, detrend_cfg);
+        let r = self.residuals(base, &signatures, detrend_cfg, frame, interior.clone());
         let mut input = EngineInput::new(self.lever_arm_m);
-        for p in 0..self.line.ping_count() {
-            for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
+        for (k, p) in interior.enumerate() {
+            for i in r.ping_offsets[k]..r.ping_offsets[k + 1] {
                 input.push_beam(BeamValues {
                     eps0: r.eps0[i],
                     u: r.u[i],
@@ -281,6 +317,36 @@ impl<'a> LineGeometry<'a> {
         }
         PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz }
     }
+}
+
+/// What a line's detrending fixes once from all its pings, where the sonar put the beams, so
+/// that every window of the line and every base candidate detrend in the same frame: the
+/// columns of the trend surface, and the typical outermost beam angle (the diagnosis takes
+/// the mid-outer beams, between half and nine tenths of it: paper §2.2, the inner beams
+/// barely feel roll and the outermost are noisiest).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwathFrame {
+    pub columns: Columns,
+    /// Median over pings of the largest level-frame beam angle, radians.
+    pub outer_theta_rad: f64,
+}
+
+impl SwathFrame {
+    /// None when the beams span no width.
+    pub fn from_extents(extents: &[PingExtent], min_coverage: f64) -> Option<SwathFrame> {
+        let columns = Columns::from_extents(extents, min_coverage)?;
+        let mut outer: Vec<f64> = extents.iter().filter(|e| e.beams > 0).map(|e| e.outer_theta_rad).collect();
+        outer.sort_by(f64::total_cmp);
+        Some(SwathFrame { columns, outer_theta_rad: outer.get(outer.len() / 2).copied().unwrap_or(0.0) })
+    }
+}
+
+/// The base coefficients of candidate α (radians) for pings of measured attitude `measured`.
+pub fn alpha_coefficients(measured: &[RollPitch], alpha: f64, lever_arm_m: [f64; 3]) -> Vec<[f64; BASIS]> {
+    measured
+        .iter()
+        .map(|m| PingCoefficients::new(geometry::vessel_from_mru(*m, alpha), lever_arm_m).flatten())
+        .collect()
 }
 
 /// Every beam of a line re-georeferenced: depth, across-track distance, and vertical below
@@ -424,6 +490,13 @@ pub fn peak_resident_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
+/// The periodograms of sin r′ and sin p′ of pings of measured attitude `measured`.
+pub fn attitude_spectra(measured: &[RollPitch], ping_rate_hz: f64) -> (spectrum::Spectrum, spectrum::Spectrum) {
+    let roll: Vec<f64> = measured.iter().map(|m| m.roll.sin()).collect();
+    let pitch: Vec<f64> = measured.iter().map(|m| m.pitch.sin()).collect();
+    (spectrum::periodogram(&roll, ping_rate_hz), spectrum::periodogram(&pitch, ping_rate_hz))
+}
+
 /// The detrending settings of a set of lines, from the attitude spectra of the longest.
 pub struct Detrending {
     /// Index of the longest line.
@@ -441,22 +514,26 @@ impl Detrending {
     pub fn choose(geoms: &[LineGeometry], cfg: &EstimateConfig) -> Detrending {
         let main = (0..geoms.len()).max_by_key(|&i| geoms[i].line.ping_count()).unwrap_or(0);
         let g = &geoms[main];
-        let (roll_spectrum, pitch_spectrum) = g.attitude_spectra();
+        Detrending { main, ..Self::for_line(&g.measured, g.ping_rate_hz, cfg) }
+    }
+
+    /// The settings from one line's measured attitude (its pings in order).
+    pub fn for_line(measured: &[RollPitch], ping_rate_hz: f64, cfg: &EstimateConfig) -> Detrending {
+        let (roll_spectrum, pitch_spectrum) = attitude_spectra(measured, ping_rate_hz);
         let (pmin, pmax) = spectrum::WAVE_PERIOD_RANGE_S;
         let f_a = [&roll_spectrum, &pitch_spectrum]
             .iter()
             .filter_map(|s| s.lower_half_power_hz(pmin, pmax))
             .fold(f64::INFINITY, f64::min);
         let lowest_attitude_hz = if f_a.is_finite() { f_a } else { 1.0 / pmax };
-        let (auto_level, _) =
-            detrend::wavelet_level(g.ping_rate_hz, lowest_attitude_hz, g.line.ping_count(), cfg.wavelet);
+        let (auto_level, _) = detrend::wavelet_level(ping_rate_hz, lowest_attitude_hz, measured.len(), cfg.wavelet);
         let level = cfg.level.unwrap_or(auto_level);
         Detrending {
-            main,
+            main: 0,
             roll_spectrum,
             pitch_spectrum,
             lowest_attitude_hz,
-            trend_max_hz: g.ping_rate_hz / 2.0 / 2f64.powi(level as i32),
+            trend_max_hz: ping_rate_hz / 2.0 / 2f64.powi(level as i32),
             config: DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage },
         }
     }
@@ -577,9 +654,7 @@ impl LinePartial {
     }
 
     fn attitude_spectra(&self) -> (spectrum::Spectrum, spectrum::Spectrum) {
-        let roll: Vec<f64> = self.measured.iter().map(|m| m[0].sin()).collect();
-        let pitch: Vec<f64> = self.measured.iter().map(|m| m[1].sin()).collect();
-        (spectrum::periodogram(&roll, self.ping_rate_hz), spectrum::periodogram(&pitch, self.ping_rate_hz))
+        attitude_spectra(&self.measured(), self.ping_rate_hz)
     }
 }
 
@@ -602,40 +677,34 @@ pub fn line_partial(
     engine: &dyn Engine,
     progress: Progress,
 ) -> Result<LinePartial, EstimateError> {
-    check_range(cfg)?;
-    let geom = LineGeometry::new(line, cfg.lever_arm_m)?;
-    let d = Detrending::choose(std::slice::from_ref(&geom), cfg);
-    let alphas_deg = cfg.candidates_deg();
-    let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
-    let mut base_deg: f64 = 0.0;
-    let mut history = Vec::new();
-    let prepared = loop {
-        progress("detrending", history.len(), cfg.max_iterations);
-        let p = geom.prepare(base_deg.to_radians(), &d.config);
-        if p.input.beam_count() < 10 {
-            return Err(EstimateError::NoBeams(format!(
-                "{}: {} beams have a trend (is the swath too narrow or the line too short?)",
-                line.name,
-                p.input.beam_count()
-            )));
-        }
-        progress("sweeping candidates", history.len(), cfg.max_iterations);
-        let slopes: Vec<f64> = sweep_regressions(std::slice::from_ref(&p), &alphas, engine)?
-            .iter()
-            .map(|r| r.map_or(f64::NAN, |r| r.slope_pitch))
-            .collect();
-        // A line too short to cross zero on its own keeps its base; the pooled sweep decides.
-        let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break p };
-        history.push(alpha_hat);
-        let moved = (alpha_hat - base_deg).abs();
-        if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
-            break p;
-        }
-        base_deg = alpha_hat;
-    };
+    line_partial_from(line, cfg, engine, progress)
+}
+
+/// What the first pass over a line keeps: per ping, its time, measured attitude and extent.
+#[derive(Default)]
+struct LineScan {
+    lever_arm_m: [f64; 3],
+    time_s: Vec<f64>,
+    measured: Vec<RollPitch>,
+    extents: Vec<PingExtent>,
+    beams: usize,
+}
+
+/// What one pass over a line's windows gathers, per ping of the line.
+#[derive(Default)]
+struct LinePass {
+    moments: Vec<PingMoments>,
+    regressors: Vec<RegressorSums>,
+    side: Vec<SideMoments>,
+    beams_used: usize,
+    /// Per candidate, summed over the windows (engines that do not sweep from the moments).
+    sums: Vec<CandidateSums>,
+}
+
+/// Per ping: Σ side·ε0, Σ side·u and the count of the mid-outer beams of a prepared window.
+fn side_moments(prepared: &PreparedLine) -> Vec<SideMoments> {
     let input = &prepared.input;
-    let block_pings = d.block_pings(geom.ping_rate_hz, input.ping_count());
-    let side = (0..input.ping_count())
+    (0..input.ping_count())
         .map(|p| {
             let mut m = SideMoments::default();
             for b in 0..input.beams_in_ping(p) {
@@ -651,24 +720,111 @@ pub fn line_partial(
             }
             m
         })
-        .collect();
+        .collect()
+}
+
+/// [`line_partial`] of a line handed over piece by piece (window.rs): a first pass for the
+/// pings' attitude and extents, then one pass over the line's windows per re-detrending.
+/// Memory is bounded by a window (`EstimateConfig::window_beams`) and the per-ping sums.
+pub fn line_partial_from(
+    source: &dyn LineSource,
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<LinePartial, EstimateError> {
+    check_range(cfg)?;
+    let name = source.name();
+    let mut scan = LineScan::default();
+    source.visit(window::SCAN_PINGS, &mut |piece: Line| {
+        let g = LineGeometry::with_rate(&piece, cfg.lever_arm_m, f64::NAN)?;
+        if scan.time_s.is_empty() {
+            scan.lever_arm_m = g.lever_arm_m;
+        }
+        scan.time_s.extend_from_slice(&piece.pings.time_s);
+        scan.measured.extend_from_slice(&g.measured);
+        scan.extents.extend(g.extents());
+        scan.beams += piece.beam_count();
+        Ok(())
+    })?;
+    let ping_rate_hz = crate::survey::ping_rate_hz(&scan.time_s).ok_or_else(|| EstimateError::BadLine {
+        line: name.clone(),
+        message: "fewer than two pings with increasing times".into(),
+    })?;
+    let pings = scan.time_s.len();
+    let d = Detrending::for_line(&scan.measured, ping_rate_hz, cfg);
+    let frame = SwathFrame::from_extents(&scan.extents, d.config.min_coverage);
+    drop(scan.extents);
+    let plan = WindowPlan::new(pings, scan.beams, cfg.window_beams, d.config.level, cfg.wavelet);
+    let alphas_deg = cfg.candidates_deg();
+    let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
+    let sc = engine::measured_sin_cos(&scan.measured);
+    let from_moments = engine.sweeps_moments();
+    let windows = plan.windows().len();
+
+    let mut base_deg: f64 = 0.0;
+    let mut history = Vec::new();
+    let (base, pass) = loop {
+        let base = alpha_coefficients(&scan.measured, base_deg.to_radians(), scan.lever_arm_m);
+        let mut pass = LinePass { sums: vec![CandidateSums::default(); alphas.len()], ..Default::default() };
+        let mut done = 0;
+        window::for_each_window(source, &plan, &mut |w: &Line, interior, first_ping| {
+            progress("detrending and sweeping", history.len() * windows + done, cfg.max_iterations * windows);
+            let g = LineGeometry::with_rate(w, cfg.lever_arm_m, ping_rate_hz)?;
+            let wbase = &base[first_ping..first_ping + w.ping_count()];
+            let prepared = g.prepare_window(wbase, &d.config, frame.as_ref(), interior);
+            let input = &prepared.input;
+            pass.moments.extend(ping_moments(input));
+            pass.regressors.extend(engine::regressor_sums(input, 1));
+            pass.side.extend(side_moments(&prepared));
+            pass.beams_used += input.beam_count();
+            if !from_moments {
+                for (t, s) in pass.sums.iter_mut().zip(engine.sweep(input, &alphas, usize::MAX)?) {
+                    *t += s;
+                }
+            }
+            done += 1;
+            Ok(())
+        })?;
+        if pass.beams_used < 10 {
+            return Err(EstimateError::NoBeams(format!(
+                "{name}: {} beams have a trend (is the swath too narrow or the line too short?)",
+                pass.beams_used
+            )));
+        }
+        if from_moments {
+            pass.sums = sweep_moments(&pass.moments, &sc, &base, scan.lever_arm_m, &alphas, usize::MAX);
+        }
+        let mut reg = RegressorSums::default();
+        for r in &pass.regressors {
+            reg += *r;
+        }
+        let slopes: Vec<f64> = pass.sums.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
+        // A line too short to cross zero on its own keeps its base; the pooled sweep decides.
+        let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break (base, pass) };
+        history.push(alpha_hat);
+        let moved = (alpha_hat - base_deg).abs();
+        if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
+            break (base, pass);
+        }
+        base_deg = alpha_hat;
+    };
     Ok(LinePartial {
-        name: line.name.clone(),
-        pings: line.ping_count(),
-        beams_used: input.beam_count(),
-        ping_rate_hz: geom.ping_rate_hz,
-        lever_arm_m: geom.lever_arm_m,
+        name,
+        pings,
+        beams_used: pass.beams_used,
+        ping_rate_hz,
+        lever_arm_m: scan.lever_arm_m,
         alpha_history_deg: history,
         base_alpha_deg: base_deg,
         wavelet_levels: d.config.level,
         trend_max_frequency_hz: d.trend_max_hz,
         lowest_attitude_frequency_hz: d.lowest_attitude_hz,
-        block_pings,
-        measured: input.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
-        base: input.base.clone(),
-        moments: ping_moments(input),
-        regressors: engine::regressor_sums(input, 1),
-        side,
+        block_pings: d.block_pings(ping_rate_hz, pings),
+        measured: scan.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
+        base,
+        moments: pass.moments,
+        regressors: pass.regressors,
+        side: pass.side,
     })
 }
 

@@ -1,0 +1,204 @@
+//! A long line in windows, so that memory is bounded by a window and not by the line.
+//!
+//! The trend of a position along track is a wavelet approximation (detrend.rs), a linear
+//! filter whose output at a ping depends only on the pings around it. A window that starts
+//! on a multiple of 2ⁿ pings (n the wavelet level) and reaches `margin` pings beyond its
+//! interior on each side gives, in its interior, the whole line's approximation bit for bit
+//! once the margin exceeds the filter's reach, (F − 1)·2ⁿ for F taps (measured: 6·2ⁿ for
+//! db4, 12·2ⁿ for db7); the margin is twice that. What the windows share is fixed from the
+//! whole line first (`SwathFrame`: the grid, its usable columns, the outer beam angle), so
+//! the only difference from detrending the line in one piece is a gap longer than the
+//! margin across a window's edge, which is bridged from the window's side only.
+//!
+//! Sources hand the line over in pieces of pings, as often as asked: a line in memory, or a
+//! file read again for every pass.
+
+use crate::estimate::EstimateError;
+use crate::survey::Line;
+use crate::wavelet::Wavelet;
+use std::ops::Range;
+
+/// Pings per piece of the first pass over a line.
+pub const SCAN_PINGS: usize = 4096;
+
+/// A line's pings in order, piece by piece, as often as asked.
+pub trait LineSource: Sync {
+    /// The name used in messages and in the estimate.
+    fn name(&self) -> String;
+    /// Visits the line's pings in order in pieces of at most `max_pings` pings (at least one
+    /// each), every piece a line of its own with the line's name and lever arm.
+    fn visit(
+        &self,
+        max_pings: usize,
+        f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
+    ) -> Result<(), EstimateError>;
+}
+
+impl LineSource for Line {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn visit(
+        &self,
+        max_pings: usize,
+        f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
+    ) -> Result<(), EstimateError> {
+        let n = self.ping_count();
+        let step = max_pings.max(1);
+        let mut a = 0;
+        while a < n {
+            let b = (a + step).min(n);
+            f(self.ping_slice(a..b))?;
+            a = b;
+        }
+        Ok(())
+    }
+}
+
+/// How a line of `pings` pings is cut into windows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WindowPlan {
+    pub pings: usize,
+    /// Pings of each window's interior (a multiple of 2ⁿ; the last may be shorter).
+    pub interior_pings: usize,
+    /// Pings each window reaches beyond its interior on each side (a multiple of 2ⁿ).
+    pub margin_pings: usize,
+}
+
+impl WindowPlan {
+    /// Windows of about `window_beams` beams for a line of `pings` pings and `beams` beams,
+    /// detrended at `level` with `wavelet`. The interior is at least four margins, so that
+    /// the margins cost at most half again; a line that fits one window is one window.
+    pub fn new(pings: usize, beams: usize, window_beams: usize, level: usize, wavelet: Wavelet) -> WindowPlan {
+        let step = 1usize << level.min(30);
+        let margin_pings = 2 * (wavelet.filter_len().max(2) - 1) * step;
+        let per_ping = (beams as f64 / pings.max(1) as f64).max(1.0);
+        let wanted = (window_beams as f64 / per_ping) as usize;
+        let interior = wanted.max(4 * margin_pings).div_ceil(step) * step;
+        let interior_pings = if interior + 2 * margin_pings >= pings { pings.max(1) } else { interior };
+        WindowPlan { pings, interior_pings, margin_pings }
+    }
+
+    /// Each window: (its pings, its interior), as ping ranges of the line.
+    pub fn windows(&self) -> Vec<(Range<usize>, Range<usize>)> {
+        (0..self.pings)
+            .step_by(self.interior_pings.max(1))
+            .map(|a| {
+                let b = (a + self.interior_pings).min(self.pings);
+                (a.saturating_sub(self.margin_pings)..(b + self.margin_pings).min(self.pings), a..b)
+            })
+            .collect()
+    }
+}
+
+/// Calls `f(window, interior, first_ping)` for every window of `plan` in order: `window` a
+/// line of the window's pings, `interior` the range of its pings that are the window's own,
+/// `first_ping` the line's index of its first ping. Built from the source's pieces with at
+/// most a window and a piece in memory.
+pub fn for_each_window(
+    source: &dyn LineSource,
+    plan: &WindowPlan,
+    f: &mut dyn FnMut(&Line, Range<usize>, usize) -> Result<(), EstimateError>,
+) -> Result<(), EstimateError> {
+    let windows = plan.windows();
+    let mut next = 0;
+    // The buffer holds pings [start, start + buffer.ping_count()) of the line.
+    let mut buffer: Option<Line> = None;
+    let mut start = 0usize;
+    let piece_pings = plan.interior_pings.div_ceil(2).max(1);
+    let mut emit = |buffer: &mut Option<Line>, start: &mut usize, next: &mut usize, at_end: bool| {
+        while *next < windows.len() {
+            let Some(buf) = buffer.as_mut() else { return Ok(()) };
+            let (w, interior) = &windows[*next];
+            let end = *start + buf.ping_count();
+            if w.end > end && !at_end {
+                return Ok(());
+            }
+            if w.end > end || w.start < *start {
+                return Err(EstimateError::BadLine {
+                    line: buf.name.clone(),
+                    message: format!(
+                        "the line's pings changed between passes: window of pings {}..{} outside the {} read",
+                        w.start, w.end, end
+                    ),
+                });
+            }
+            let window = if w.start == *start && w.end == end {
+                None
+            } else {
+                Some(buf.ping_slice(w.start - *start..w.end - *start))
+            };
+            f(window.as_ref().unwrap_or(buf), interior.start - w.start..interior.end - w.start, w.start)?;
+            *next += 1;
+            // Let go of the pings no later window reaches.
+            if let Some((nw, _)) = windows.get(*next) {
+                if nw.start > *start {
+                    let drop = (nw.start - *start).min(buf.ping_count());
+                    *buf = buf.ping_slice(drop..buf.ping_count());
+                    *start += drop;
+                }
+            }
+        }
+        Ok(())
+    };
+    source.visit(piece_pings, &mut |piece: Line| {
+        match buffer.as_mut() {
+            Some(b) => b.append(&piece),
+            None => buffer = Some(piece),
+        }
+        emit(&mut buffer, &mut start, &mut next, false)
+    })?;
+    emit(&mut buffer, &mut start, &mut next, true)?;
+    if next < windows.len() {
+        return Err(EstimateError::BadLine {
+            line: source.name(),
+            message: format!("the line's pings changed between passes: {} of {} windows read", next, windows.len()),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn windows_tile_the_line_on_multiples_of_the_level() {
+        let plan = WindowPlan::new(10_000, 1_260_000, 126 * 1000, 5, Wavelet::Db4);
+        assert_eq!(plan.margin_pings, 2 * 7 * 32);
+        assert_eq!(plan.interior_pings % 32, 0);
+        let w = plan.windows();
+        assert!(w.len() > 2);
+        let mut covered = 0;
+        for (win, interior) in &w {
+            assert_eq!(interior.start, covered);
+            assert_eq!(win.start % 32, 0);
+            assert!(win.start <= interior.start && interior.end <= win.end);
+            covered = interior.end;
+        }
+        assert_eq!(covered, 10_000);
+        // A line that fits one window is one window.
+        assert_eq!(WindowPlan::new(2400, 302_400, 1 << 20, 5, Wavelet::Db4).windows(), vec![(0..2400, 0..2400)]);
+    }
+
+    #[test]
+    fn windows_are_the_line_sliced() {
+        let line = simulate(&SimConfig { pings: 3000, beams: 11, ..Default::default() }).recorded;
+        let plan = WindowPlan::new(3000, 33_000, 11 * 500, 3, Wavelet::Db4);
+        let expected = plan.windows();
+        let mut seen = Vec::new();
+        for_each_window(&line, &plan, &mut |w, interior, first| {
+            let (range, own) = &expected[seen.len()];
+            assert_eq!(first, range.start);
+            assert_eq!(*w, line.ping_slice(range.clone()));
+            assert_eq!(interior, own.start - range.start..own.end - range.start);
+            seen.push(());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(seen.len(), expected.len());
+        assert!(seen.len() >= 4);
+    }
+}

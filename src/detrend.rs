@@ -180,68 +180,108 @@ impl TrendSurface {
 pub struct Resampler {
     pub grid: AcrossGrid,
     pub pings: usize,
-    /// per (column, ping): (beam a, beam b, weight of b) or None for a gap.
-    cells: Vec<Option<(u32, u32, f64)>>,
+    /// Blocks of consecutive pings: (first ping, pings, cells), cells per (column, ping of
+    /// the block) `cells[column * pings + ping]`: (beam a, beam b, weight of b) or None for a
+    /// gap. In blocks so that pings resample in parallel and a column still reads runs.
+    blocks: Vec<(usize, usize, Vec<Option<(u32, u32, f64)>>)>,
 }
+
+/// Pings per block of the resampling.
+const RESAMPLE_BLOCK_PINGS: usize = 512;
 
 impl Resampler {
     pub fn new(grid: AcrossGrid, ping_offsets: &[usize], across_m: &[f64], valid: &[bool]) -> Resampler {
         let pings = ping_offsets.len().saturating_sub(1);
-        let mut cells = vec![None; grid.columns * pings];
-        let mut order: Vec<usize> = Vec::new();
-        for p in 0..pings {
-            order.clear();
-            order.extend((ping_offsets[p]..ping_offsets[p + 1]).filter(|&j| valid[j] && across_m[j].is_finite()));
-            order.sort_by(|&a, &b| across_m[a].total_cmp(&across_m[b]));
-            if order.len() < 2 {
-                continue;
-            }
-            let mut s = 0;
-            for k in 0..grid.columns {
-                let y = grid.y_m(k);
-                if y < across_m[order[0]] || y > across_m[order[order.len() - 1]] {
-                    continue;
+        let blocks = (0..pings.div_ceil(RESAMPLE_BLOCK_PINGS))
+            .into_par_iter()
+            .map(|blk| {
+                let p0 = blk * RESAMPLE_BLOCK_PINGS;
+                let n = RESAMPLE_BLOCK_PINGS.min(pings - p0);
+                let mut cells = vec![None; grid.columns * n];
+                let mut order: Vec<usize> = Vec::new();
+                for i in 0..n {
+                    let p = p0 + i;
+                    order.clear();
+                    order.extend(
+                        (ping_offsets[p]..ping_offsets[p + 1]).filter(|&j| valid[j] && across_m[j].is_finite()),
+                    );
+                    order.sort_unstable_by(|&a, &b| across_m[a].total_cmp(&across_m[b]).then(a.cmp(&b)));
+                    if order.len() < 2 {
+                        continue;
+                    }
+                    let mut s = 0;
+                    for k in 0..grid.columns {
+                        let y = grid.y_m(k);
+                        if y < across_m[order[0]] || y > across_m[order[order.len() - 1]] {
+                            continue;
+                        }
+                        while s + 2 < order.len() && across_m[order[s + 1]] < y {
+                            s += 1;
+                        }
+                        let (a, b) = (order[s], order[s + 1]);
+                        let (ya, yb) = (across_m[a], across_m[b]);
+                        let w = if yb > ya { ((y - ya) / (yb - ya)).clamp(0.0, 1.0) } else { 0.5 };
+                        cells[k * n + i] = Some((a as u32, b as u32, w));
+                    }
                 }
-                while s + 2 < order.len() && across_m[order[s + 1]] < y {
-                    s += 1;
-                }
-                let (a, b) = (order[s], order[s + 1]);
-                let (ya, yb) = (across_m[a], across_m[b]);
-                let w = if yb > ya { ((y - ya) / (yb - ya)).clamp(0.0, 1.0) } else { 0.5 };
-                cells[k * pings + p] = Some((a as u32, b as u32, w));
-            }
-        }
-        Resampler { grid, pings, cells }
+                (p0, n, cells)
+            })
+            .collect();
+        Resampler { grid, pings, blocks }
+    }
+
+    /// The cell of column `k` in ping `p`.
+    pub fn cell(&self, k: usize, p: usize) -> Option<(u32, u32, f64)> {
+        let (p0, n, cells) = &self.blocks[p / RESAMPLE_BLOCK_PINGS];
+        cells[k * n + (p - p0)]
     }
 
     /// The trend surface of per-beam `values` (bridged gaps, wavelet approximation per column)
     /// in the columns `usable` says.
     pub fn trend(&self, values: &[f64], cfg: &DetrendConfig, usable: &[bool]) -> TrendSurface {
+        self.trends(&[values], cfg, usable).pop().expect("one trend")
+    }
+
+    /// [`trend`](Self::trend) of several per-beam arrays at once (one read of the cells).
+    pub fn trends(&self, values: &[&[f64]], cfg: &DetrendConfig, usable: &[bool]) -> Vec<TrendSurface> {
         let pings = self.pings;
         let usable: Vec<bool> = usable.iter().map(|&u| u && pings > 0).collect();
-        let columns: Vec<Vec<f64>> = (0..self.grid.columns)
+        let columns: Vec<Vec<Vec<f64>>> = (0..self.grid.columns)
             .into_par_iter()
             .map(|k| {
                 if !usable[k] {
-                    return vec![f64::NAN; pings];
+                    return vec![vec![f64::NAN; pings]; values.len()];
                 }
-                let cells = &self.cells[k * pings..(k + 1) * pings];
-                let mut series: Vec<f64> = cells
-                    .iter()
-                    .map(|c| match c {
-                        Some((a, b, w)) => {
-                            let w = *w;
-                            values[*a as usize] * (1.0 - w) + values[*b as usize] * w
+                let mut series: Vec<Vec<f64>> = vec![Vec::with_capacity(pings); values.len()];
+                for (_, n, cells) in &self.blocks {
+                    for c in &cells[k * n..(k + 1) * n] {
+                        for (s, v) in series.iter_mut().zip(values) {
+                            s.push(match c {
+                                Some((a, b, w)) => v[*a as usize] * (1.0 - w) + v[*b as usize] * w,
+                                None => f64::NAN,
+                            });
                         }
-                        None => f64::NAN,
+                    }
+                }
+                series
+                    .into_iter()
+                    .map(|mut s| {
+                        let known: Vec<bool> = s.iter().map(|v| v.is_finite()).collect();
+                        wavelet::bridge_gaps(&mut s, &known);
+                        wavelet::approximation(&s, cfg.wavelet, cfg.level)
                     })
-                    .collect();
-                let known: Vec<bool> = series.iter().map(|v| v.is_finite()).collect();
-                wavelet::bridge_gaps(&mut series, &known);
-                wavelet::approximation(&series, cfg.wavelet, cfg.level)
+                    .collect()
             })
             .collect();
-        TrendSurface { grid: self.grid, pings, values: columns.concat(), usable }
+        (0..values.len())
+            .map(|i| {
+                let mut flat = Vec::with_capacity(self.grid.columns * pings);
+                for c in &columns {
+                    flat.extend_from_slice(&c[i]);
+                }
+                TrendSurface { grid: self.grid, pings, values: flat, usable: usable.clone() }
+            })
+            .collect()
     }
 }
 
@@ -296,7 +336,7 @@ mod tests {
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
         for k in 0..c.grid.columns {
-            let reached = (0..pings).filter(|&p| r.cells[k * pings + p].is_some()).count();
+            let reached = (0..pings).filter(|&p| r.cell(k, p).is_some()).count();
             assert_eq!(c.coverage[k], reached as f64 / pings as f64, "column {k}");
         }
         assert!(c.usable.iter().any(|u| !u) && c.usable.iter().any(|u| *u));

@@ -121,8 +121,28 @@ pub fn georeference(v: Vector3<f64>, att: RollPitch, heave_m: f64, lever_arm_m: 
 /// equivalent single sound speed), from the attitude, heave and lever arm the sonar applied:
 /// v = A(p′, r′)ᵀ·(along, across, depth + δm + δi(p′, r′)).
 pub fn back_compute(beam: BeamPosition, att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> Vector3<f64> {
-    let vertical = beam.depth_m + heave_m + induced_heave_m(lever_arm_m, att);
-    level_rotation(att).transpose() * Vector3::new(beam.along_m, beam.across_m, vertical)
+    BackCompute::new(att, heave_m, lever_arm_m).apply(beam)
+}
+
+/// [`back_compute`] for the beams of one ping: the rotation and heave terms once.
+pub struct BackCompute {
+    rotation_t: Matrix3<f64>,
+    /// δm + δi(p′, r′), added to the recorded depth.
+    vertical_offset_m: f64,
+}
+
+impl BackCompute {
+    pub fn new(att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> BackCompute {
+        BackCompute {
+            rotation_t: level_rotation(att).transpose(),
+            vertical_offset_m: heave_m + induced_heave_m(lever_arm_m, att),
+        }
+    }
+
+    #[inline]
+    pub fn apply(&self, beam: BeamPosition) -> Vector3<f64> {
+        self.rotation_t * Vector3::new(beam.along_m, beam.across_m, beam.depth_m + self.vertical_offset_m)
+    }
 }
 
 /// Depth error from misalignment (eq. 10): eq. 9 at the measured attitude minus eq. 9 at the

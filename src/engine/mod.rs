@@ -113,6 +113,25 @@ impl EngineInput {
         self.ping_offsets.len() - 1
     }
 
+    /// Room for `beams` more beams in `pings` more pings.
+    pub fn reserve(&mut self, pings: usize, beams: usize) {
+        self.groups.reserve(beams.div_ceil(LANES) + pings);
+        self.ping_offsets.reserve(pings);
+        self.group_offsets.reserve(pings);
+        self.measured.reserve(pings);
+        self.base.reserve(pings);
+    }
+
+    /// Appends the closed pings of `other` (the next pings of the same line).
+    pub fn append(&mut self, other: &EngineInput) {
+        let (beams, groups) = (self.beam_count(), self.groups.len());
+        self.ping_offsets.extend(other.ping_offsets[1..].iter().map(|o| o + beams));
+        self.group_offsets.extend(other.group_offsets[1..].iter().map(|o| o + groups));
+        self.groups.extend_from_slice(&other.groups);
+        self.measured.extend_from_slice(&other.measured);
+        self.base.extend_from_slice(&other.base);
+    }
+
     /// Beams pushed so far (closed pings and the open one).
     pub fn beam_count(&self) -> usize {
         self.ping_offsets[self.ping_offsets.len() - 1] + self.open_beams

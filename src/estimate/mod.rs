@@ -111,13 +111,18 @@ pub struct PreparedLine {
     pub input: EngineInput,
     /// Per used beam: +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
     pub diagnosis_side: Vec<f64>,
-    /// Ping index in the line of each ping of `input` (input keeps every ping, maybe empty).
     pub ping_rate_hz: f64,
 }
 
-/// The per-line data that does not depend on the candidate: each beam's transducer vector.
+/// The per-line data that does not depend on the candidate: each beam's transducer vector,
+/// for the whole line or for a window of its pings (then ping and beam indices are the
+/// window's own).
 pub struct LineGeometry<'a> {
     pub line: &'a Line,
+    /// The line's index of the first ping.
+    pub first_ping: usize,
+    /// Beams of ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`, from 0.
+    pub ping_offsets: Vec<usize>,
     pub measured: Vec<RollPitch>,
     /// Transducer-frame vectors of the valid beams (NaN for the others).
     pub vectors: Vec<[f64; 3]>,
@@ -137,58 +142,112 @@ impl<'a> LineGeometry<'a> {
 
     /// [`new`](Self::new) for a piece of a line, whose ping rate is the whole line's.
     pub fn with_rate(line: &'a Line, lever_arm_m: Option<[f64; 3]>, ping_rate_hz: f64) -> Result<Self, EstimateError> {
+        Self::of_pings(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz)
+    }
+
+    /// The geometry of pings `pings` of a line whose ping rate is `ping_rate_hz`.
+    pub fn of_pings(
+        line: &'a Line,
+        pings: std::ops::Range<usize>,
+        lever_arm_m: Option<[f64; 3]>,
+        ping_rate_hz: f64,
+    ) -> Result<Self, EstimateError> {
         line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
+        let first_beam = line.ping_offsets[pings.start];
+        let ping_offsets: Vec<usize> =
+            line.ping_offsets[pings.start..=pings.end].iter().map(|o| o - first_beam).collect();
         let measured: Vec<RollPitch> =
-            (0..line.ping_count()).map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
-        let mut vectors = vec![[f64::NAN; 3]; line.beam_count()];
-        let mut valid = vec![false; line.beam_count()];
-        // Pings in parallel: each writes its own beams.
+            pings.clone().map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
+        let beams = ping_offsets[ping_offsets.len() - 1];
+        let mut vectors = vec![[f64::NAN; 3]; beams];
+        let mut valid = vec![false; beams];
         let b = &line.beams;
-        let mut v_rest: &mut [[f64; 3]] = &mut vectors;
-        let mut ok_rest: &mut [bool] = &mut valid;
-        let mut per_ping = Vec::with_capacity(line.ping_count());
-        for p in 0..line.ping_count() {
-            let n = line.beam_range(p).len();
-            let (v, vr) = std::mem::take(&mut v_rest).split_at_mut(n);
-            let (ok, okr) = std::mem::take(&mut ok_rest).split_at_mut(n);
-            (v_rest, ok_rest) = (vr, okr);
-            per_ping.push((p, v, ok));
-        }
-        per_ping.into_par_iter().for_each(|(p, v, ok)| {
-            let (heave, att) = (line.pings.heave_m[p], measured[p]);
-            for (k, j) in line.beam_range(p).enumerate() {
-                if !(b.valid[j] && b.depth_m[j].is_finite() && b.across_m[j].is_finite() && b.along_m[j].is_finite()) {
-                    continue;
-                }
-                let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
-                let t = geometry::back_compute(rec, att, heave, line.lever_arm_m);
-                if t.z > 0.0 {
-                    v[k] = [t.x, t.y, t.z];
-                    ok[k] = true;
+        let blocks = ping_blocks(&ping_offsets);
+        let pieces: Vec<_> = split_beams(&mut vectors, &ping_offsets, &blocks)
+            .into_iter()
+            .zip(split_beams(&mut valid, &ping_offsets, &blocks))
+            .zip(blocks.iter().cloned())
+            .collect();
+        pieces.into_par_iter().for_each(|((v, ok), block)| {
+            let b0 = ping_offsets[block.start];
+            for p in block {
+                let heave = line.pings.heave_m[pings.start + p];
+                let back = geometry::BackCompute::new(measured[p], heave, line.lever_arm_m);
+                for j in ping_offsets[p]..ping_offsets[p + 1] {
+                    let g = j + first_beam;
+                    if !(b.valid[g]
+                        && b.depth_m[g].is_finite()
+                        && b.across_m[g].is_finite()
+                        && b.along_m[g].is_finite())
+                    {
+                        continue;
+                    }
+                    let t = back.apply(BeamPosition {
+                        along_m: b.along_m[g],
+                        across_m: b.across_m[g],
+                        depth_m: b.depth_m[g],
+                    });
+                    if t.z > 0.0 {
+                        v[j - b0] = [t.x, t.y, t.z];
+                        ok[j - b0] = true;
+                    }
                 }
             }
         });
-        Ok(Self { line, measured, vectors, valid, lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m), ping_rate_hz })
+        Ok(Self {
+            line,
+            first_ping: pings.start,
+            ping_offsets,
+            measured,
+            vectors,
+            valid,
+            lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m),
+            ping_rate_hz,
+        })
+    }
+
+    pub fn ping_count(&self) -> usize {
+        self.measured.len()
+    }
+
+    /// The beam indices of ping `p`.
+    pub fn beam_range(&self, p: usize) -> std::ops::Range<usize> {
+        self.ping_offsets[p]..self.ping_offsets[p + 1]
+    }
+
+    /// The heave the sonar applied at ping `p`.
+    pub fn heave_m(&self, p: usize) -> f64 {
+        self.line.pings.heave_m[self.first_ping + p]
     }
 
     /// Every valid beam re-georeferenced with per-ping coefficients `coefs`
     /// ([`geometry::PingCoefficients`] flattened: depth row, across row, induced heave).
     pub fn georeference_all(&self, coefs: &[[f64; BASIS]]) -> Georeferenced {
-        let line = self.line;
-        let n = line.beam_count();
+        let n = self.vectors.len();
         let mut g = Georeferenced { depth: vec![f64::NAN; n], across: vec![f64::NAN; n], vertical: vec![f64::NAN; n] };
-        for (p, c) in coefs.iter().enumerate() {
-            for j in line.beam_range(p) {
-                if !self.valid[j] {
-                    continue;
+        let blocks = ping_blocks(&self.ping_offsets);
+        let pieces = split_beams(&mut g.depth, &self.ping_offsets, &blocks)
+            .into_iter()
+            .zip(split_beams(&mut g.across, &self.ping_offsets, &blocks))
+            .zip(split_beams(&mut g.vertical, &self.ping_offsets, &blocks))
+            .zip(blocks.iter().cloned());
+        pieces.collect::<Vec<_>>().into_par_iter().for_each(|(((depth, across), vertical), pings)| {
+            let b0 = self.ping_offsets[pings.start];
+            for p in pings {
+                let c = &coefs[p];
+                let heave = self.heave_m(p);
+                for j in self.beam_range(p) {
+                    if !self.valid[j] {
+                        continue;
+                    }
+                    let v = self.vectors[j];
+                    let z = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
+                    vertical[j - b0] = z;
+                    depth[j - b0] = z - heave - c[5];
+                    across[j - b0] = c[3] * v[1] + c[4] * v[2];
                 }
-                let v = self.vectors[j];
-                let z = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
-                g.vertical[j] = z;
-                g.depth[j] = z - line.pings.heave_m[p] - c[5];
-                g.across[j] = c[3] * v[1] + c[4] * v[2];
             }
-        }
+        });
         g
     }
 
@@ -196,10 +255,9 @@ impl<'a> LineGeometry<'a> {
     /// attitude it applied): what fixes the line's detrending frame.
     pub fn extents(&self) -> Vec<PingExtent> {
         let geo = self.georeference_all(&self.alpha_coefficients(0.0));
-        let line = self.line;
-        (0..line.ping_count())
+        (0..self.ping_count())
             .map(|p| {
-                let r = line.beam_range(p);
+                let r = self.beam_range(p);
                 PingExtent::of(&geo.across[r.clone()], &geo.vertical[r.clone()], &self.valid[r])
             })
             .collect()
@@ -218,47 +276,88 @@ impl<'a> LineGeometry<'a> {
         frame: Option<&SwathFrame>,
         interior: std::ops::Range<usize>,
     ) -> Residuals {
-        let line = self.line;
+        let pieces = self.residual_blocks(coefs, regressors, detrend_cfg, frame, interior, &|r| r);
+        let mut out = Residuals { ping_offsets: vec![0], ..Default::default() };
+        for piece in &pieces {
+            out.append(piece);
+        }
+        out
+    }
+
+    /// [`residuals`](Self::residuals) in blocks of consecutive pings, each handed to `finish`
+    /// in the task that made it (while it is in cache), in ping order.
+    pub fn residual_blocks<T: Send>(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        finish: &(dyn Fn(Residuals) -> T + Sync),
+    ) -> Vec<T> {
         let geo = self.georeference_all(coefs);
         let raw = regressors(&geo);
-        let mut out = Residuals { ping_offsets: vec![0], regressors: vec![vec![]; raw.len()], ..Default::default() };
         let Some(frame) = frame else {
-            out.ping_offsets = vec![0; interior.len() + 1];
-            return out;
+            let empty = Residuals {
+                first_ping: interior.start,
+                ping_offsets: vec![0; interior.len() + 1],
+                regressors: vec![vec![]; raw.len()],
+                ..Default::default()
+            };
+            return vec![finish(empty)];
         };
         let usable = &frame.columns.usable;
-        let resampler = Resampler::new(frame.columns.grid, &line.ping_offsets, &geo.across, &self.valid);
-        let trend = resampler.trend(&geo.depth, detrend_cfg, usable);
-        let trends: Vec<_> = raw.iter().map(|r| resampler.trend(r, detrend_cfg, usable)).collect();
-        let theta_max = frame.outer_theta_rad;
-        let mut detrended = vec![0.0; raw.len()];
-        for p in interior {
-            'beams: for j in line.beam_range(p) {
-                if !self.valid[j] {
-                    continue;
+        let resampler = Resampler::new(frame.columns.grid, &self.ping_offsets, &geo.across, &self.valid);
+        let mut series: Vec<&[f64]> = vec![&geo.depth];
+        series.extend(raw.iter().map(|r| &r[..]));
+        let mut trends = resampler.trends(&series, detrend_cfg, usable);
+        let trend = trends.remove(0);
+        // Mid-outer beams for the diagnosis: level angles between half and nine tenths of the
+        // line's typical outermost one, compared as tangents.
+        let (tan_lo, tan_hi) = ((0.5 * frame.outer_theta_rad).tan(), (0.9 * frame.outer_theta_rad).tan());
+        let out = blocks_of(interior)
+            .into_par_iter()
+            .map(|pings| {
+                let beams = self.ping_offsets[pings.end] - self.ping_offsets[pings.start];
+                let mut out = Residuals::with_capacity(pings.start, pings.len(), beams, raw.len());
+                let mut detrended = vec![0.0; raw.len()];
+                for p in pings {
+                    'beams: for j in self.beam_range(p) {
+                        if !self.valid[j] {
+                            continue;
+                        }
+                        let Some((t0, slope)) = trend.at(p, geo.across[j]) else { continue };
+                        if !(t0 > 0.0) {
+                            continue;
+                        }
+                        for (k, t) in trends.iter().enumerate() {
+                            let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
+                            detrended[k] = raw[k][j] - tk;
+                        }
+                        let inv = 1.0 / t0;
+                        let v = self.vectors[j];
+                        out.beam.push(j);
+                        out.eps0.push((geo.depth[j] - t0) * inv);
+                        out.u.push([
+                            v[0] * inv,
+                            v[1] * inv,
+                            v[2] * inv,
+                            -slope * v[1] * inv,
+                            -slope * v[2] * inv,
+                            -inv,
+                        ]);
+                        for (k, d) in detrended.iter().enumerate() {
+                            out.regressors[k].push(*d);
+                        }
+                        let tan = geo.tan_theta(j).abs();
+                        let mid_outer = tan >= tan_lo && tan <= tan_hi;
+                        out.side.push(if mid_outer { geo.across[j].signum() } else { 0.0 });
+                    }
+                    out.ping_offsets.push(out.beam.len());
                 }
-                let Some((t0, slope)) = trend.at(p, geo.across[j]) else { continue };
-                if !(t0 > 0.0) {
-                    continue;
-                }
-                for (k, t) in trends.iter().enumerate() {
-                    let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
-                    detrended[k] = raw[k][j] - tk;
-                }
-                let inv = 1.0 / t0;
-                let v = self.vectors[j];
-                out.beam.push(j);
-                out.eps0.push((geo.depth[j] - t0) * inv);
-                out.u.push([v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv]);
-                for (k, d) in detrended.iter().enumerate() {
-                    out.regressors[k].push(*d);
-                }
-                let theta = geo.tan_theta(j).abs().atan();
-                let mid_outer = theta >= 0.5 * theta_max && theta <= 0.9 * theta_max;
-                out.side.push(if mid_outer { geo.across[j].signum() } else { 0.0 });
-            }
-            out.ping_offsets.push(out.beam.len());
-        }
+                finish(out)
+            })
+            .collect();
         out
     }
 
@@ -276,7 +375,7 @@ impl<'a> LineGeometry<'a> {
     /// line in its own frame.
     pub fn prepare_with_base(&self, base: Vec<[f64; BASIS]>, detrend_cfg: &DetrendConfig) -> PreparedLine {
         let frame = SwathFrame::from_extents(&self.extents(), detrend_cfg.min_coverage);
-        self.prepare_window(&base, detrend_cfg, frame.as_ref(), 0..self.line.ping_count())
+        self.prepare_window(&base, detrend_cfg, frame.as_ref(), 0..self.ping_count())
     }
 
     /// Everything the engine needs of pings `interior`, detrended over every ping of the
@@ -288,34 +387,69 @@ impl<'a> LineGeometry<'a> {
         frame: Option<&SwathFrame>,
         interior: std::ops::Range<usize>,
     ) -> PreparedLine {
+        let pieces = self.prepared_blocks(base, detrend_cfg, frame, interior, &|p| p);
+        let mut out = PreparedLine {
+            input: EngineInput::new(self.lever_arm_m),
+            diagnosis_side: Vec::new(),
+            ping_rate_hz: self.ping_rate_hz,
+        };
+        for piece in &pieces {
+            out.input.append(&piece.input);
+            out.diagnosis_side.extend_from_slice(&piece.diagnosis_side);
+        }
+        out
+    }
+
+    /// [`prepare_window`](Self::prepare_window) in blocks of consecutive pings, each handed to
+    /// `finish` in the task that made it, in ping order.
+    pub fn prepared_blocks<T: Send>(
+        &self,
+        base: &[[f64; BASIS]],
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        finish: &(dyn Fn(PreparedLine) -> T + Sync),
+    ) -> Vec<T> {
         let signatures = |geo: &Georeferenced| -> Vec<Vec<f64>> {
-            let mut g_p = vec![0.0; geo.depth.len()];
-            let mut g_r = vec![0.0; geo.depth.len()];
-            for p in 0..self.line.ping_count() {
-                let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
-                for j in self.line.beam_range(p) {
-                    if self.valid[j] {
-                        g_p[j] = geo.tan_theta(j) * sp;
-                        g_r[j] = geo.tan_theta(j) * sr;
+            let n = geo.depth.len();
+            let (mut g_p, mut g_r) = (vec![0.0; n], vec![0.0; n]);
+            let blocks = ping_blocks(&self.ping_offsets);
+            let pieces: Vec<_> = split_beams(&mut g_p, &self.ping_offsets, &blocks)
+                .into_iter()
+                .zip(split_beams(&mut g_r, &self.ping_offsets, &blocks))
+                .zip(blocks.iter().cloned())
+                .collect();
+            pieces.into_par_iter().for_each(|((gp, gr), pings)| {
+                let b0 = self.ping_offsets[pings.start];
+                for p in pings {
+                    let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                    for j in self.beam_range(p) {
+                        if self.valid[j] {
+                            gp[j - b0] = geo.tan_theta(j) * sp;
+                            gr[j - b0] = geo.tan_theta(j) * sr;
+                        }
                     }
                 }
-            }
+            });
             vec![g_p, g_r]
         };
-        let r = self.residuals(base, &signatures, detrend_cfg, frame, interior.clone());
-        let mut input = EngineInput::new(self.lever_arm_m);
-        for (k, p) in interior.enumerate() {
-            for i in r.ping_offsets[k]..r.ping_offsets[k + 1] {
-                input.push_beam(BeamValues {
-                    eps0: r.eps0[i],
-                    u: r.u[i],
-                    g_pitch: r.regressors[0][i],
-                    g_roll: r.regressors[1][i],
-                });
+        self.residual_blocks(base, &signatures, detrend_cfg, frame, interior, &|r: Residuals| {
+            let (p0, pings) = (r.first_ping, r.ping_offsets.len() - 1);
+            let mut input = EngineInput::new(self.lever_arm_m);
+            input.reserve(pings, r.beam.len());
+            for k in 0..pings {
+                for i in r.ping_offsets[k]..r.ping_offsets[k + 1] {
+                    input.push_beam(BeamValues {
+                        eps0: r.eps0[i],
+                        u: r.u[i],
+                        g_pitch: r.regressors[0][i],
+                        g_roll: r.regressors[1][i],
+                    });
+                }
+                input.end_ping(self.measured[p0 + k], base[p0 + k]);
             }
-            input.end_ping(self.measured[p], base[p]);
-        }
-        PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz }
+            finish(PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz })
+        })
     }
 }
 
@@ -369,7 +503,9 @@ impl Georeferenced {
 /// candidate, basis values (engine/mod.rs) and detrended regressors.
 #[derive(Debug, Clone, Default)]
 pub struct Residuals {
-    /// Entries of ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`.
+    /// The geometry's index of the first ping.
+    pub first_ping: usize,
+    /// Entries of its ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`.
     pub ping_offsets: Vec<usize>,
     /// The line's beam index of each entry.
     pub beam: Vec<usize>,
@@ -378,6 +514,66 @@ pub struct Residuals {
     pub regressors: Vec<Vec<f64>>,
     /// +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
     pub side: Vec<f64>,
+}
+
+impl Residuals {
+    fn with_capacity(first_ping: usize, pings: usize, beams: usize, regressors: usize) -> Residuals {
+        let mut ping_offsets = Vec::with_capacity(pings + 1);
+        ping_offsets.push(0);
+        Residuals {
+            first_ping,
+            ping_offsets,
+            beam: Vec::with_capacity(beams),
+            eps0: Vec::with_capacity(beams),
+            u: Vec::with_capacity(beams),
+            regressors: vec![Vec::with_capacity(beams); regressors],
+            side: Vec::with_capacity(beams),
+        }
+    }
+
+    /// Appends the entries of the next pings.
+    fn append(&mut self, o: &Residuals) {
+        if self.ping_offsets.len() == 1 {
+            self.first_ping = o.first_ping;
+        }
+        if self.regressors.is_empty() {
+            self.regressors = vec![vec![]; o.regressors.len()];
+        }
+        let n = self.beam.len();
+        self.ping_offsets.extend(o.ping_offsets[1..].iter().map(|x| x + n));
+        self.beam.extend_from_slice(&o.beam);
+        self.eps0.extend_from_slice(&o.eps0);
+        self.u.extend_from_slice(&o.u);
+        for (r, q) in self.regressors.iter_mut().zip(&o.regressors) {
+            r.extend_from_slice(q);
+        }
+        self.side.extend_from_slice(&o.side);
+    }
+}
+
+/// Pings per block of the parallel passes over a line's beams.
+const BLOCK_PINGS: usize = 256;
+
+/// Blocks of consecutive pings of a line with `ping_offsets`.
+fn ping_blocks(ping_offsets: &[usize]) -> Vec<std::ops::Range<usize>> {
+    blocks_of(0..ping_offsets.len().saturating_sub(1))
+}
+
+/// The pings `pings` in blocks of [`BLOCK_PINGS`].
+fn blocks_of(pings: std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
+    pings.clone().step_by(BLOCK_PINGS).map(|a| a..(a + BLOCK_PINGS).min(pings.end)).collect()
+}
+
+/// `v` (one value per beam) cut at the beam boundaries of ping blocks `blocks`.
+fn split_beams<'v, T>(v: &'v mut [T], ping_offsets: &[usize], blocks: &[std::ops::Range<usize>]) -> Vec<&'v mut [T]> {
+    let mut rest = v;
+    let mut out = Vec::with_capacity(blocks.len());
+    for b in blocks {
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(ping_offsets[b.end] - ping_offsets[b.start]);
+        out.push(head);
+        rest = tail;
+    }
+    out
 }
 
 /// The joint regression of ε on (1, g_p, g_r) from sums.
@@ -512,7 +708,7 @@ pub struct Detrending {
 
 impl Detrending {
     pub fn choose(geoms: &[LineGeometry], cfg: &EstimateConfig) -> Detrending {
-        let main = (0..geoms.len()).max_by_key(|&i| geoms[i].line.ping_count()).unwrap_or(0);
+        let main = (0..geoms.len()).max_by_key(|&i| geoms[i].ping_count()).unwrap_or(0);
         let g = &geoms[main];
         Detrending { main, ..Self::for_line(&g.measured, g.ping_rate_hz, cfg) }
     }
@@ -735,17 +931,25 @@ pub fn line_partial_from(
     check_range(cfg)?;
     let name = source.name();
     let mut scan = LineScan::default();
-    source.visit(window::SCAN_PINGS, &mut |piece: Line| {
-        let g = LineGeometry::with_rate(&piece, cfg.lever_arm_m, f64::NAN)?;
+    let mut add = |line: &Line, pings: std::ops::Range<usize>| -> Result<(), EstimateError> {
+        let g = LineGeometry::of_pings(line, pings.clone(), cfg.lever_arm_m, f64::NAN)?;
         if scan.time_s.is_empty() {
             scan.lever_arm_m = g.lever_arm_m;
         }
-        scan.time_s.extend_from_slice(&piece.pings.time_s);
+        scan.time_s.extend_from_slice(&line.pings.time_s[pings]);
         scan.measured.extend_from_slice(&g.measured);
         scan.extents.extend(g.extents());
-        scan.beams += piece.beam_count();
+        scan.beams += g.vectors.len();
         Ok(())
-    })?;
+    };
+    match source.in_memory() {
+        Some(line) => {
+            for a in (0..line.ping_count()).step_by(window::SCAN_PINGS) {
+                add(line, a..(a + window::SCAN_PINGS).min(line.ping_count()))?;
+            }
+        }
+        None => source.visit(window::SCAN_PINGS, &mut |piece: Line| add(&piece, 0..piece.ping_count()))?,
+    }
     let ping_rate_hz = crate::survey::ping_rate_hz(&scan.time_s).ok_or_else(|| EstimateError::BadLine {
         line: name.clone(),
         message: "fewer than two pings with increasing times".into(),
@@ -767,18 +971,29 @@ pub fn line_partial_from(
         let base = alpha_coefficients(&scan.measured, base_deg.to_radians(), scan.lever_arm_m);
         let mut pass = LinePass { sums: vec![CandidateSums::default(); alphas.len()], ..Default::default() };
         let mut done = 0;
-        window::for_each_window(source, &plan, &mut |w: &Line, interior, first_ping| {
+        window::for_each_window(source, &plan, &mut |line: &Line, w, interior, first_ping| {
             progress("detrending and sweeping", history.len() * windows + done, cfg.max_iterations * windows);
-            let g = LineGeometry::with_rate(w, cfg.lever_arm_m, ping_rate_hz)?;
-            let wbase = &base[first_ping..first_ping + w.ping_count()];
-            let prepared = g.prepare_window(wbase, &d.config, frame.as_ref(), interior);
-            let input = &prepared.input;
-            pass.moments.extend(ping_moments(input));
-            pass.regressors.extend(engine::regressor_sums(input, 1));
-            pass.side.extend(side_moments(&prepared));
-            pass.beams_used += input.beam_count();
+            let g = LineGeometry::of_pings(line, w.clone(), cfg.lever_arm_m, ping_rate_hz)?;
+            let wbase = &base[first_ping..first_ping + w.len()];
+            let own = interior.start - w.start..interior.end - w.start;
+            // Per block of pings, while it is in cache: its moments, regressor and side sums,
+            // and its beams only for an engine that sweeps them.
+            let blocks = g.prepared_blocks(wbase, &d.config, frame.as_ref(), own, &|p: PreparedLine| {
+                let sums = (ping_moments(&p.input), engine::regressor_sums(&p.input, 1), side_moments(&p));
+                (sums, (!from_moments).then_some(p.input))
+            });
+            let mut input = EngineInput::new(g.lever_arm_m);
+            for ((moments, regressors, side), block_input) in blocks {
+                pass.moments.extend(moments);
+                pass.regressors.extend(regressors);
+                pass.side.extend(side);
+                if let Some(b) = block_input {
+                    input.append(&b);
+                }
+            }
+            pass.beams_used = pass.regressors.iter().map(|r| r.n as usize).sum();
             if !from_moments {
-                for (t, s) in pass.sums.iter_mut().zip(engine.sweep(input, &alphas, usize::MAX)?) {
+                for (t, s) in pass.sums.iter_mut().zip(engine.sweep(&input, &alphas, usize::MAX)?) {
                     *t += s;
                 }
             }
@@ -1090,7 +1305,7 @@ fn estimate_per_beam(
         .zip(per_line)
         .map(|((p, g), (alpha_deg, alpha_stderr_deg))| LineEstimate {
             file: g.line.name.clone(),
-            pings: g.line.ping_count(),
+            pings: g.ping_count(),
             beams_used: p.input.beam_count(),
             alpha_deg,
             alpha_stderr_deg,

@@ -32,11 +32,19 @@ pub trait LineSource: Sync {
         max_pings: usize,
         f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
     ) -> Result<(), EstimateError>;
+    /// The whole line, where it is in memory: windows are then read in place.
+    fn in_memory(&self) -> Option<&Line> {
+        None
+    }
 }
 
 impl LineSource for Line {
     fn name(&self) -> String {
         self.name.clone()
+    }
+
+    fn in_memory(&self) -> Option<&Line> {
+        Some(self)
     }
 
     fn visit(
@@ -92,16 +100,23 @@ impl WindowPlan {
     }
 }
 
-/// Calls `f(window, interior, first_ping)` for every window of `plan` in order: `window` a
-/// line of the window's pings, `interior` the range of its pings that are the window's own,
-/// `first_ping` the line's index of its first ping. Built from the source's pieces with at
-/// most a window and a piece in memory.
+/// Calls `f(line, window, interior, first_ping)` for every window of `plan` in order:
+/// `window` the range of the window's pings in `line`, `interior` the range of its own pings
+/// (also in `line`), `first_ping` the line's index of the window's first ping. A line in
+/// memory is read in place; any other source is read piece by piece into a buffer that holds
+/// at most a window and a piece.
 pub fn for_each_window(
     source: &dyn LineSource,
     plan: &WindowPlan,
-    f: &mut dyn FnMut(&Line, Range<usize>, usize) -> Result<(), EstimateError>,
+    f: &mut dyn FnMut(&Line, Range<usize>, Range<usize>, usize) -> Result<(), EstimateError>,
 ) -> Result<(), EstimateError> {
     let windows = plan.windows();
+    if let Some(line) = source.in_memory() {
+        for (w, interior) in windows {
+            f(line, w.clone(), interior, w.start)?;
+        }
+        return Ok(());
+    }
     let mut next = 0;
     // The buffer holds pings [start, start + buffer.ping_count()) of the line.
     let mut buffer: Option<Line> = None;
@@ -124,12 +139,8 @@ pub fn for_each_window(
                     ),
                 });
             }
-            let window = if w.start == *start && w.end == end {
-                None
-            } else {
-                Some(buf.ping_slice(w.start - *start..w.end - *start))
-            };
-            f(window.as_ref().unwrap_or(buf), interior.start - w.start..interior.end - w.start, w.start)?;
+            let s = *start;
+            f(buf, w.start - s..w.end - s, interior.start - s..interior.end - s, w.start)?;
             *next += 1;
             // Let go of the pings no later window reaches.
             if let Some((nw, _)) = windows.get(*next) {
@@ -188,17 +199,36 @@ mod tests {
         let line = simulate(&SimConfig { pings: 3000, beams: 11, ..Default::default() }).recorded;
         let plan = WindowPlan::new(3000, 33_000, 11 * 500, 3, Wavelet::Db4);
         let expected = plan.windows();
-        let mut seen = Vec::new();
-        for_each_window(&line, &plan, &mut |w, interior, first| {
-            let (range, own) = &expected[seen.len()];
-            assert_eq!(first, range.start);
-            assert_eq!(*w, line.ping_slice(range.clone()));
-            assert_eq!(interior, own.start - range.start..own.end - range.start);
-            seen.push(());
-            Ok(())
-        })
-        .unwrap();
-        assert_eq!(seen.len(), expected.len());
-        assert!(seen.len() >= 4);
+        // In place, and through the buffer of a source that is not in memory.
+        struct Streamed<'a>(&'a Line);
+        impl LineSource for Streamed<'_> {
+            fn name(&self) -> String {
+                self.0.name()
+            }
+            fn visit(
+                &self,
+                n: usize,
+                f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
+            ) -> Result<(), EstimateError> {
+                self.0.visit(n, f)
+            }
+        }
+        for source in [&line as &dyn LineSource, &Streamed(&line)] {
+            let mut seen = 0;
+            for_each_window(source, &plan, &mut |l, w, interior, first| {
+                let (range, own) = &expected[seen];
+                assert_eq!(first, range.start);
+                assert_eq!(l.ping_slice(w.clone()), line.ping_slice(range.clone()));
+                assert_eq!(
+                    interior.start - w.start..interior.end - w.start,
+                    own.start - range.start..own.end - range.start
+                );
+                seen += 1;
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!(seen, expected.len());
+            assert!(seen >= 4);
+        }
     }
 }

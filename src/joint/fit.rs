@@ -203,10 +203,10 @@ fn signatures(geom: &LineGeometry, series: &AttitudeSeries, geo: &Georeferenced)
     let n = geo.depth.len();
     let mut g = vec![vec![0.0; n]; REGRESSORS];
     let rate = series.roll_rate();
-    for p in 0..geom.line.ping_count() {
+    for p in 0..geom.ping_count() {
         let (sr, cr) = series.roll[p].sin_cos();
         let (sp, cp) = series.pitch[p].sin_cos();
-        for j in geom.line.beam_range(p) {
+        for j in geom.beam_range(p) {
             if !geom.valid[j] {
                 continue;
             }

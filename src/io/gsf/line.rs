@@ -37,23 +37,15 @@
 //! are unchanged except where the beams moved is easier to audit than one with new scale
 //! factors.
 
+pub use super::convert::parse_offset_triplet;
+use super::convert::{applied_alpha, wrap_deg, LineBuilder, LineParams, ParameterSource};
+use super::convert::{APPLIED_MRU_HEADING, APPLIED_TRANSDUCER_OFFSET};
 use super::write::{encode, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit};
-use super::{fill, format_angle_param, is_fill, GsfError, GsfFile, Loc};
+use super::{format_angle_param, GsfError, GsfFile, Loc, Ping};
 use crate::correct::{correct_line, Correction};
 use crate::geometry::{mru_from_vessel, vessel_from_mru, RollPitch};
 use crate::sim::{inject_line, AttitudeSeries};
-use crate::survey::{Beams, Line, Pings};
-
-/// Ping flag bit 0: the ping is not to be used (4.3.4.1, appendix C.1).
-const PING_IGNORE: u16 = 0x0001;
-/// Ping flag bit 13: the GPS tide corrector, not the tide corrector, was added to the depths.
-const PING_GPS_VERTICAL_CONTROL: u16 = 0x2000;
-/// Beam flag bit 0: the beam is not to be used (4.3.4.15, appendix C.2).
-const BEAM_IGNORE: u8 = 0x01;
-
-pub const APPLIED_MRU_HEADING: &str = "APPLIED_MRU_HEADING";
-pub const APPLIED_TRANSDUCER_OFFSET: &str = "APPLIED_TRANSDUCER_OFFSET";
-pub const APPLIED_MRU_OFFSET: &str = "APPLIED_MRU_OFFSET";
+use crate::survey::Line;
 
 /// A GSF file read as a line, with what it takes to write the line back.
 #[derive(Debug, Clone)]
@@ -74,26 +66,8 @@ pub struct GsfLine {
     pub warnings: Vec<String>,
 }
 
-/// Three comma-separated numbers of an offset parameter (`+06.19,+01.80,+06.86`; spaces
-/// ignored; only the first three of six); None for `UNKNWN` or anything else.
-pub fn parse_offset_triplet(value: &str) -> Option<[f64; 3]> {
-    let cleaned: String = value.chars().filter(|c| !c.is_whitespace()).collect();
-    let mut it = cleaned.split(',').map(|s| s.parse::<f64>().ok().filter(|v| v.is_finite()));
-    Some([it.next()??, it.next()??, it.next()??])
-}
-
 fn format_offset_triplet(v: [f64; 3]) -> String {
     format!("{:+06.2},{:+06.2},{:+06.2}", v[0], v[1], v[2])
-}
-
-/// An angle into (−180, 180] degrees (heading offsets are written as +359.88 for −0.12).
-fn wrap_deg(a: f64) -> f64 {
-    let w = a.rem_euclid(360.0);
-    if w > 180.0 {
-        w - 360.0
-    } else {
-        w
-    }
 }
 
 /// Rounds to 0.01: the resolution of GSF's angle and offset parameters.
@@ -101,149 +75,34 @@ fn round_centi(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 
-/// Where the processing parameter `key` is (its record), for messages.
-fn parameter_loc(file: &GsfFile, key: &str) -> Loc {
-    let pr = file.processing_parameter_records.iter().rev().find(|r| r.params.iter().any(|p| p.key == key));
-    let record = pr.map_or(0, |r| r.record);
-    Loc { file: file.name(), record, offset: file.records.get(record).map_or(0, |r| r.offset) }
-}
-
-/// The α of `APPLIED_MRU_HEADING`, degrees, and its text (None when absent).
-fn applied_alpha(file: &GsfFile, warnings: &mut Vec<String>) -> Result<(f64, Option<String>), GsfError> {
-    let Some(text) = file.parameter(APPLIED_MRU_HEADING) else {
-        return Ok((0.0, None));
-    };
-    let t = text.trim();
-    if t.starts_with("UNKNWN") {
-        warnings.push(format!(
-            "{}: {APPLIED_MRU_HEADING}={t}: taken as 0 (no heading offset of the MRU applied)",
-            parameter_loc(file, APPLIED_MRU_HEADING)
-        ));
-        return Ok((0.0, Some(text.to_string())));
+impl ParameterSource for GsfFile {
+    fn name(&self) -> String {
+        GsfFile::name(self)
     }
-    match t.parse::<f64>() {
-        Ok(a) if a.is_finite() => Ok((wrap_deg(a), Some(text.to_string()))),
-        _ => Err(GsfError::Invalid {
-            loc: parameter_loc(file, APPLIED_MRU_HEADING),
-            field: APPLIED_MRU_HEADING.into(),
-            detail: format!("'{t}' is not an angle in degrees"),
-        }),
+    fn parameter(&self, key: &str) -> Option<&str> {
+        GsfFile::parameter(self, key)
+    }
+    fn parameter_loc(&self, key: &str) -> Loc {
+        let pr = self.processing_parameter_records.iter().rev().find(|r| r.params.iter().any(|p| p.key == key));
+        let record = pr.map_or(0, |r| r.record);
+        Loc { file: self.name(), record, offset: self.records.get(record).map_or(0, |r| r.offset) }
     }
 }
 
 /// Reads a parsed GSF file as a line (conventions: see the module comment).
 pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
     let name = file.name();
-    let mut warnings = Vec::new();
-    let (applied_alpha_deg, _) = applied_alpha(file, &mut warnings)?;
-    let alpha = applied_alpha_deg.to_radians();
-    let mru_offset_m = file.parameter(APPLIED_MRU_OFFSET).and_then(parse_offset_triplet).unwrap_or([0.0; 3]);
-    let lever_arm_m = match file.parameter(APPLIED_TRANSDUCER_OFFSET).and_then(parse_offset_triplet) {
-        Some(t) => [t[0] - mru_offset_m[0], t[1] - mru_offset_m[1], t[2] - mru_offset_m[2]],
-        None => {
-            warnings.push(format!(
-                "{name}: no known {APPLIED_TRANSDUCER_OFFSET}: lever arm MRU → transducer taken as 0,0,0 \
-                 (give the one the sonar applied with --lever)"
-            ));
-            [0.0; 3]
-        }
-    };
-
-    let n = file.pings.len();
-    let mut pings = Pings {
-        latitude_deg: Some(Vec::with_capacity(n)),
-        longitude_deg: Some(Vec::with_capacity(n)),
-        ..Default::default()
-    };
-    let beam_total: usize = file
-        .pings
-        .iter()
-        .filter(|p| p.depth.is_some() && p.across_track.is_some())
-        .map(|p| usize::from(p.number_beams))
-        .sum();
-    let mut beams = Beams {
-        along_m: Vec::with_capacity(beam_total),
-        across_m: Vec::with_capacity(beam_total),
-        depth_m: Vec::with_capacity(beam_total),
-        valid: Vec::with_capacity(beam_total),
-        beam_angle_deg: Some(Vec::with_capacity(beam_total)),
-        travel_time_s: Some(Vec::with_capacity(beam_total)),
-    };
-    let mut ping_offsets = vec![0usize];
-    let mut vertical_offset_m = Vec::with_capacity(n);
-    let mut attitude_fill = Vec::with_capacity(n);
-    let (mut no_arrays, mut fill_corrector) = (Vec::new(), 0usize);
+    let params = LineParams::read(file)?;
+    let mut built = LineBuilder::new(&name, params.applied_alpha_deg.to_radians(), true);
+    let with_beams = |p: &&Ping| p.depth.is_some() && p.across_track.is_some();
+    built.reserve(file.pings.len(), file.pings.iter().filter(with_beams).map(|p| usize::from(p.number_beams)).sum());
     for (i, p) in file.pings.iter().enumerate() {
-        let att_fill = is_fill(p.roll, fill::ROLL) || is_fill(p.pitch, fill::PITCH) || is_fill(p.heave, fill::HEAVE);
-        if att_fill {
-            let loc = Loc { file: name.clone(), record: p.record, offset: file.records[p.record].offset };
-            warnings.push(format!(
-                "{loc}: ping {i}: the header's roll, pitch or heave holds the fill value 99.0: its beams are not used"
-            ));
-        }
-        let (roll, pitch, heave) = if att_fill { (0.0, 0.0, 0.0) } else { (p.roll, p.pitch, p.heave) };
-        let vessel = vessel_from_mru(RollPitch::from_deg(roll, pitch), alpha);
-        pings.time_s.push(p.time);
-        pings.roll.push(vessel.roll);
-        pings.pitch.push(vessel.pitch);
-        pings.heave_m.push(-heave);
-        pings.heading.push(if is_fill(p.heading, fill::HEADING) { 0.0 } else { p.heading.to_radians() });
-        if let (Some(lat), Some(lon)) = (pings.latitude_deg.as_mut(), pings.longitude_deg.as_mut()) {
-            lat.push(p.latitude);
-            lon.push(p.longitude);
-        }
-        attitude_fill.push(att_fill);
-
-        let corrector = |v: f64, f: f64, count: &mut usize| {
-            if is_fill(v, f) {
-                *count += 1;
-                0.0
-            } else {
-                v
-            }
-        };
-        let draft = corrector(p.depth_corrector, fill::DEPTH_CORRECTOR, &mut fill_corrector);
-        let tide = if p.ping_flags & PING_GPS_VERTICAL_CONTROL != 0 {
-            corrector(p.gps_tide_corrector.unwrap_or(0.0), fill::TIDE_CORRECTOR, &mut fill_corrector)
-        } else {
-            corrector(p.tide_corrector, fill::TIDE_CORRECTOR, &mut fill_corrector)
-        };
-        let offset = draft + tide;
-        vertical_offset_m.push(offset);
-
-        let (Some(depth), Some(across)) = (&p.depth, &p.across_track) else {
-            no_arrays.push(i);
-            ping_offsets.push(beams.depth_m.len());
-            continue;
-        };
-        let ping_ok = p.ping_flags & PING_IGNORE == 0 && !att_fill;
-        for j in 0..usize::from(p.number_beams) {
-            let flagged = p.beam_flags.as_ref().is_some_and(|f| f[j] & BEAM_IGNORE != 0);
-            beams.depth_m.push(depth[j] - offset);
-            beams.across_m.push(across[j]);
-            beams.along_m.push(p.along_track.as_ref().map_or(0.0, |a| a[j]));
-            beams.valid.push(ping_ok && !flagged);
-        }
-        for (dst, src) in [(&mut beams.beam_angle_deg, &p.beam_angle), (&mut beams.travel_time_s, &p.travel_time)] {
-            match (dst.as_mut(), src) {
-                (Some(d), Some(s)) => d.extend_from_slice(s),
-                _ => *dst = None,
-            }
-        }
-        ping_offsets.push(beams.depth_m.len());
+        built.push(p, i, file.records.get(p.record).map_or(0, |r| r.offset));
     }
-    if !no_arrays.is_empty() {
-        warnings.push(format!(
-            "{name}: {} of {n} pings have no depth or across-track array and no beams (first: ping {}, record {})",
-            no_arrays.len(),
-            no_arrays[0],
-            file.pings[no_arrays[0]].record
-        ));
-    }
-    if fill_corrector > 0 {
-        warnings
-            .push(format!("{name}: {fill_corrector} depth or tide correctors hold their fill value 99.99: taken as 0"));
-    }
+    let mut warnings = params.warnings;
+    warnings.append(&mut built.warnings);
+    built.tally.warnings(&name, &mut warnings);
+    let mut beams = built.beams;
     // Beam angles positive to starboard: negate them when they run against across-track.
     let mut beam_angle_negated = false;
     if let Some(angles) = beams.beam_angle_deg.as_mut() {
@@ -253,18 +112,28 @@ pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
             beam_angle_negated = true;
         }
     }
-    let stem = file.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| name.clone());
-    let line = Line { name: stem, lever_arm_m, pings, ping_offsets, beams };
+    let line = Line {
+        name: line_name(&file.path, &name),
+        lever_arm_m: params.lever_arm_m,
+        pings: built.pings,
+        ping_offsets: built.ping_offsets,
+        beams,
+    };
     line.check_shape().map_err(|detail| GsfError::Edit { file: name.clone(), detail })?;
     Ok(GsfLine {
         line,
-        vertical_offset_m,
-        attitude_fill,
-        applied_alpha_deg,
-        mru_offset_m,
+        vertical_offset_m: built.vertical_offset_m,
+        attitude_fill: built.attitude_fill,
+        applied_alpha_deg: params.applied_alpha_deg,
+        mru_offset_m: params.mru_offset_m,
         beam_angle_negated,
         warnings,
     })
+}
+
+/// A line's name: the file's stem (`name` where the path has none).
+pub(crate) fn line_name(path: &std::path::Path, name: &str) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| name.to_string())
 }
 
 /// The ping edits that write `line` (a changed copy of `read.line`: same pings and beams)
@@ -427,8 +296,7 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
 /// not increase; at least two samples must remain.
 pub fn attitude_series(file: &GsfFile) -> Result<AttitudeSeries, GsfError> {
     let mut warnings = Vec::new();
-    let (a, _) = applied_alpha(file, &mut warnings)?;
-    let a = a.to_radians();
+    let a = applied_alpha(file, &mut warnings)?.to_radians();
     let mut s = AttitudeSeries::default();
     let mut t0 = None;
     for x in file.attitude_samples() {

@@ -33,6 +33,8 @@
 //!
 //! * [`read`]`(path)` / [`parse`]`(bytes, name)` -> [`GsfFile`] (records, pings, attitude,
 //!   processing parameters, warnings).
+//! * [`GsfLineStream`]: a file of any size read as a line in chunks of pings ([`LineChunk`]),
+//!   in the conventions of [`line_from_gsf`], with memory bounded by a chunk (`stream.rs`).
 //! * [`dump_json`]`(&file)`: a `serde_json::Value` shaped like libgsf's JSON in
 //!   `shared/data/libgsf/` (`file`, `records`, `pings`, `attitude`).
 //! * [`encode_with_edits`]`(&file, &[PingEdit], &[(key, value)])`: new file bytes where only
@@ -64,11 +66,16 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+mod batch;
+mod blocks;
 mod build;
+mod convert;
 mod dump;
 mod line;
 mod ping;
 mod records;
+mod scan;
+mod stream;
 mod write;
 
 #[cfg(test)]
@@ -84,6 +91,7 @@ pub use line::{
     attitude_series, correct, inject, line_edits, line_from_gsf, parse_offset_triplet, CorrectedFile, GsfLine,
 };
 pub use records::{checksum, frame_record};
+pub use stream::{GsfLineStream, LineChunk};
 pub use write::{
     encode, encode_with_edits, format_angle_param, write_with_edits, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit,
 };
@@ -514,24 +522,35 @@ pub fn read(path: &Path) -> Result<GsfFile, GsfError> {
     Ok(f)
 }
 
+/// The error of a file without records.
+pub(crate) fn no_records(name: &str) -> GsfError {
+    GsfError::Invalid {
+        loc: Loc { file: name.to_string(), record: 0, offset: 0 },
+        field: "header record".into(),
+        detail: "the file holds no records".into(),
+    }
+}
+
+/// The version (text, major, minor) of a file whose first record has this id and data; an
+/// error unless that record is the header.
+pub(crate) fn header_record(id: u32, body: &[u8], name: &str) -> Result<(String, u32, u32), GsfError> {
+    let loc0 = Loc { file: name.to_string(), record: 0, offset: 0 };
+    if id != record_id::HEADER {
+        return Err(GsfError::Invalid {
+            loc: loc0,
+            field: "header record".into(),
+            detail: format!("the first record has id {id}, not the header record (id 1)"),
+        });
+    }
+    records::decode_header(body, &loc0)
+}
+
 /// Parses GSF bytes; `name` is used in messages and as [`GsfFile::path`].
 pub fn parse(bytes: &[u8], name: &str) -> Result<GsfFile, GsfError> {
     let mut warnings = Vec::new();
     let records = records::split_records(bytes, name, &mut warnings)?;
-    let first = records.first().ok_or_else(|| GsfError::Invalid {
-        loc: Loc { file: name.to_string(), record: 0, offset: 0 },
-        field: "header record".into(),
-        detail: "the file holds no records".into(),
-    })?;
-    let loc0 = Loc { file: name.to_string(), record: 0, offset: 0 };
-    if first.record_id() != record_id::HEADER {
-        return Err(GsfError::Invalid {
-            loc: loc0,
-            field: "header record".into(),
-            detail: format!("the first record has id {}, not the header record (id 1)", first.record_id()),
-        });
-    }
-    let (version, major, minor) = records::decode_header(first.body(), &loc0)?;
+    let first = records.first().ok_or_else(|| no_records(name))?;
+    let (version, major, minor) = header_record(first.record_id(), first.body(), name)?;
 
     let mut pings = Vec::new();
     let mut attitude = Vec::new();

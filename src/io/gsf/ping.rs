@@ -187,15 +187,33 @@ fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> Gs
     }
 }
 
-/// Decodes a ping record's data.  `table` holds the scale factors of the file so far.
-pub(crate) fn decode_ping(
-    data: &[u8],
-    ctx: &Ctx,
-    major: u32,
-    table: &mut ScaleFactors,
-    warnings: &mut Vec<String>,
-) -> Result<Ping, GsfError> {
-    let mut r = Reader::new(data, ctx);
+/// The fixed header of a ping record (table 4-3), in the units of [`Ping`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PingHeader {
+    pub time_sec: u32,
+    pub time_nsec: u32,
+    pub time: f64,
+    pub longitude: f64,
+    pub latitude: f64,
+    pub number_beams: u16,
+    pub center_beam: u16,
+    pub ping_flags: u16,
+    pub reserved: u16,
+    pub tide_corrector: f64,
+    pub depth_corrector: f64,
+    pub heading: f64,
+    pub pitch: f64,
+    pub roll: f64,
+    pub heave: f64,
+    pub course: f64,
+    pub speed: f64,
+    pub height: Option<f64>,
+    pub separation: Option<f64>,
+    pub gps_tide_corrector: Option<f64>,
+}
+
+/// Decodes the ping header at the start of `r`.
+fn read_header(r: &mut Reader, major: u32) -> Result<PingHeader, GsfError> {
     let time_sec = r.u32("ping time (seconds)")?;
     let time_nsec = r.u32("ping time (nanoseconds)")?;
     let longitude = f64::from(r.i32("longitude")?) / 1.0e7;
@@ -221,13 +239,7 @@ pub(crate) fn decode_ping(
     } else {
         (None, None, None)
     };
-
-    let n = usize::from(number_beams);
-    if n == 0 {
-        warnings.push(format!("{}: ping has 0 beams", ctx.loc()));
-    }
-    let mut ping = Ping {
-        record: ctx.record,
+    Ok(PingHeader {
         time_sec,
         time_nsec,
         time: f64::from(time_sec) + f64::from(time_nsec) / 1e9,
@@ -248,6 +260,108 @@ pub(crate) fn decode_ping(
         height,
         separation,
         gps_tide_corrector,
+    })
+}
+
+/// Decodes only the header of a ping record's data (`data` may be cut after the header).
+pub(crate) fn decode_ping_header(data: &[u8], ctx: &Ctx, major: u32) -> Result<PingHeader, GsfError> {
+    read_header(&mut Reader::new(data, ctx), major)
+}
+
+/// One subrecord's framing: where it is and how long its content is.
+struct SubrecordHead<'a> {
+    id: u8,
+    declared_size: u32,
+    header_offset: usize,
+    content_offset: usize,
+    content: &'a [u8],
+}
+
+/// The next subrecord of `r`, None when fewer than four bytes (padding) remain.
+fn next_subrecord<'a>(r: &mut Reader<'a, '_>, ctx: &Ctx) -> Result<Option<SubrecordHead<'a>>, GsfError> {
+    if r.remaining() < 4 {
+        return Ok(None);
+    }
+    let header_offset = r.pos();
+    let w = r.u32("subrecord identifier")?;
+    let id = (w >> 24) as u8;
+    let declared_size = w & 0x00FF_FFFF;
+    let mut len = declared_size as usize;
+    if id == sid::INTENSITY_SERIES && len >= 4 {
+        // libgsf's encoder writes this subrecord's size including its identifier word.
+        len -= 4;
+    }
+    if len > r.remaining() {
+        return Err(GsfError::Overrun {
+            loc: ctx.loc(),
+            field: format!("subrecord {} size", subrecord_name(id)),
+            detail: format!(
+                "size {declared_size} at data byte {header_offset} ({} bytes left in the record data)",
+                r.remaining()
+            ),
+        });
+    }
+    let content_offset = r.pos();
+    // Cannot fail: the size was checked against what is left.
+    let content = r.take(len, "subrecord content")?;
+    Ok(Some(SubrecordHead { id, declared_size, header_offset, content_offset, content }))
+}
+
+/// Takes the scale factors subrecords of a ping record's data into `table`, decoding nothing
+/// else: the table in force for the next ping, found without decoding this one. It fails
+/// where [`decode_ping`] fails on the framing of the header, subrecords and scale factors.
+pub(crate) fn advance_scale_factors(
+    data: &[u8],
+    ctx: &Ctx,
+    major: u32,
+    table: &mut ScaleFactors,
+) -> Result<(), GsfError> {
+    let mut r = Reader::new(data, ctx);
+    read_header(&mut r, major)?;
+    while let Some(sub) = next_subrecord(&mut r, ctx)? {
+        if sub.id == sid::SCALE_FACTORS {
+            decode_scale_factors(sub.content, ctx, table)?;
+        }
+    }
+    Ok(())
+}
+
+/// Decodes a ping record's data.  `table` holds the scale factors of the file so far.
+pub(crate) fn decode_ping(
+    data: &[u8],
+    ctx: &Ctx,
+    major: u32,
+    table: &mut ScaleFactors,
+    warnings: &mut Vec<String>,
+) -> Result<Ping, GsfError> {
+    let mut r = Reader::new(data, ctx);
+    let h = read_header(&mut r, major)?;
+    let n = usize::from(h.number_beams);
+    if n == 0 {
+        warnings.push(format!("{}: ping has 0 beams", ctx.loc()));
+    }
+    let mut ping = Ping {
+        record: ctx.record,
+        time_sec: h.time_sec,
+        time_nsec: h.time_nsec,
+        time: h.time,
+        longitude: h.longitude,
+        latitude: h.latitude,
+        number_beams: h.number_beams,
+        center_beam: h.center_beam,
+        ping_flags: h.ping_flags,
+        reserved: h.reserved,
+        tide_corrector: h.tide_corrector,
+        depth_corrector: h.depth_corrector,
+        heading: h.heading,
+        pitch: h.pitch,
+        roll: h.roll,
+        heave: h.heave,
+        course: h.course,
+        speed: h.speed,
+        height: h.height,
+        separation: h.separation,
+        gps_tide_corrector: h.gps_tide_corrector,
         has_scale_factors_subrecord: false,
         scale_factors: ScaleFactors::new(),
         depth: None,
@@ -261,29 +375,10 @@ pub(crate) fn decode_ping(
     };
 
     // Subrecords follow until fewer than four bytes (padding) remain.
-    while r.remaining() >= 4 {
-        let header_offset = r.pos();
-        let w = r.u32("subrecord identifier")?;
-        let id = (w >> 24) as u8;
-        let declared_size = w & 0x00FF_FFFF;
-        let name = subrecord_name(id);
-        let mut len = declared_size as usize;
-        if id == sid::INTENSITY_SERIES && len >= 4 {
-            // libgsf's encoder writes this subrecord's size including its identifier word.
-            len -= 4;
-        }
-        if len > r.remaining() {
-            return Err(GsfError::Overrun {
-                loc: ctx.loc(),
-                field: format!("subrecord {name} size"),
-                detail: format!(
-                    "size {declared_size} at data byte {header_offset} ({} bytes left in the record data)",
-                    r.remaining()
-                ),
-            });
-        }
-        let content_offset = r.pos();
-        let content = r.take(len, &name)?;
+    while let Some(SubrecordHead { id, declared_size, header_offset, content_offset, content }) =
+        next_subrecord(&mut r, ctx)?
+    {
+        let len = content.len();
         let mut sub = Subrecord {
             id,
             declared_size,

@@ -99,52 +99,84 @@ pub fn frame_record(id_word: u32, data: &[u8], with_checksum: bool) -> Vec<u8> {
     out
 }
 
+/// The framing words of one record: what its size and identifier words say.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frame {
+    pub data_size: u32,
+    pub id_word: u32,
+    /// 8, or 12 with a checksum word.
+    pub header_len: usize,
+    /// Framing words and data: the record's length in the file.
+    pub total: usize,
+}
+
+/// Reads the framing of the record whose bytes start `head` (at least its first 12 bytes, or
+/// all that is left of the file), checking that the `left` bytes from its start to the end
+/// of the file hold it.
+pub(crate) fn frame(head: &[u8], left: usize, ctx: &Ctx) -> Result<Frame, GsfError> {
+    let truncated = |field: &str, needed: usize, available: usize| GsfError::Truncated {
+        loc: ctx.loc(),
+        field: field.to_string(),
+        needed,
+        available,
+    };
+    let (Some(data_size), Some(id_word)) = (be_u32(head, 0), be_u32(head, 4)) else {
+        return Err(truncated("record size and identifier words", 8, left));
+    };
+    let header_len = if id_word & 0x8000_0000 != 0 { 12 } else { 8 };
+    if left < header_len {
+        return Err(truncated("record checksum word", header_len, left));
+    }
+    let total = (data_size as usize).saturating_add(header_len);
+    if total > left {
+        return Err(truncated("record data", data_size as usize, left - header_len));
+    }
+    Ok(Frame { data_size, id_word, header_len, total })
+}
+
+/// Verifies the checksum of a framed record (`bytes`: all of it) where it has one and
+/// `verify` asks; returns the stored checksum. Warns of a data size that is not a multiple
+/// of four.
+pub(crate) fn check_record(
+    bytes: &[u8],
+    f: &Frame,
+    ctx: &Ctx,
+    verify: bool,
+    warnings: &mut Vec<String>,
+) -> Result<Option<u32>, GsfError> {
+    let stored = if f.header_len == 12 { be_u32(bytes, 8) } else { None };
+    if let Some(stored) = stored.filter(|_| verify) {
+        let body = bytes.get(12..).unwrap_or(&[]);
+        let computed = checksum(body);
+        if computed != stored {
+            return Err(GsfError::BadChecksum { loc: ctx.loc(), stored, computed, len: body.len() });
+        }
+    }
+    if f.data_size % 4 != 0 {
+        warnings.push(format!("{}: data size {} is not a multiple of four", ctx.loc(), f.data_size));
+    }
+    Ok(stored)
+}
+
 /// Splits the file into records, verifying checksums.
 pub(crate) fn split_records(data: &[u8], file: &str, warnings: &mut Vec<String>) -> Result<Vec<RawRecord>, GsfError> {
     let mut out = Vec::new();
     let mut off = 0usize;
     while off < data.len() {
         let ctx = Ctx { file, record: out.len(), offset: off as u64 };
-        let left = data.len() - off;
-        let truncated = |field: &str, needed: usize, available: usize| GsfError::Truncated {
-            loc: ctx.loc(),
-            field: field.to_string(),
-            needed,
-            available,
-        };
-        let (Some(size), Some(id_word)) = (be_u32(data, off), be_u32(data, off + 4)) else {
-            return Err(truncated("record size and identifier words", 8, left));
-        };
-        let has_ck = id_word & 0x8000_0000 != 0;
-        let hl = if has_ck { 12 } else { 8 };
-        if left < hl {
-            return Err(truncated("record checksum word", hl, left));
-        }
-        let total = (size as usize).saturating_add(hl);
-        let bytes = off
-            .checked_add(total)
-            .and_then(|end| data.get(off..end))
-            .ok_or_else(|| truncated("record data", size as usize, left - hl))?;
-        let body = bytes.get(hl..).unwrap_or(&[]);
-        let stored = if has_ck { be_u32(bytes, 8) } else { None };
-        if let Some(stored) = stored {
-            let computed = checksum(body);
-            if computed != stored {
-                return Err(GsfError::BadChecksum { loc: ctx.loc(), stored, computed, len: body.len() });
-            }
-        }
-        if size % 4 != 0 {
-            warnings.push(format!("{}: data size {size} is not a multiple of four", ctx.loc()));
-        }
+        let rest = &data[off..];
+        let f = frame(rest, rest.len(), &ctx)?;
+        let bytes = &rest[..f.total];
+        let checksum = check_record(bytes, &f, &ctx, true, warnings)?;
         out.push(RawRecord {
             index: out.len(),
             offset: off as u64,
-            id_word,
-            data_size: size,
-            checksum: stored,
+            id_word: f.id_word,
+            data_size: f.data_size,
+            checksum,
             bytes: bytes.to_vec(),
         });
-        off += total;
+        off += f.total;
     }
     Ok(out)
 }

@@ -1,0 +1,117 @@
+//! Ping records decoded in parallel. A ping's arrays decode with the scale factors in force
+//! at it, which earlier pings may have set, so a run of records is cut into spans and a
+//! quick sequential walk over the scale-factor subrecords (`ping::advance_scale_factors`)
+//! gives the table at each span's start; then each span is decoded and converted into line
+//! pings (`convert::LineBuilder`) on its own thread, exactly as a sequential decode would.
+
+use super::blocks::{Block, RecordRef};
+use super::convert::LineBuilder;
+use super::ping::{advance_scale_factors, decode_ping};
+use super::{GsfError, Ping, ScaleFactors};
+use std::ops::Range;
+
+/// Ping records a span holds at most.
+pub(crate) const SPAN_PINGS: usize = 64;
+
+/// Consecutive records of a block, and the scale factors in force at the first.
+#[derive(Debug, Clone)]
+pub(crate) struct Span {
+    /// Indices into the block's records.
+    pub records: Range<usize>,
+    pub table: ScaleFactors,
+    /// The file's index of the span's first ping.
+    pub first_ping: usize,
+}
+
+/// Cuts `block.records[records]` into spans of up to `span_pings` ping records; `table`
+/// (the scale factors before the first record) is advanced past them, `next_ping` (the
+/// file's index of the next ping) likewise. Where a ping's framing fails the walk stops: the
+/// last span ends with that ping, whose decoding then fails, and the error is returned too.
+pub(crate) fn spans(
+    block: &Block,
+    records: Range<usize>,
+    name: &str,
+    major: u32,
+    table: &mut ScaleFactors,
+    next_ping: &mut usize,
+    span_pings: usize,
+) -> (Vec<Span>, Option<GsfError>) {
+    let mut out = Vec::new();
+    let mut start = records.start;
+    let (mut pings, mut first_ping) = (0usize, *next_ping);
+    let mut at_start = table.clone();
+    for i in records.clone() {
+        let rec = &block.records[i];
+        if !rec.is_ping() {
+            continue;
+        }
+        let walked = advance_scale_factors(rec.body(&block.bytes), &rec.ctx(name), major, table);
+        pings += 1;
+        *next_ping += 1;
+        if let Err(e) = walked {
+            out.push(Span { records: start..i + 1, table: at_start, first_ping });
+            return (out, Some(e));
+        }
+        if pings == span_pings.max(1) {
+            out.push(Span {
+                records: start..i + 1,
+                table: std::mem::replace(&mut at_start, table.clone()),
+                first_ping,
+            });
+            (start, pings, first_ping) = (i + 1, 0, *next_ping);
+        }
+    }
+    if start < records.end {
+        out.push(Span { records: start..records.end, table: at_start, first_ping });
+    }
+    (out, None)
+}
+
+/// A span decoded.
+#[derive(Debug)]
+pub(crate) struct Decoded {
+    /// Its pings in the line's conventions.
+    pub line: LineBuilder,
+    /// Its pings as decoded, where asked for.
+    pub pings: Vec<Ping>,
+    /// The reader's findings (as [`super::GsfFile::warnings`]).
+    pub warnings: Vec<String>,
+}
+
+/// How a span's pings are converted.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Conversion<'a> {
+    pub name: &'a str,
+    pub major: u32,
+    /// The applied α, radians.
+    pub alpha: f64,
+    pub keep_beam_angles: bool,
+    pub keep_pings: bool,
+}
+
+/// Decodes and converts the ping records of `span`; `bytes` holds the block's bytes from
+/// block offset `base` on, `records` the block's records.
+pub(crate) fn decode_span(
+    bytes: &[u8],
+    base: usize,
+    records: &[RecordRef],
+    span: &Span,
+    c: &Conversion,
+) -> Result<Decoded, GsfError> {
+    let mut table = span.table.clone();
+    let mut out = Decoded {
+        line: LineBuilder::new(c.name, c.alpha, c.keep_beam_angles),
+        pings: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let ping_records = records[span.records.clone()].iter().filter(|r| r.is_ping());
+    for (ping_index, rec) in (span.first_ping..).zip(ping_records) {
+        let body = &bytes[rec.start + rec.header_len - base..rec.start + rec.len - base];
+        let ping = decode_ping(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings)?;
+        out.line.push(&ping, ping_index, rec.offset);
+        if c.keep_pings {
+            out.pings.push(ping);
+        }
+    }
+    Ok(out)
+}

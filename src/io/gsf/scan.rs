@@ -1,0 +1,141 @@
+//! The first pass of a streamed file: every record framed (so a truncated file fails before
+//! any output), the processing parameters gathered (the last value of a key wins, as
+//! [`super::GsfFile::parameter`]), the attitude records checked, the pings counted from
+//! their headers. Ping data are not decoded and their checksums not summed here: the
+//! streaming pass does that. Memory: the parameters and, on request, four numbers a ping.
+
+use super::blocks::{RecordBlocks, Verify};
+use super::convert::{attitude_is_fill, ParameterSource};
+use super::ping::decode_ping_header;
+use super::records::{decode_attitude, decode_processing_parameters};
+use super::{fill, header_record, is_fill, no_records, record_id, GsfError, Loc, ProcessingParameterRecord};
+use std::path::Path;
+
+/// Bytes a first pass reads at a time.
+const SCAN_BLOCK_BYTES: usize = 4 << 20;
+
+/// Per ping, what the ping header says of the attitude: enough to interpolate the attitude
+/// between pings (a latency correction) before the pings are read.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct HeaderAttitudes {
+    pub time_s: Vec<f64>,
+    pub roll_deg: Vec<f64>,
+    pub pitch_deg: Vec<f64>,
+    pub fill: Vec<bool>,
+}
+
+/// What the first pass found.
+#[derive(Debug, Clone)]
+pub(crate) struct Scan {
+    pub name: String,
+    pub version_major: u32,
+    pub record_count: usize,
+    pub ping_count: usize,
+    /// Every processing parameters record, with its byte offset.
+    pub parameter_records: Vec<(ProcessingParameterRecord, u64)>,
+    /// Present when asked for.
+    pub attitudes: Option<HeaderAttitudes>,
+    /// The reader's findings about the records read (as [`super::GsfFile::warnings`]).
+    pub warnings: Vec<String>,
+}
+
+impl ParameterSource for Scan {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+    fn parameter(&self, key: &str) -> Option<&str> {
+        let mut params = self.parameter_records.iter().rev().flat_map(|(r, _)| r.params.iter().rev());
+        params.find(|p| p.key == key).map(|p| p.value.as_str())
+    }
+    fn parameter_loc(&self, key: &str) -> Loc {
+        let found = self.parameter_records.iter().rev().find(|(r, _)| r.params.iter().any(|p| p.key == key));
+        let (record, offset) = found.map_or((0, 0), |(r, o)| (r.record, *o));
+        Loc { file: self.name.clone(), record, offset }
+    }
+}
+
+/// Keeps the first error of a record; the pass goes on to frame the rest of the file.
+fn keep(first: &mut Option<GsfError>, r: Result<(), GsfError>) {
+    if let Err(e) = r {
+        first.get_or_insert(e);
+    }
+}
+
+/// Reads `path` (named `name` in messages) once. Errors of the framing come first, as in
+/// [`super::read`]; then the first error in the records read (header, processing
+/// parameters, attitude, ping headers).
+pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan, GsfError> {
+    let mut blocks = RecordBlocks::open(path, name, SCAN_BLOCK_BYTES, Verify::AllButPings)?;
+    let mut warnings = Vec::new();
+    let mut first_error: Option<GsfError> = None;
+    // None before the first record; Some(None) after a first record that is no header.
+    let mut major: Option<Option<u32>> = None;
+    let mut s = Scan {
+        name: name.to_string(),
+        version_major: 0,
+        record_count: 0,
+        ping_count: 0,
+        parameter_records: Vec::new(),
+        attitudes: keep_attitudes.then(HeaderAttitudes::default),
+        warnings: Vec::new(),
+    };
+    let mut fill_corrector = 0usize;
+    let mut reuse = None;
+    while let Some(block) = blocks.next_block(&mut warnings, reuse.take())? {
+        for rec in &block.records {
+            let ctx = rec.ctx(name);
+            let body = rec.body(&block.bytes);
+            let major = *major.get_or_insert_with(|| {
+                let header = header_record(rec.record_id(), body, name);
+                header.map(|(_, m, _)| m).map_err(|e| first_error.get_or_insert(e)).ok()
+            });
+            let Some(major) = major else {
+                continue; // framing only, after an error in the header
+            };
+            match rec.record_id() {
+                record_id::HEADER if rec.index > 0 => warnings.push(format!("{}: a second header record", ctx.loc())),
+                record_id::SWATH_BATHYMETRY_PING => {
+                    s.ping_count += 1;
+                    keep(
+                        &mut first_error,
+                        decode_ping_header(body, &ctx, major).map(|h| {
+                            if is_fill(h.depth_corrector, fill::DEPTH_CORRECTOR) {
+                                fill_corrector += 1;
+                            }
+                            if let Some(a) = s.attitudes.as_mut() {
+                                a.time_s.push(h.time);
+                                a.roll_deg.push(h.roll);
+                                a.pitch_deg.push(h.pitch);
+                                a.fill.push(attitude_is_fill(h.roll, h.pitch, h.heave));
+                            }
+                        }),
+                    );
+                }
+                record_id::PROCESSING_PARAMETERS => keep(
+                    &mut first_error,
+                    decode_processing_parameters(body, &ctx, &mut warnings)
+                        .map(|p| s.parameter_records.push((p, rec.offset))),
+                ),
+                record_id::ATTITUDE => keep(&mut first_error, decode_attitude(body, &ctx, &mut warnings).map(drop)),
+                _ => {}
+            }
+        }
+        s.record_count += block.records.len();
+        reuse = Some(block.bytes);
+    }
+    let Some(major) = major else {
+        return Err(no_records(name));
+    };
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    if fill_corrector > 0 {
+        warnings.push(format!(
+            "{name}: {fill_corrector} of {} pings hold the fill value 99.99 in depth_corrector",
+            s.ping_count
+        ));
+    }
+    s.version_major = major.unwrap_or(0);
+    s.warnings = warnings;
+    Ok(s)
+}

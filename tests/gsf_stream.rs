@@ -1,0 +1,207 @@
+//! The streaming GSF reader against the in-memory one: chunks of any size concatenated are
+//! `line_from_gsf`'s line (beam angles aside, see `io/gsf/stream.rs`), on real and simulated
+//! files, and broken files fail with the error `gsf::read` gives.
+
+mod gsf_common;
+
+use gsf_common::*;
+use mrualign::io::gsf::{self, GsfError, GsfLineStream, LineChunk};
+use mrualign::sim::{simulate, SimConfig};
+use mrualign::survey::Line;
+use std::path::{Path, PathBuf};
+
+/// A simulated line written as GSF, as `mrualign simulate --out X.gsf` writes it.
+fn simulated(dir: &Path, name: &str, cfg: &SimConfig) -> PathBuf {
+    let s = simulate(cfg);
+    let path = dir.join(name);
+    std::fs::write(&path, gsf::file_from_line(&s.recorded, name).unwrap()).unwrap();
+    path
+}
+
+/// `b` appended to `a`: ping arrays, beams, offsets shifted.
+fn append(a: &mut Line, b: &Line) {
+    let (p, q) = (&mut a.pings, &b.pings);
+    for (x, y) in [
+        (&mut p.time_s, &q.time_s),
+        (&mut p.roll, &q.roll),
+        (&mut p.pitch, &q.pitch),
+        (&mut p.heave_m, &q.heave_m),
+        (&mut p.heading, &q.heading),
+    ] {
+        x.extend_from_slice(y);
+    }
+    for (x, y) in [(&mut p.latitude_deg, &q.latitude_deg), (&mut p.longitude_deg, &q.longitude_deg)] {
+        x.as_mut().unwrap().extend_from_slice(y.as_ref().unwrap());
+    }
+    let shift = a.beams.depth_m.len();
+    a.ping_offsets.extend(b.ping_offsets.iter().skip(1).map(|o| o + shift));
+    let (x, y) = (&mut a.beams, &b.beams);
+    for (u, v) in [(&mut x.along_m, &y.along_m), (&mut x.across_m, &y.across_m), (&mut x.depth_m, &y.depth_m)] {
+        u.extend_from_slice(v);
+    }
+    x.valid.extend_from_slice(&y.valid);
+    assert!(y.beam_angle_deg.is_none(), "the stream leaves beam angles out");
+    match (x.travel_time_s.as_mut(), &y.travel_time_s) {
+        (Some(u), Some(v)) => u.extend_from_slice(v),
+        _ => x.travel_time_s = None,
+    }
+}
+
+/// Every chunk of the file, `max_pings` at a time, concatenated; and the stream at its end.
+fn read_all(path: &Path, max_pings: usize) -> Result<(LineChunk, GsfLineStream), GsfError> {
+    let mut s = GsfLineStream::open(path)?;
+    let mut all: Option<LineChunk> = None;
+    let mut next = 0;
+    while let Some(c) = s.next_chunk(max_pings)? {
+        assert_eq!(c.first_ping, next);
+        assert!(c.line.ping_count() >= 1 && c.line.ping_count() <= max_pings);
+        c.line.check_shape().unwrap();
+        next += c.line.ping_count();
+        match all.as_mut() {
+            None => all = Some(c),
+            Some(a) => {
+                append(&mut a.line, &c.line);
+                a.vertical_offset_m.extend(c.vertical_offset_m);
+                a.attitude_fill.extend(c.attitude_fill);
+            }
+        }
+    }
+    assert_eq!(next, s.ping_count());
+    assert!(s.next_chunk(max_pings)?.is_none(), "the end stays the end");
+    let empty = LineChunk { first_ping: 0, line: Line::default(), vertical_offset_m: vec![], attitude_fill: vec![] };
+    Ok((all.unwrap_or(empty), s))
+}
+
+/// The stream's line equals the in-memory reader's, chunk size by chunk size.
+fn assert_stream_matches(path: &Path) {
+    let f = gsf::read(path).unwrap();
+    let want = gsf::line_from_gsf(&f).unwrap();
+    let mut want_line = want.line.clone();
+    want_line.beams.beam_angle_deg = None;
+    for max_pings in [1, 7, 1000] {
+        let (got, s) = read_all(path, max_pings).unwrap();
+        assert_eq!(s.ping_count(), f.pings.len());
+        assert_eq!(s.lever_arm_m(), want.line.lever_arm_m);
+        assert_eq!(s.applied_alpha_deg(), want.applied_alpha_deg);
+        assert_eq!(s.mru_offset_m(), want.mru_offset_m);
+        if f.pings.is_empty() {
+            continue;
+        }
+        assert!(got.line == want_line, "{}: chunks of {max_pings}: the lines differ", path.display());
+        assert_eq!(got.vertical_offset_m, want.vertical_offset_m);
+        assert_eq!(got.attitude_fill, want.attitude_fill);
+        assert_eq!(s.warnings(), &want.warnings[..], "{}", path.display());
+        let mut a = s.reader_warnings().to_vec();
+        let mut b = f.warnings.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "{}: reader warnings", path.display());
+    }
+}
+
+#[test]
+fn chunks_of_real_files_are_the_in_memory_line() {
+    for path in gsf_files() {
+        assert_stream_matches(&path);
+    }
+}
+
+#[test]
+fn chunks_of_simulated_files_are_the_in_memory_line() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, cfg) in [
+        ("plain.gsf", SimConfig { pings: 2500, beams: 64, ..Default::default() }),
+        ("rolling.gsf", SimConfig { pings: 777, beams: 126, alpha_deg: 1.5, roll_scale: 0.02, ..Default::default() }),
+        ("one.gsf", SimConfig { pings: 1, beams: 5, ..Default::default() }),
+    ] {
+        assert_stream_matches(&simulated(dir.path(), name, &cfg));
+    }
+}
+
+/// `gsf::read` then `line_from_gsf`, and the stream read to its end, on the same bytes: the
+/// same error (message and all) or the same line.
+fn assert_same_outcome(path: &Path) {
+    let memory = gsf::read(path).and_then(|f| gsf::line_from_gsf(&f));
+    let streamed = read_all(path, 5);
+    match (memory, streamed) {
+        (Ok(m), Ok((s, _))) => {
+            let mut l = m.line;
+            l.beams.beam_angle_deg = None;
+            if l.ping_count() > 0 {
+                assert!(s.line == l, "{}", path.display());
+            }
+        }
+        (Err(a), Err(b)) => {
+            assert_eq!(a.to_string(), b.to_string());
+            assert_eq!(a.record(), b.record());
+        }
+        (a, b) => panic!("{}: in memory {:?}, streamed {:?}", path.display(), a.err(), b.err().map(|e| e.to_string())),
+    }
+}
+
+fn next(state: &mut u64) -> u64 {
+    *state ^= *state >> 12;
+    *state ^= *state << 25;
+    *state ^= *state >> 27;
+    state.wrapping_mul(0x2545_F491_4F6C_DD1D)
+}
+
+#[test]
+fn truncated_and_corrupted_files_fail_as_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulated(dir.path(), "sim.gsf", &SimConfig { pings: 30, beams: 12, ..Default::default() });
+    let mut sources = vec![std::fs::read(&sim).unwrap()];
+    if let Some(p) = data_file("gsfpy_test_data.gsf") {
+        let f = gsf::read(&p).unwrap();
+        // With checksums on every record, so that flipped bytes are found as such.
+        sources.push(f.records.iter().flat_map(|r| gsf::frame_record(r.id_word, r.body(), true)).collect());
+        sources.push(f.to_bytes());
+    }
+    let path = dir.path().join("broken.gsf");
+    let mut state = 0x0123_4567_89AB_CDEFu64;
+    let (mut errors, mut cases) = (0, 0);
+    for bytes in &sources {
+        let step = (bytes.len() / 300).max(1);
+        for cut in (0..bytes.len()).step_by(step) {
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            assert_same_outcome(&path);
+            cases += 1;
+        }
+        for pos in (0..bytes.len()).step_by(step) {
+            let mut b = bytes.clone();
+            b[pos] ^= (next(&mut state) as u8) | 1;
+            std::fs::write(&path, &b).unwrap();
+            errors += usize::from(gsf::read(&path).is_err());
+            assert_same_outcome(&path);
+            cases += 1;
+        }
+    }
+    assert!(errors > 10, "{errors} of {cases} corruptions were errors");
+}
+
+#[test]
+fn errors_name_the_file_record_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulated(dir.path(), "named.gsf", &SimConfig { pings: 20, beams: 8, ..Default::default() });
+    let bytes = std::fs::read(&sim).unwrap();
+    let f = gsf::parse(&bytes, "x").unwrap();
+    let rec = &f.records[f.pings[12].record];
+    let path = dir.path().join("cut.gsf");
+    std::fs::write(&path, &bytes[..rec.offset as usize + 40]).unwrap();
+    let e = GsfLineStream::open(&path).unwrap_err();
+    let m = e.to_string();
+    assert!(m.contains("cut.gsf") && m.contains(&format!("record {}", rec.index)) && m.contains("record data"), "{m}");
+    assert!(m.contains(&format!("byte offset {}", rec.offset)), "{m}");
+    // A beam count past the arrays: found when the stream reaches the ping.
+    let mut b = bytes.clone();
+    let at = rec.offset as usize + rec.header_len() + 16;
+    b[at..at + 2].copy_from_slice(&500u16.to_be_bytes());
+    std::fs::write(&path, &b).unwrap();
+    let mut s = GsfLineStream::open(&path).unwrap();
+    let first = s.next_chunk(10).unwrap().unwrap();
+    assert_eq!(first.line.ping_count(), 10);
+    let m = s.next_chunk(10).unwrap_err().to_string();
+    assert!(m.contains(&format!("record {}", rec.index)) && m.contains("beam count 500"), "{m}");
+    assert!(s.next_chunk(10).is_err(), "a failed stream stays failed");
+    assert!(GsfLineStream::open(&dir.path().join("absent.gsf")).unwrap_err().to_string().contains("absent.gsf"));
+}

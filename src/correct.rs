@@ -6,7 +6,7 @@
 //! MRU's measurement and α give (exact model). The corrected line records that attitude and
 //! lever arm, so that estimating on it again starts from what was applied.
 
-use crate::geometry::{self, BeamPosition, RollPitch};
+use crate::geometry::{BeamPosition, PingFrame, RollPitch};
 use crate::joint::model::{AttitudeSeries, Params};
 use crate::survey::Line;
 
@@ -35,9 +35,22 @@ pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
         pitch: line.pings.pitch.clone(),
         lever_arm_m: line.lever_arm_m,
     };
+    correct_part(line, &series, 0, c)
+}
+
+/// [`correct_line`] for `line`, pings `first_ping..` of a longer line whose MRU attitude is
+/// `series` (a latency reads the attitude between pings, beyond the part's own).
+pub fn correct_part(line: &Line, series: &AttitudeSeries, first_ping: usize, c: &Correction) -> Result<Line, String> {
+    if first_ping + line.ping_count() > series.time_s.len() {
+        return Err(format!(
+            "pings {first_ping}..{} of a line whose attitude series has {} pings",
+            first_ping + line.ping_count(),
+            series.time_s.len()
+        ));
+    }
     let params =
         Params { alpha_deg: c.alpha_deg, roll_scale: c.roll_scale, latency_s: c.latency_s, ..Default::default() };
-    regeoreference(line, &|p, _| series.vessel(p, &params), c.lever_arm_m)
+    regeoreference(line, &|p, _| series.vessel(first_ping + p, &params), c.lever_arm_m)
 }
 
 /// A copy of `line` whose pings carry the attitude `new_attitude` makes of theirs (given the
@@ -60,14 +73,14 @@ pub fn regeoreference(
         let new = new_attitude(p, applied);
         out.pings.roll[p] = new.roll;
         out.pings.pitch[p] = new.pitch;
+        let (from, to) = (PingFrame::new(applied, heave, line.lever_arm_m), PingFrame::new(new, heave, lever_new));
+        let b = &line.beams;
         for j in line.beam_range(p) {
-            let b = &line.beams;
             if !b.valid[j] {
                 continue;
             }
             let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
-            let v = geometry::back_compute(rec, applied, heave, line.lever_arm_m);
-            let pos = geometry::georeference(v, new, heave, lever_new);
+            let pos = to.georeference(from.back_compute(rec));
             out.beams.along_m[j] = pos.along_m;
             out.beams.across_m[j] = pos.across_m;
             out.beams.depth_m[j] = pos.depth_m;

@@ -108,21 +108,47 @@ pub fn transducer_vector(range_m: f64, theta: f64, theta_fwd: f64) -> Vector3<f6
     Vector3::new(range_m * sf, range_m * cf * st, range_m * cf * ct)
 }
 
+/// A ping's attitude, heave and lever arm with their rotation A(p, r) and induced heave
+/// computed once: every beam of the ping is then a few products. [`georeference`] and
+/// [`back_compute`] are this with a frame made for one beam, so both give the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PingFrame {
+    rotation: Matrix3<f64>,
+    heave_m: f64,
+    induced_heave_m: f64,
+}
+
+impl PingFrame {
+    pub fn new(att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> Self {
+        PingFrame { rotation: level_rotation(att), heave_m, induced_heave_m: induced_heave_m(lever_arm_m, att) }
+    }
+
+    /// Georeferencing (eq. 6–9) of the transducer-frame vector `v`.
+    pub fn georeference(&self, v: Vector3<f64>) -> BeamPosition {
+        let w = self.rotation * v;
+        BeamPosition { along_m: w.x, across_m: w.y, depth_m: w.z - self.heave_m - self.induced_heave_m }
+    }
+
+    /// The transducer-frame straight-ray vector of a recorded beam (§2.3 step 2).
+    pub fn back_compute(&self, beam: BeamPosition) -> Vector3<f64> {
+        let vertical = beam.depth_m + self.heave_m + self.induced_heave_m;
+        self.rotation.transpose() * Vector3::new(beam.along_m, beam.across_m, vertical)
+    }
+}
+
 /// Georeferencing (eq. 6–9): the beam with transducer-frame vector `v` under attitude `att`,
 /// heave `heave_m` (at the MRU, positive up) and lever arm `lever_arm_m`:
 /// z′ = (A(p, r)·v)_z − δm − δi. With v = (0, L sin θ, L cos θ) the depth is eq. 9,
 /// z′ = L cos p cos(θ − r) − δm − dx sin p + dy sin r cos p − dz (1 − cos r cos p).
 pub fn georeference(v: Vector3<f64>, att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> BeamPosition {
-    let w = level_rotation(att) * v;
-    BeamPosition { along_m: w.x, across_m: w.y, depth_m: w.z - heave_m - induced_heave_m(lever_arm_m, att) }
+    PingFrame::new(att, heave_m, lever_arm_m).georeference(v)
 }
 
 /// Paper §2.3 step 2: the transducer-frame straight-ray vector of a recorded beam (an
 /// equivalent single sound speed), from the attitude, heave and lever arm the sonar applied:
 /// v = A(p′, r′)ᵀ·(along, across, depth + δm + δi(p′, r′)).
 pub fn back_compute(beam: BeamPosition, att: RollPitch, heave_m: f64, lever_arm_m: [f64; 3]) -> Vector3<f64> {
-    let vertical = beam.depth_m + heave_m + induced_heave_m(lever_arm_m, att);
-    level_rotation(att).transpose() * Vector3::new(beam.along_m, beam.across_m, vertical)
+    PingFrame::new(att, heave_m, lever_arm_m).back_compute(beam)
 }
 
 /// Depth error from misalignment (eq. 10): eq. 9 at the measured attitude minus eq. 9 at the

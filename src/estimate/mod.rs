@@ -172,7 +172,7 @@ impl<'a> LineGeometry<'a> {
             let b0 = ping_offsets[block.start];
             for p in block {
                 let heave = line.pings.heave_m[pings.start + p];
-                let back = geometry::BackCompute::new(measured[p], heave, line.lever_arm_m);
+                let back = geometry::PingFrame::new(measured[p], heave, line.lever_arm_m);
                 for j in ping_offsets[p]..ping_offsets[p + 1] {
                     let g = j + first_beam;
                     if !(b.valid[g]
@@ -182,7 +182,7 @@ impl<'a> LineGeometry<'a> {
                     {
                         continue;
                     }
-                    let t = back.apply(BeamPosition {
+                    let t = back.back_compute(BeamPosition {
                         along_m: b.along_m[g],
                         across_m: b.across_m[g],
                         depth_m: b.depth_m[g],

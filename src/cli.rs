@@ -178,9 +178,21 @@ pub struct EstimateArgs {
     /// Also write the lines' partial statistics, for `mrualign merge`.
     #[arg(long)]
     pub partial: Option<PathBuf>,
+    /// About how many beams a window of a long line holds: the bound on memory
+    /// (some 300 bytes a beam).
+    #[arg(long, default_value_t = 1 << 20)]
+    pub window_beams: usize,
+    /// Read every GSF line from its file for each pass instead of once into memory (the
+    /// default for files over 256 MiB).
+    #[arg(long)]
+    pub stream: bool,
     #[command(flatten)]
     pub backend: BackendArgs,
 }
+
+/// GSF files up to this size are read once into memory for an estimate; larger ones are read
+/// from the file for every pass (a line in memory takes about twice its GSF file).
+const IN_MEMORY_GSF_BYTES: u64 = 256 << 20;
 
 /// How α is estimated: shared by `estimate` and `report`.
 #[derive(Args, Debug)]
@@ -744,24 +756,56 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         let e = run_estimate(&lines, &cfg, engine)?;
         return report_estimate(&e, a.json.as_deref());
     }
-    // One line at a time: read, reduce to its partial, let go.
+    // One line at a time: read, reduce to its partial, spill it to disk, let go. Memory holds
+    // one line (or one window of a long one) and the combination's per-block sums.
     let start = std::time::Instant::now();
+    let cfg = EstimateConfig { window_beams: a.window_beams.max(1), ..cfg };
     let files = expand_inputs(&a.files)?;
     let pb = progress_bar(files.len() as u64, "estimating");
-    let mut partials = Vec::with_capacity(files.len());
+    let mut spill = crate::partial::Spill::new()?;
     for f in &files {
-        let mut line = read_line(f)?;
-        line.name = f.display().to_string();
         pb.set_message(format!("estimating {}", f.display()));
-        partials.push(estimate::line_partial(&line, &cfg, engine, &|_, _, _| {})?);
+        let name = f.display().to_string();
+        let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        let partial = if format_or_bail(f)? == Format::Gsf && (a.stream || size > IN_MEMORY_GSF_BYTES) {
+            let source = estimate::window::GsfSource::new(f.clone());
+            let p = estimate::line_partial_from(&source, &cfg, engine, &|_, _, _| {});
+            warn_all(&source.take_warnings());
+            p?
+        } else {
+            let mut line = read_line_for_estimate(f)?;
+            line.name = name;
+            estimate::line_partial(&line, &cfg, engine, &|_, _, _| {})?
+        };
+        spill.push(&partial)?;
         pb.inc(1);
     }
     pb.finish_and_clear();
+    let source = |visit: &mut dyn FnMut(&estimate::LinePartial)| spill.visit(visit);
     if let Some(p) = &a.partial {
-        crate::partial::write(p, &cfg, &partials)?;
+        crate::partial::write_from(p, &cfg, &source)?;
     }
-    let e = estimate::combine(&partials, &cfg, &engine.name(), start)?;
+    let e = estimate::combine_from(&source, &cfg, &engine.name(), start)?;
     report_estimate(&e, a.json.as_deref())
+}
+
+/// A line for estimation: a GSF file through the streaming reader (the line, not the file's
+/// records, in memory; beam angles are not read), text as usual.
+fn read_line_for_estimate(path: &Path) -> Result<Line> {
+    if format_or_bail(path)? != Format::Gsf {
+        return read_line(path);
+    }
+    let mut stream = gsf::GsfLineStream::open(path)?;
+    let mut line: Option<Line> = None;
+    while let Some(chunk) = stream.next_chunk(1 << 16)? {
+        match line.as_mut() {
+            Some(l) => l.append(&chunk.line),
+            None => line = Some(chunk.line),
+        }
+    }
+    warn_all(stream.warnings());
+    warn_all(stream.reader_warnings());
+    line.with_context(|| format!("{}: no pings", path.display()))
 }
 
 /// The JSON first (a closed stdout must not lose it), then the terminal.

@@ -9,7 +9,7 @@
 //! merging files written with different settings is an error that names the setting.
 //! Numbers are written in full precision, so a merge is exact.
 
-use crate::estimate::{EstimateConfig, LinePartial};
+use crate::estimate::{EstimateConfig, EstimateError, LinePartial, PartialSource};
 use crate::wavelet::Wavelet;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -78,20 +78,83 @@ pub struct PartialFile {
 }
 
 pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> anyhow::Result<()> {
-    #[derive(Serialize)]
-    struct Out<'a> {
-        format: &'a str,
-        version: u32,
-        config: PartialConfig,
-        lines: &'a [LinePartial],
-    }
-    let out = Out { format: FORMAT, version: VERSION, config: PartialConfig::of(cfg), lines };
+    write_from(path, cfg, &|visit: &mut dyn FnMut(&LinePartial)| {
+        lines.iter().for_each(&mut *visit);
+        Ok(())
+    })
+}
+
+/// [`write`] of partials from a source, one line's in memory at a time.
+pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> anyhow::Result<()> {
+    use std::io::Write;
+    let head = serde_json::json!({ "format": FORMAT, "version": VERSION, "config": PartialConfig::of(cfg) });
+    let head = serde_json::to_string(&head)?;
     crate::io::write_atomic_with(path, |f| {
-        let mut w = std::io::BufWriter::new(f);
-        serde_json::to_writer(&mut w, &out).map_err(std::io::Error::other)?;
-        std::io::Write::flush(&mut w)
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        // The head object without its closing brace, then the lines one by one.
+        w.write_all(head[..head.len() - 1].as_bytes())?;
+        w.write_all(b",\"lines\":[")?;
+        let mut first = true;
+        let mut failed = None;
+        source(&mut |p: &LinePartial| {
+            if failed.is_some() {
+                return;
+            }
+            let r = (if first { Ok(()) } else { w.write_all(b",") })
+                .and_then(|()| serde_json::to_writer(&mut w, p).map_err(std::io::Error::other));
+            first = false;
+            if let Err(e) = r {
+                failed = Some(e);
+            }
+        })
+        .map_err(std::io::Error::other)?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        w.write_all(b"]}")?;
+        w.flush()
     })
     .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))
+}
+
+/// Line partials kept on disk between the passes of a survey's estimate (an anonymous
+/// temporary file, gone when dropped), so that memory holds one line's at a time. Binary
+/// (bincode): written and read back at memory speed, and only ever by this process.
+pub struct Spill {
+    file: std::fs::File,
+    lines: usize,
+}
+
+impl Spill {
+    pub fn new() -> anyhow::Result<Spill> {
+        let file = tempfile::tempfile().map_err(|e| anyhow::anyhow!("cannot create a temporary file: {e}"))?;
+        Ok(Spill { file, lines: 0 })
+    }
+
+    pub fn push(&mut self, p: &LinePartial) -> anyhow::Result<()> {
+        use std::io::{Seek, SeekFrom, Write};
+        let mut f = &self.file;
+        f.seek(SeekFrom::End(0))?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        bincode::serialize_into(&mut w, p).map_err(|e| anyhow::anyhow!("temporary file: {e}"))?;
+        w.flush()?;
+        self.lines += 1;
+        Ok(())
+    }
+
+    /// Every partial pushed, in order ([`PartialSource`]).
+    pub fn visit(&self, visit: &mut dyn FnMut(&LinePartial)) -> Result<(), EstimateError> {
+        use std::io::{Seek, SeekFrom};
+        let fail = |e: String| EstimateError::Source(format!("the temporary file of line partials: {e}"));
+        let mut f = &self.file;
+        f.seek(SeekFrom::Start(0)).map_err(|e| fail(e.to_string()))?;
+        let mut r = std::io::BufReader::with_capacity(1 << 20, f);
+        for _ in 0..self.lines {
+            let p: LinePartial = bincode::deserialize_from(&mut r).map_err(|e| fail(e.to_string()))?;
+            visit(&p);
+        }
+        Ok(())
+    }
 }
 
 pub fn read(path: &Path) -> anyhow::Result<PartialFile> {

@@ -104,6 +104,9 @@ pub enum EstimateError {
     NoBeams(String),
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// Reading a line's file failed (the message names the file, record and field).
+    #[error("{0}")]
+    Source(String),
 }
 
 /// What one line contributes, prepared for the engine under one base candidate.

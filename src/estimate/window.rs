@@ -14,9 +14,12 @@
 //! file read again for every pass.
 
 use crate::estimate::EstimateError;
+use crate::io::gsf::GsfLineStream;
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
 use std::ops::Range;
+use std::path::PathBuf;
+use std::sync::Mutex;
 
 /// Pings per piece of the first pass over a line.
 pub const SCAN_PINGS: usize = 4096;
@@ -59,6 +62,51 @@ impl LineSource for Line {
             let b = (a + step).min(n);
             f(self.ping_slice(a..b))?;
             a = b;
+        }
+        Ok(())
+    }
+}
+
+/// A GSF file read again, piece by piece, for every pass (io/gsf/stream.rs): memory holds a
+/// piece, never the file.
+pub struct GsfSource {
+    pub path: PathBuf,
+    /// The reader's findings of the first pass, until taken.
+    warnings: Mutex<Option<Vec<String>>>,
+}
+
+impl GsfSource {
+    pub fn new(path: PathBuf) -> GsfSource {
+        GsfSource { path, warnings: Mutex::new(None) }
+    }
+
+    /// The findings of the first pass over the file (each once).
+    pub fn take_warnings(&self) -> Vec<String> {
+        self.warnings.lock().map(|mut w| w.take().unwrap_or_default()).unwrap_or_default()
+    }
+}
+
+impl LineSource for GsfSource {
+    fn name(&self) -> String {
+        self.path.display().to_string()
+    }
+
+    fn visit(
+        &self,
+        max_pings: usize,
+        f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
+    ) -> Result<(), EstimateError> {
+        let read = |e: crate::io::gsf::GsfError| EstimateError::Source(e.to_string());
+        let mut stream = GsfLineStream::open(&self.path).map_err(read)?;
+        while let Some(chunk) = stream.next_chunk(max_pings.max(1)).map_err(read)? {
+            let mut line = chunk.line;
+            line.name = self.name();
+            f(line)?;
+        }
+        if let Ok(mut w) = self.warnings.lock() {
+            if w.is_none() {
+                *w = Some(stream.warnings().iter().chain(stream.reader_warnings()).cloned().collect());
+            }
         }
         Ok(())
     }

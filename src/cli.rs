@@ -261,7 +261,8 @@ pub struct ReportArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Engine: auto (a GPU where there is one, else the factorised CPU engine; a software
+    /// Engine: auto (the factorised engine for least squares; for the robust metric and the
+    /// joint model's every-beam grid a GPU where there is one, else the CPU; a software
     /// adapter such as lavapipe only if WGPU_ADAPTER_NAME names it), cpu (the f64 reference,
     /// every beam under every candidate), moments (f64, factorised per ping: the fast path
     /// for least squares) or gpu (WGSL through wgpu, any adapter; WGPU_BACKEND and
@@ -298,11 +299,16 @@ impl ChosenEngine {
 impl BackendArgs {
     /// The engine asked for. `auto` says on stderr which adapter it took, or in one line
     /// why it fell back to the CPU; `gpu` without an adapter is an error.
-    pub fn choose(&self) -> Result<ChosenEngine> {
+    /// The engine for work that has beam moments (`per_beam` false: least squares, where
+    /// `auto` is the factorised engine, since every candidate then costs a few dozen
+    /// operations a ping on any device) or that weighs every beam (`per_beam`: the robust
+    /// metric, the joint model's grid; `auto` takes a hardware GPU where there is one).
+    pub fn choose(&self, per_beam: bool) -> Result<ChosenEngine> {
         match self.backend {
             Backend::Cpu => Ok(ChosenEngine::Cpu(CpuEngine)),
             Backend::Moments => Ok(ChosenEngine::Moments(MomentsEngine)),
             Backend::Gpu => Ok(ChosenEngine::Gpu(GpuEngine::new().context("--backend gpu")?)),
+            Backend::Auto if !per_beam => Ok(ChosenEngine::Moments(MomentsEngine)),
             Backend::Auto => match GpuEngine::new_hardware() {
                 Ok(g) => {
                     eprintln!("mrualign: backend auto: {}", g.name());
@@ -722,7 +728,7 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let cfg = estimate_config(&a.options)?;
-    let chosen = a.backend.choose()?;
+    let chosen = a.backend.choose(a.joint || cfg.metric == Metric::Robust)?;
     let engine = chosen.engine();
     if a.joint {
         let lines = read_lines(&a.files)?;
@@ -941,7 +947,7 @@ fn report_cmd(a: &ReportArgs) -> Result<()> {
         z_factor: a.z_factor,
         ..Default::default()
     };
-    let chosen = a.backend.choose()?;
+    let chosen = a.backend.choose(a.options.metric == Metric::Robust)?;
     let engine = chosen.engine();
     let lines = read_lines(&a.files)?;
     let pb = progress_bar((report::BUILD_STEPS + report::WRITE_STEPS) as u64, "report");
@@ -1084,7 +1090,7 @@ fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64
 }
 
 fn bench_cmd(a: &BenchArgs) -> Result<()> {
-    let chosen = a.backend.choose()?;
+    let chosen = a.backend.choose(true)?;
     let input = crate::bench::synthetic_input(a.pings, a.beams);
     let alphas: Vec<f64> =
         (0..a.candidates).map(|i| (-5.0 + 10.0 * i as f64 / (a.candidates.max(2) - 1) as f64).to_radians()).collect();

@@ -34,17 +34,19 @@ impl PingExtent {
     /// The extent of one ping's beams (`vertical_m`: below the transducer, for the angle).
     pub fn of(across_m: &[f64], vertical_m: &[f64], valid: &[bool]) -> PingExtent {
         let mut e = PingExtent { lo_m: f64::INFINITY, hi_m: f64::NEG_INFINITY, beams: 0, outer_theta_rad: f64::NAN };
+        let mut outer_tan = f64::NAN;
         for j in 0..across_m.len() {
             if valid[j] && across_m[j].is_finite() {
                 e.lo_m = e.lo_m.min(across_m[j]);
                 e.hi_m = e.hi_m.max(across_m[j]);
                 e.beams += 1;
-                let theta = (across_m[j] / vertical_m[j]).abs().atan();
-                if !(theta <= e.outer_theta_rad) {
-                    e.outer_theta_rad = theta;
+                let tan = (across_m[j] / vertical_m[j]).abs();
+                if !(tan <= outer_tan) {
+                    outer_tan = tan;
                 }
             }
         }
+        e.outer_theta_rad = outer_tan.atan();
         e
     }
 }

@@ -23,6 +23,7 @@ use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use window::{LineSource, WindowPlan};
 
 pub mod window;
@@ -128,8 +129,8 @@ pub struct LineGeometry<'a> {
     pub ping_offsets: Vec<usize>,
     pub measured: Vec<RollPitch>,
     /// Transducer-frame vectors of the valid beams (NaN for the others).
-    pub vectors: Vec<[f64; 3]>,
-    pub valid: Vec<bool>,
+    pub vectors: Cow<'a, [[f64; 3]]>,
+    pub valid: Cow<'a, [bool]>,
     pub lever_arm_m: [f64; 3],
     pub ping_rate_hz: f64,
 }
@@ -202,11 +203,26 @@ impl<'a> LineGeometry<'a> {
             first_ping: pings.start,
             ping_offsets,
             measured,
-            vectors,
-            valid,
+            vectors: Cow::Owned(vectors),
+            valid: Cow::Owned(valid),
             lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m),
             ping_rate_hz,
         })
+    }
+
+    /// The geometry of pings `pings` of this one, its beams borrowed.
+    pub fn window(&self, pings: std::ops::Range<usize>) -> LineGeometry<'_> {
+        let (b0, b1) = (self.ping_offsets[pings.start], self.ping_offsets[pings.end]);
+        LineGeometry {
+            line: self.line,
+            first_ping: self.first_ping + pings.start,
+            ping_offsets: self.ping_offsets[pings.start..=pings.end].iter().map(|o| o - b0).collect(),
+            measured: self.measured[pings].to_vec(),
+            vectors: Cow::Borrowed(&self.vectors[b0..b1]),
+            valid: Cow::Borrowed(&self.valid[b0..b1]),
+            lever_arm_m: self.lever_arm_m,
+            ping_rate_hz: self.ping_rate_hz,
+        }
     }
 
     pub fn ping_count(&self) -> usize {
@@ -259,6 +275,7 @@ impl<'a> LineGeometry<'a> {
     pub fn extents(&self) -> Vec<PingExtent> {
         let geo = self.georeference_all(&self.alpha_coefficients(0.0));
         (0..self.ping_count())
+            .into_par_iter()
             .map(|p| {
                 let r = self.beam_range(p);
                 PingExtent::of(&geo.across[r.clone()], &geo.vertical[r.clone()], &self.valid[r])
@@ -934,30 +951,36 @@ pub fn line_partial_from(
     check_range(cfg)?;
     let name = source.name();
     let mut scan = LineScan::default();
-    let mut add = |line: &Line, pings: std::ops::Range<usize>| -> Result<(), EstimateError> {
-        let g = LineGeometry::of_pings(line, pings.clone(), cfg.lever_arm_m, f64::NAN)?;
+    // A line in memory is back-computed once for every pass; one read from a file, for
+    // every pass, window by window.
+    let mut whole = match source.in_memory() {
+        Some(line) => Some(LineGeometry::with_rate(line, cfg.lever_arm_m, f64::NAN)?),
+        None => None,
+    };
+    let mut add = |g: &LineGeometry, times: &[f64]| {
         if scan.time_s.is_empty() {
             scan.lever_arm_m = g.lever_arm_m;
         }
-        scan.time_s.extend_from_slice(&line.pings.time_s[pings]);
+        scan.time_s.extend_from_slice(times);
         scan.measured.extend_from_slice(&g.measured);
         scan.extents.extend(g.extents());
         scan.beams += g.vectors.len();
-        Ok(())
     };
-    match source.in_memory() {
-        Some(line) => {
-            for a in (0..line.ping_count()).step_by(window::SCAN_PINGS) {
-                add(line, a..(a + window::SCAN_PINGS).min(line.ping_count()))?;
-            }
-        }
-        None => source.visit(window::SCAN_PINGS, &mut |piece: Line| add(&piece, 0..piece.ping_count()))?,
+    match &whole {
+        Some(g) => add(g, &g.line.pings.time_s),
+        None => source.visit(window::SCAN_PINGS, &mut |piece: Line| {
+            add(&LineGeometry::with_rate(&piece, cfg.lever_arm_m, f64::NAN)?, &piece.pings.time_s);
+            Ok(())
+        })?,
     }
     let ping_rate_hz = crate::survey::ping_rate_hz(&scan.time_s).ok_or_else(|| EstimateError::BadLine {
         line: name.clone(),
         message: "fewer than two pings with increasing times".into(),
     })?;
     let pings = scan.time_s.len();
+    if let Some(g) = whole.as_mut() {
+        g.ping_rate_hz = ping_rate_hz;
+    }
     let d = Detrending::for_line(&scan.measured, ping_rate_hz, cfg);
     let frame = SwathFrame::from_extents(&scan.extents, d.config.min_coverage);
     drop(scan.extents);
@@ -976,7 +999,10 @@ pub fn line_partial_from(
         let mut done = 0;
         window::for_each_window(source, &plan, &mut |line: &Line, w, interior, first_ping| {
             progress("detrending and sweeping", history.len() * windows + done, cfg.max_iterations * windows);
-            let g = LineGeometry::of_pings(line, w.clone(), cfg.lever_arm_m, ping_rate_hz)?;
+            let g = match &whole {
+                Some(g) => g.window(w.clone()),
+                None => LineGeometry::of_pings(line, w.clone(), cfg.lever_arm_m, ping_rate_hz)?,
+            };
             let wbase = &base[first_ping..first_ping + w.len()];
             let own = interior.start - w.start..interior.end - w.start;
             // Per block of pings, while it is in cache: its moments, regressor and side sums,

@@ -569,6 +569,20 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
+/// [`progress_bar`] over bytes, with the throughput.
+fn byte_progress_bar(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:30}] {bytes}/{total_bytes} {binary_bytes_per_sec} {elapsed}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
 fn simulate(a: &SimulateArgs) -> Result<()> {
     let s = sim::simulate(&a.config()?);
     write_line(&a.out, &s.recorded)?;
@@ -803,41 +817,43 @@ fn correct_cmd(a: &CorrectArgs) -> Result<()> {
     Ok(())
 }
 
-/// Corrects one line. A GSF input is corrected in its own file (`gsf::correct`: only the beam
-/// arrays and APPLIED_MRU_HEADING change), written as GSF or, for a .csv output, as text.
+/// Corrects one line. A GSF input is corrected in its own file (only the beam arrays and
+/// APPLIED_MRU_HEADING change): streamed into a GSF output (`gsf::correct_file`, memory
+/// bounded whatever the file's size), in memory for a .csv output, which holds the line.
 fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) -> Result<()> {
     let (in_fmt, out_fmt) = (format_or_bail(input)?, format_or_bail(out)?);
-    let (fixed, note) = if in_fmt == Format::Gsf {
+    let gsf_note = |applied: f64, total: f64| {
+        format!("α = {applied:+.2}° (rounded to the 0.01° of APPLIED_MRU_HEADING, which now says {total:+.2}°)")
+    };
+    let (valid_beams, pings, note) = if (in_fmt, out_fmt) == (Format::Gsf, Format::Gsf) {
+        let size = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+        let pb = byte_progress_bar(size, "correcting");
+        let r = gsf::correct_file(input, out, c, force_reapply, &|done, total| {
+            pb.set_length(total);
+            pb.set_position(done);
+        });
+        pb.finish_and_clear();
+        let r = r?;
+        warn_all(&r.reader_warnings);
+        warn_all(&r.warnings);
+        (r.valid_beams, r.pings, gsf_note(r.alpha_applied_deg, r.alpha_total_deg))
+    } else if in_fmt == Format::Gsf {
         let (file, _) = read_gsf_line(input)?;
         let r = gsf::correct(&file, c, force_reapply)?;
-        if out_fmt == Format::Gsf {
-            write_bytes(out, &r.bytes)?;
-        } else {
-            write_line(out, &r.line)?;
-        }
-        let note = format!(
-            "α = {:+.2}° (rounded to the 0.01° of APPLIED_MRU_HEADING, which now says {:+.2}°)",
-            r.alpha_applied_deg, r.alpha_total_deg
-        );
-        (r.line, note)
+        write_line(out, &r.line)?;
+        (r.line.valid_beam_count(), r.line.ping_count(), gsf_note(r.alpha_applied_deg, r.alpha_total_deg))
     } else {
         let line = read_line(input)?;
         let fixed = correct::correct_line(&line, c).map_err(|m| anyhow::anyhow!("{}: {m}", input.display()))?;
         write_line(out, &fixed)?;
-        (fixed, format!("α = {}°", c.alpha_deg))
+        (fixed.valid_beam_count(), fixed.ping_count(), format!("α = {}°", c.alpha_deg))
     };
     let note = if c.roll_scale != 0.0 || c.latency_s != 0.0 {
         format!("{note}, roll scale {}, latency {} s", c.roll_scale, c.latency_s)
     } else {
         note
     };
-    say!(
-        "corrected {} beams of {} pings of {} with {note} → {}",
-        fixed.valid_beam_count(),
-        fixed.ping_count(),
-        input.display(),
-        out.display()
-    );
+    say!("corrected {valid_beams} beams of {pings} pings of {} with {note} → {}", input.display(), out.display());
     Ok(())
 }
 

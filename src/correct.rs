@@ -29,6 +29,11 @@ impl Correction {
 
 /// The corrected copy of a line.
 pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
+    correct_owned(line.clone(), c)
+}
+
+/// [`correct_line`] in place.
+pub fn correct_owned(line: Line, c: &Correction) -> Result<Line, String> {
     let series = AttitudeSeries {
         time_s: line.pings.time_s.clone(),
         roll: line.pings.roll.clone(),
@@ -38,9 +43,9 @@ pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
     correct_part(line, &series, 0, c)
 }
 
-/// [`correct_line`] for `line`, pings `first_ping..` of a longer line whose MRU attitude is
-/// `series` (a latency reads the attitude between pings, beyond the part's own).
-pub fn correct_part(line: &Line, series: &AttitudeSeries, first_ping: usize, c: &Correction) -> Result<Line, String> {
+/// [`correct_line`] in place for `line`, pings `first_ping..` of a longer line whose MRU
+/// attitude is `series` (a latency reads the attitude between pings, beyond the part's own).
+pub fn correct_part(line: Line, series: &AttitudeSeries, first_ping: usize, c: &Correction) -> Result<Line, String> {
     if first_ping + line.ping_count() > series.time_s.len() {
         return Err(format!(
             "pings {first_ping}..{} of a line whose attitude series has {} pings",
@@ -50,7 +55,7 @@ pub fn correct_part(line: &Line, series: &AttitudeSeries, first_ping: usize, c: 
     }
     let params =
         Params { alpha_deg: c.alpha_deg, roll_scale: c.roll_scale, latency_s: c.latency_s, ..Default::default() };
-    regeoreference(line, &|p, _| series.vessel(first_ping + p, &params), c.lever_arm_m)
+    regeoreference_in_place(line, &|p, _| series.vessel(first_ping + p, &params), c.lever_arm_m)
 }
 
 /// A copy of `line` whose pings carry the attitude `new_attitude` makes of theirs (given the
@@ -64,30 +69,40 @@ pub fn regeoreference(
     new_attitude: &dyn Fn(usize, RollPitch) -> RollPitch,
     lever_arm_m: Option<[f64; 3]>,
 ) -> Result<Line, String> {
+    regeoreference_in_place(line.clone(), new_attitude, lever_arm_m)
+}
+
+/// [`regeoreference`], changing `line` itself.
+pub fn regeoreference_in_place(
+    mut line: Line,
+    new_attitude: &dyn Fn(usize, RollPitch) -> RollPitch,
+    lever_arm_m: Option<[f64; 3]>,
+) -> Result<Line, String> {
     line.check_shape()?;
-    let lever_new = lever_arm_m.unwrap_or(line.lever_arm_m);
-    let mut out = line.clone();
+    let lever_applied = line.lever_arm_m;
+    let lever_new = lever_arm_m.unwrap_or(lever_applied);
     for p in 0..line.ping_count() {
         let applied = RollPitch::new(line.pings.roll[p], line.pings.pitch[p]);
         let heave = line.pings.heave_m[p];
         let new = new_attitude(p, applied);
-        out.pings.roll[p] = new.roll;
-        out.pings.pitch[p] = new.pitch;
-        let (from, to) = (PingFrame::new(applied, heave, line.lever_arm_m), PingFrame::new(new, heave, lever_new));
-        let b = &line.beams;
-        for j in line.beam_range(p) {
+        line.pings.roll[p] = new.roll;
+        line.pings.pitch[p] = new.pitch;
+        let (from, to) = (PingFrame::new(applied, heave, lever_applied), PingFrame::new(new, heave, lever_new));
+        let range = line.beam_range(p);
+        let b = &mut line.beams;
+        for j in range {
             if !b.valid[j] {
                 continue;
             }
             let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
             let pos = to.georeference(from.back_compute(rec));
-            out.beams.along_m[j] = pos.along_m;
-            out.beams.across_m[j] = pos.across_m;
-            out.beams.depth_m[j] = pos.depth_m;
+            b.along_m[j] = pos.along_m;
+            b.across_m[j] = pos.across_m;
+            b.depth_m[j] = pos.depth_m;
         }
     }
-    out.lever_arm_m = lever_new;
-    Ok(out)
+    line.lever_arm_m = lever_new;
+    Ok(line)
 }
 
 /// Depth differences of two versions of a line, beam by beam (beams valid in both).

@@ -116,6 +116,13 @@ fn chunks_of_simulated_files_are_the_in_memory_line() {
     ] {
         assert_stream_matches(&simulated(dir.path(), name, &cfg));
     }
+    // Records whose data size is no multiple of four: findings of the reader, reported once.
+    let path = simulated(dir.path(), "odd.gsf", &SimConfig { pings: 40, beams: 8, ..Default::default() });
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.extend([0, 0, 0, 5, 0, 0, 0, 6, b'h', b'e', b'l', b'l', b'o']);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(gsf::read(&path).unwrap().warnings.iter().any(|w| w.contains("not a multiple of four")));
+    assert_stream_matches(&path);
 }
 
 /// `gsf::read` then `line_from_gsf`, and the stream read to its end, on the same bytes: the

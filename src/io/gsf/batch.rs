@@ -6,8 +6,8 @@
 
 use super::blocks::{Block, RecordRef};
 use super::convert::LineBuilder;
-use super::ping::{advance_scale_factors, decode_ping};
-use super::{GsfError, Ping, ScaleFactors};
+use super::ping::{advance_scale_factors, decode_ping_with, Keep};
+use super::{fill, is_fill, GsfError, Ping, ScaleFactors};
 use std::ops::Range;
 
 /// Ping records a span holds at most.
@@ -76,6 +76,8 @@ pub(crate) struct Decoded {
     pub pings: Vec<Ping>,
     /// The reader's findings (as [`super::GsfFile::warnings`]).
     pub warnings: Vec<String>,
+    /// Pings whose depth corrector holds its fill value (a finding of the whole file's).
+    pub fill_depth_correctors: usize,
 }
 
 /// How a span's pings are converted.
@@ -86,7 +88,10 @@ pub(crate) struct Conversion<'a> {
     /// The applied α, radians.
     pub alpha: f64,
     pub keep_beam_angles: bool,
+    /// Keep the decoded pings in [`Decoded::pings`].
     pub keep_pings: bool,
+    /// What of each ping to decode beyond what the line needs.
+    pub keep: Keep,
 }
 
 /// Decodes and converts the ping records of `span`; `bytes` holds the block's bytes from
@@ -103,12 +108,19 @@ pub(crate) fn decode_span(
         line: LineBuilder::new(c.name, c.alpha, c.keep_beam_angles),
         pings: Vec::new(),
         warnings: Vec::new(),
+        fill_depth_correctors: 0,
     };
     let ping_records = records[span.records.clone()].iter().filter(|r| r.is_ping());
+    let pings = ping_records.clone().count();
+    // Room for the beams of pings like the first (grown as needed).
+    let beams_guess = ping_records.clone().next().map_or(0, |r| r.len / 12);
+    out.line.reserve(pings, pings * beams_guess);
+    out.pings.reserve(if c.keep_pings { pings } else { 0 });
     for (ping_index, rec) in (span.first_ping..).zip(ping_records) {
         let body = &bytes[rec.start + rec.header_len - base..rec.start + rec.len - base];
-        let ping = decode_ping(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings)?;
+        let ping = decode_ping_with(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings, c.keep)?;
         out.line.push(&ping, ping_index, rec.offset);
+        out.fill_depth_correctors += usize::from(is_fill(ping.depth_corrector, fill::DEPTH_CORRECTOR));
         if c.keep_pings {
             out.pings.push(ping);
         }

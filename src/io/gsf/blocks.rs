@@ -88,6 +88,10 @@ impl RecordBlocks {
         })
     }
 
+    pub fn file_len(&self) -> u64 {
+        self.file_len
+    }
+
     /// Appends up to `n` more bytes of the file to `buf`.
     fn read_more(&mut self, buf: &mut Vec<u8>, n: usize) -> Result<(), GsfError> {
         buf.reserve(n);

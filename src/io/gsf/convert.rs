@@ -261,12 +261,18 @@ impl LineBuilder {
             return;
         };
         let ping_ok = p.ping_flags & PING_IGNORE == 0 && !att_fill;
-        for j in 0..usize::from(p.number_beams) {
-            let flagged = p.beam_flags.as_ref().is_some_and(|f| f[j] & BEAM_IGNORE != 0);
-            beams.depth_m.push(depth[j] - offset);
-            beams.across_m.push(across[j]);
-            beams.along_m.push(p.along_track.as_ref().map_or(0.0, |a| a[j]));
-            beams.valid.push(ping_ok && !flagged);
+        // Decoded arrays hold one value per beam; a shorter one (a hand-made ping) leaves
+        // the line out of shape, which `Line::check_shape` reports.
+        let n = usize::from(p.number_beams);
+        beams.depth_m.extend(depth.iter().take(n).map(|d| d - offset));
+        beams.across_m.extend(across.iter().take(n));
+        match &p.along_track {
+            Some(a) => beams.along_m.extend(a.iter().take(n)),
+            None => beams.along_m.resize(beams.along_m.len() + n, 0.0),
+        }
+        match &p.beam_flags {
+            Some(f) => beams.valid.extend(f.iter().take(n).map(|&f| ping_ok && f & BEAM_IGNORE == 0)),
+            None => beams.valid.resize(beams.valid.len() + n, ping_ok),
         }
         for (dst, src) in [(&mut beams.beam_angle_deg, &p.beam_angle), (&mut beams.travel_time_s, &p.travel_time)] {
             match (dst.as_mut(), src) {

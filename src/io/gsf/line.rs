@@ -153,24 +153,59 @@ pub fn line_edits(file: &GsfFile, read: &GsfLine, line: &Line) -> Result<Vec<Pin
             ),
         });
     }
-    let mut edits = Vec::new();
-    for (i, p) in file.pings.iter().enumerate() {
-        let r = line.beam_range(i);
-        let (Some(depth), Some(across)) = (&p.depth, &p.across_track) else { continue };
-        if r.is_empty() {
-            continue;
-        }
-        let pick = |new: &[f64], old: &[f64], add: f64| -> Vec<f64> {
-            r.clone().enumerate().map(|(k, j)| if line.beams.valid[j] { new[j] + add } else { old[k] }).collect()
-        };
-        edits.push(PingEdit {
-            ping: i,
-            depth_m: Some(pick(&line.beams.depth_m, depth, read.vertical_offset_m[i])),
-            across_m: Some(pick(&line.beams.across_m, across, 0.0)),
-            along_m: p.along_track.as_ref().map(|old| pick(&line.beams.along_m, old, 0.0)),
-        });
+    let pings = file.pings.iter().enumerate();
+    Ok(pings.filter_map(|(i, p)| ping_edit(p, i, line, i, read.vertical_offset_m[i])).collect())
+}
+
+/// The edit that writes ping `line_ping` of `line` back into `p`, the file's ping `ping`:
+/// see [`edit_array`]. None for a ping without beams or beam arrays.
+pub(crate) fn ping_edit(
+    p: &Ping,
+    ping: usize,
+    line: &Line,
+    line_ping: usize,
+    vertical_offset_m: f64,
+) -> Option<PingEdit> {
+    if !is_edited(p, line, line_ping) {
+        return None;
     }
-    Ok(edits)
+    let pick = |array: usize| {
+        let mut v = Vec::new();
+        edit_array(p, line, line_ping, vertical_offset_m, array, &mut v).then_some(v)
+    };
+    Some(PingEdit { ping, depth_m: pick(0), across_m: pick(1), along_m: pick(2) })
+}
+
+/// Whether ping `p`, ping `line_ping` of `line`, is written back: it has beams, and depth
+/// and across-track arrays.
+fn is_edited(p: &Ping, line: &Line, line_ping: usize) -> bool {
+    p.depth.is_some() && p.across_track.is_some() && !line.beam_range(line_ping).is_empty()
+}
+
+/// The values that write ping `line_ping` of `line` back into array `array` (0 depth, 1
+/// across-track, 2 along-track) of `p`, into `out`: depth with `vertical_offset_m` (what the
+/// file adds to its depths) added again; the file's own values for invalid beams, so that
+/// they are re-encoded to the same bytes. False, `out` untouched, where the ping is not
+/// written back or has no such array.
+pub(crate) fn edit_array(
+    p: &Ping,
+    line: &Line,
+    line_ping: usize,
+    vertical_offset_m: f64,
+    array: usize,
+    out: &mut Vec<f64>,
+) -> bool {
+    let b = &line.beams;
+    let (new, old, add) = match array {
+        0 => (&b.depth_m, &p.depth, vertical_offset_m),
+        1 => (&b.across_m, &p.across_track, 0.0),
+        _ => (&b.along_m, &p.along_track, 0.0),
+    };
+    let (Some(old), true) = (old, is_edited(p, line, line_ping)) else { return false };
+    out.clear();
+    let r = line.beam_range(line_ping);
+    out.extend(r.enumerate().map(|(k, j)| if b.valid[j] { new[j] + add } else { old[k] }));
+    true
 }
 
 /// `line_edits` plus the lever arm parameter when one is given (rounded to the 0.01 m of the
@@ -183,20 +218,61 @@ fn encode_line(
     lever_arm_m: Option<[f64; 3]>,
 ) -> Result<Vec<u8>, GsfError> {
     edits.pings = line_edits(file, read, line)?;
-    if let Some(l) = lever_arm_m {
-        let o = read.mru_offset_m;
-        edits
-            .params
-            .push((APPLIED_TRANSDUCER_OFFSET.into(), format_offset_triplet([l[0] + o[0], l[1] + o[1], l[2] + o[2]])));
-    }
+    edits.params.extend(lever_arm_m.map(|l| lever_param(l, read.mru_offset_m)));
     edits.add_missing_params = true;
     edits.widen_offsets = true;
     encode(file, &edits)
 }
 
+/// The `APPLIED_TRANSDUCER_OFFSET` that says the sonar applied lever arm `l` from an MRU at
+/// `mru_offset_m`.
+fn lever_param(l: [f64; 3], mru_offset_m: [f64; 3]) -> (String, String) {
+    let o = mru_offset_m;
+    (APPLIED_TRANSDUCER_OFFSET.into(), format_offset_triplet([l[0] + o[0], l[1] + o[1], l[2] + o[2]]))
+}
+
 /// A lever arm rounded to the 0.01 m a GSF offset parameter holds.
 fn round_lever(l: Option<[f64; 3]>) -> Option<[f64; 3]> {
     l.map(|l| l.map(round_centi))
+}
+
+/// What a correction applies and records, decided before any beam is read.
+#[derive(Debug, Clone)]
+pub(crate) struct CorrectionPlan {
+    /// The correction of the beams: α and lever arm rounded as the parameters hold them.
+    pub correction: Correction,
+    /// What `APPLIED_MRU_HEADING` says after it.
+    pub alpha_total_deg: f64,
+    /// The processing parameters to set.
+    pub params: Vec<(String, String)>,
+}
+
+/// The plan of [`correct`] for a file whose parameters are `src` and say `applied_alpha_deg`
+/// and `mru_offset_m` (see there).
+pub(crate) fn plan_correction(
+    src: &impl ParameterSource,
+    applied_alpha_deg: f64,
+    mru_offset_m: [f64; 3],
+    c: &Correction,
+    force_reapply: bool,
+) -> Result<CorrectionPlan, GsfError> {
+    if applied_alpha_deg != 0.0 && !force_reapply {
+        return Err(GsfError::AlreadyApplied {
+            file: src.name(),
+            applied: src.parameter(APPLIED_MRU_HEADING).unwrap_or_default().trim().to_string(),
+            requested: c.alpha_deg,
+        });
+    }
+    let alpha = round_centi(c.alpha_deg);
+    let lever = round_lever(c.lever_arm_m);
+    let total = wrap_deg(applied_alpha_deg + alpha);
+    let mut params = Vec::new();
+    if alpha != 0.0 {
+        params.push((APPLIED_MRU_HEADING.into(), format_angle_param(total)));
+    }
+    params.extend(lever.map(|l| lever_param(l, mru_offset_m)));
+    let correction = Correction { alpha_deg: alpha, lever_arm_m: lever, ..*c };
+    Ok(CorrectionPlan { correction, alpha_total_deg: total, params })
 }
 
 /// What [`correct`] made of a file.
@@ -221,24 +297,18 @@ pub struct CorrectedFile {
 /// applies the new α on top (rotations about z add).
 pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<CorrectedFile, GsfError> {
     let read = line_from_gsf(file)?;
-    if read.applied_alpha_deg != 0.0 && !force_reapply {
-        return Err(GsfError::AlreadyApplied {
-            file: file.name(),
-            applied: file.parameter(APPLIED_MRU_HEADING).unwrap_or_default().trim().to_string(),
-            requested: c.alpha_deg,
-        });
-    }
-    let alpha = round_centi(c.alpha_deg);
-    let lever = round_lever(c.lever_arm_m);
-    let fixed = correct_line(&read.line, &Correction { alpha_deg: alpha, lever_arm_m: lever, ..*c })
-        .map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
-    let total = wrap_deg(read.applied_alpha_deg + alpha);
-    let mut edits = Edits::default();
-    if alpha != 0.0 {
-        edits.params.push((APPLIED_MRU_HEADING.into(), format_angle_param(total)));
-    }
-    let bytes = encode_line(file, &read, &fixed, edits, lever)?;
-    Ok(CorrectedFile { bytes, line: fixed, alpha_applied_deg: alpha, alpha_total_deg: total, warnings: read.warnings })
+    let plan = plan_correction(file, read.applied_alpha_deg, read.mru_offset_m, c, force_reapply)?;
+    let fixed =
+        correct_line(&read.line, &plan.correction).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let edits = Edits { params: plan.params, ..Default::default() };
+    let bytes = encode_line(file, &read, &fixed, edits, None)?;
+    Ok(CorrectedFile {
+        bytes,
+        line: fixed,
+        alpha_applied_deg: plan.correction.alpha_deg,
+        alpha_total_deg: plan.alpha_total_deg,
+        warnings: read.warnings,
+    })
 }
 
 /// What the sonar would have recorded had its MRU been turned by `alpha_deg` more, treating

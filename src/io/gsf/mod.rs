@@ -35,6 +35,8 @@
 //!   processing parameters, warnings).
 //! * [`GsfLineStream`]: a file of any size read as a line in chunks of pings ([`LineChunk`]),
 //!   in the conventions of [`line_from_gsf`], with memory bounded by a chunk (`stream.rs`).
+//! * [`correct_file`]: [`correct`] from file to file, streamed: the same bytes, memory
+//!   bounded by a few blocks of records (`stream_correct.rs`).
 //! * [`dump_json`]`(&file)`: a `serde_json::Value` shaped like libgsf's JSON in
 //!   `shared/data/libgsf/` (`file`, `records`, `pings`, `attitude`).
 //! * [`encode_with_edits`]`(&file, &[PingEdit], &[(key, value)])`: new file bytes where only
@@ -70,12 +72,15 @@ mod batch;
 mod blocks;
 mod build;
 mod convert;
+mod correct_pass;
 mod dump;
 mod line;
 mod ping;
 mod records;
 mod scan;
 mod stream;
+mod stream_correct;
+mod widen;
 mod write;
 
 #[cfg(test)]
@@ -92,6 +97,7 @@ pub use line::{
 };
 pub use records::{checksum, frame_record};
 pub use stream::{GsfLineStream, LineChunk};
+pub use stream_correct::{correct_file, StreamedCorrection};
 pub use write::{
     encode, encode_with_edits, format_angle_param, write_with_edits, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit,
 };
@@ -522,6 +528,11 @@ pub fn read(path: &Path) -> Result<GsfFile, GsfError> {
     Ok(f)
 }
 
+/// The reader's finding about `count` of `pings` pings whose depth corrector holds its fill.
+pub(crate) fn fill_corrector_warning(name: &str, count: usize, pings: usize) -> Option<String> {
+    (count > 0).then(|| format!("{name}: {count} of {pings} pings hold the fill value 99.99 in depth_corrector"))
+}
+
 /// The error of a file without records.
 pub(crate) fn no_records(name: &str) -> GsfError {
     GsfError::Invalid {
@@ -579,12 +590,7 @@ pub fn parse(bytes: &[u8], name: &str) -> Result<GsfFile, GsfError> {
             _ => {}
         }
     }
-    if fill_corrector > 0 {
-        warnings.push(format!(
-            "{name}: {fill_corrector} of {} pings hold the fill value 99.99 in depth_corrector",
-            pings.len()
-        ));
-    }
+    warnings.extend(fill_corrector_warning(name, fill_corrector, pings.len()));
     let processing_parameters = pp_records
         .iter()
         .flat_map(|r: &ProcessingParameterRecord| r.params.iter())

@@ -162,21 +162,28 @@ fn read_value(b: &[u8], signed: bool) -> f64 {
     }
 }
 
-/// Decodes the first `n` values of a scaled array.
-fn decode_array(
-    content: &[u8],
-    n: usize,
-    width: u8,
-    spec: &ArraySpec,
-    sf: &ScaleFactor,
-    ctx: &Ctx,
-) -> Result<Vec<f64>, GsfError> {
+/// The stored bytes of the first `n` values of a scaled array, checked against the
+/// subrecord's length.
+fn array_bytes<'a>(content: &'a [u8], n: usize, width: u8, spec: &ArraySpec, ctx: &Ctx) -> Result<&'a [u8], GsfError> {
     let w = usize::from(width);
-    let need = n * w;
-    let bytes = content.get(..need).ok_or_else(|| beam_count_error(ctx, spec.name, n, w, content.len()))?;
+    content.get(..n * w).ok_or_else(|| beam_count_error(ctx, spec.name, n, w, content.len()))
+}
+
+/// Decodes stored values (`width` bytes each) into physical ones.
+fn decode_values(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
     let m = f64::from(sf.multiplier);
     let o = f64::from(sf.offset);
-    Ok(bytes.chunks_exact(w).map(|c| read_value(c, spec.signed) / m - o).collect())
+    let w = usize::from(width);
+    // One loop per field type, so that each compiles to a tight loop.
+    match (w, signed) {
+        (1, false) => bytes.iter().map(|&b| read_value(&[b], false) / m - o).collect(),
+        (1, true) => bytes.iter().map(|&b| read_value(&[b], true) / m - o).collect(),
+        (2, false) => bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], false) / m - o).collect(),
+        (2, true) => bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], true) / m - o).collect(),
+        (4, false) => bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], false) / m - o).collect(),
+        (4, true) => bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], true) / m - o).collect(),
+        _ => bytes.chunks_exact(w.max(1)).map(|c| read_value(c, signed) / m - o).collect(),
+    }
 }
 
 fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> GsfError {
@@ -326,6 +333,21 @@ pub(crate) fn advance_scale_factors(
     Ok(())
 }
 
+/// What [`decode_ping_with`] keeps beyond what every decode checks.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Keep {
+    /// The values of the beam arrays other than depth, across and along track (travel time,
+    /// beam angles); their fields are checked either way.
+    pub other_arrays: bool,
+    /// [`Subrecord::raw`] of subrecords other than the scale factors, and
+    /// [`Ping::scale_factors`].
+    pub raw: bool,
+}
+
+impl Keep {
+    pub const ALL: Keep = Keep { other_arrays: true, raw: true };
+}
+
 /// Decodes a ping record's data.  `table` holds the scale factors of the file so far.
 pub(crate) fn decode_ping(
     data: &[u8],
@@ -333,6 +355,18 @@ pub(crate) fn decode_ping(
     major: u32,
     table: &mut ScaleFactors,
     warnings: &mut Vec<String>,
+) -> Result<Ping, GsfError> {
+    decode_ping_with(data, ctx, major, table, warnings, Keep::ALL)
+}
+
+/// [`decode_ping`], keeping only what `keep` asks for: the same checks, errors and warnings.
+pub(crate) fn decode_ping_with(
+    data: &[u8],
+    ctx: &Ctx,
+    major: u32,
+    table: &mut ScaleFactors,
+    warnings: &mut Vec<String>,
+    keep: Keep,
 ) -> Result<Ping, GsfError> {
     let mut r = Reader::new(data, ctx);
     let h = read_header(&mut r, major)?;
@@ -374,6 +408,9 @@ pub(crate) fn decode_ping(
         subrecords: Vec::new(),
     };
 
+    // Bit `id` set: a decoded array of subrecord id `id` (all below 32) has been seen; a
+    // second one replaces the first.
+    let mut seen = 0u32;
     // Subrecords follow until fewer than four bytes (padding) remain.
     while let Some(SubrecordHead { id, declared_size, header_offset, content_offset, content }) =
         next_subrecord(&mut r, ctx)?
@@ -387,7 +424,7 @@ pub(crate) fn decode_ping(
             len,
             bytes_per_value: None,
             scale: None,
-            raw: content.to_vec(),
+            raw: if keep.raw || id == sid::SCALE_FACTORS { content.to_vec() } else { Vec::new() },
         };
         if !defined_in_spec(id) || (id == 0 && len > 0) {
             warnings.push(format!(
@@ -411,9 +448,14 @@ pub(crate) fn decode_ping(
                 detail: format!("no scale factors for subrecord id {id} have been seen"),
             })?;
             let width = value_width(&spec, n, len, &sf, ctx, warnings)?;
-            let values = decode_array(content, n, width, &spec, &sf, ctx)?;
+            let stored = array_bytes(content, n, width, &spec, ctx)?;
             sub.bytes_per_value = Some(width);
             sub.scale = Some(sf);
+            let bit = 1u32 << (id % 32);
+            if seen & bit != 0 {
+                warnings.push(format!("{}: a second {} subrecord", ctx.loc(), spec.name));
+            }
+            seen |= bit;
             let slot = match id {
                 sid::DEPTH => &mut ping.depth,
                 sid::ACROSS_TRACK => &mut ping.across_track,
@@ -422,13 +464,16 @@ pub(crate) fn decode_ping(
                 sid::BEAM_ANGLE => &mut ping.beam_angle,
                 _ => &mut ping.beam_angle_forward,
             };
-            if slot.replace(values).is_some() {
-                warnings.push(format!("{}: a second {} subrecord", ctx.loc(), spec.name));
+            let beam_positions = matches!(id, sid::DEPTH | sid::ACROSS_TRACK | sid::ALONG_TRACK);
+            if beam_positions || keep.other_arrays {
+                *slot = Some(decode_values(stored, width, spec.signed, &sf));
             }
         }
         ping.subrecords.push(sub);
     }
-    ping.scale_factors = table.clone();
+    if keep.raw {
+        ping.scale_factors = table.clone();
+    }
     Ok(ping)
 }
 
@@ -445,42 +490,119 @@ pub(crate) fn raw_range(width: u8, signed: bool) -> (i64, i64) {
 }
 
 /// Stored integer for a physical value, or why it does not fit.
+#[inline]
 pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, String> {
+    let (raw, fits) = stored(v, Field::new(width, signed, sf));
+    if fits {
+        return Ok(raw as i64);
+    }
+    Err(encode_error(v, width, signed, sf))
+}
+
+/// A field's scale and range, as [`stored`] uses them.
+#[derive(Clone, Copy)]
+struct Field {
+    multiplier: f64,
+    offset: f64,
+    lo: f64,
+    hi: f64,
+}
+
+impl Field {
+    fn new(width: u8, signed: bool, sf: &ScaleFactor) -> Self {
+        let (lo, hi) = raw_range(width, signed);
+        Field { multiplier: f64::from(sf.multiplier), offset: f64::from(sf.offset), lo: lo as f64, hi: hi as f64 }
+    }
+}
+
+/// The stored integer of `v` (rounded, as an f64) and whether it fits the field: the one
+/// rule of [`encode_value`] and [`encode_values`].
+#[inline(always)]
+fn stored(v: f64, f: Field) -> (f64, bool) {
+    let raw = round_half_away((v + f.offset) * f.multiplier);
+    (raw, v.is_finite() & (raw >= f.lo) & (raw <= f.hi))
+}
+
+/// [`encode_value`] and [`put_value`] for every value of `values` at once, into `out` (one
+/// `width`-byte field per value), without a branch per value; false where a value does not
+/// fit (`out` then holds no promised bytes: [`encode_value`] says which value and why).
+pub(crate) fn encode_values(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor, out: &mut [u8]) -> bool {
+    let f = Field::new(width, signed, sf);
+    if out.len() != values.len() * usize::from(width) {
+        return false;
+    }
+    match width {
+        1 => encode_fixed::<1>(values, f, out),
+        2 => encode_fixed::<2>(values, f, out),
+        4 => encode_fixed::<4>(values, f, out),
+        _ => false,
+    }
+}
+
+/// `x as i64` for a whole `x` with |x| < 2^51 (any stored integer that fits its field),
+/// without the checks of a saturating cast: 1.5·2^52 + x has x's value in its low mantissa
+/// bits. Other `x` give some number, never a fault.
+#[inline(always)]
+fn whole_to_i64(x: f64) -> i64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    ((x + MAGIC).to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64)
+}
+
+/// [`encode_values`] for `W`-byte fields.
+fn encode_fixed<const W: usize>(values: &[f64], f: Field, out: &mut [u8]) -> bool {
+    let mut ok = true;
+    for (slot, &v) in out.chunks_exact_mut(W).zip(values) {
+        let (raw, fits) = stored(v, f);
+        ok &= fits;
+        let be = (whole_to_i64(raw) as u32).to_be_bytes();
+        slot.copy_from_slice(&be[4 - W..]);
+    }
+    ok
+}
+
+/// Why [`encode_value`] refuses `v`.
+#[cold]
+fn encode_error(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> String {
+    if !v.is_finite() {
+        return format!("value {v} is not finite");
+    }
     let m = f64::from(sf.multiplier);
     let o = f64::from(sf.offset);
     let (lo, hi) = raw_range(width, signed);
-    let range = || {
-        format!(
-            "the {width}-byte {} field with multiplier {} and offset {} holds {} .. {}",
-            if signed { "signed" } else { "unsigned" },
-            sf.multiplier,
-            sf.offset,
-            lo as f64 / m - o,
-            hi as f64 / m - o
-        )
-    };
-    if !v.is_finite() {
-        return Err(format!("value {v} is not finite"));
+    format!(
+        "value {v} does not fit: the {width}-byte {} field with multiplier {} and offset {} holds {} .. {}",
+        if signed { "signed" } else { "unsigned" },
+        sf.multiplier,
+        sf.offset,
+        lo as f64 / m - o,
+        hi as f64 / m - o
+    )
+}
+
+/// `x.round()` (halves away from zero) without a call into libm, which `round` is on
+/// x86-64 without SSE4.1, and without branches on the value: the same result for every `x`.
+pub(crate) fn round_half_away(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let a = x.abs();
+    if a.is_nan() || a >= TWO_52 {
+        return x; // whole already, or NaN or infinite: round gives it back
     }
-    let raw = ((v + o) * m).round();
-    if raw < lo as f64 || raw > hi as f64 {
-        return Err(format!("value {v} does not fit: {}", range()));
-    }
-    Ok(raw as i64)
+    // In [2^52, 2^53) the spacing of f64 is 1: the sum rounds `a` to the nearest whole
+    // number, ties to even; both operations are exact otherwise.
+    let even = (a + TWO_52) - TWO_52;
+    let away = even + f64::from(u8::from(a - even == 0.5));
+    away.copysign(x)
 }
 
 /// Writes a stored integer big-endian into `out`, which must be `width` bytes long (other
 /// lengths are left untouched).
+#[inline]
 pub(crate) fn put_value(out: &mut [u8], raw: i64, width: u8) {
     let be = (raw as u32).to_be_bytes();
-    let bytes = match width {
-        1 => be.get(3..),
-        2 => be.get(2..),
-        _ => be.get(..),
-    };
-    if let Some(bytes) = bytes {
-        if out.len() == bytes.len() {
-            out.copy_from_slice(bytes);
-        }
+    match (width, out) {
+        (1, [a]) => *a = be[3],
+        (2, [a, b]) => [*a, *b] = [be[2], be[3]],
+        (4, [a, b, c, d]) => [*a, *b, *c, *d] = be,
+        _ => {}
     }
 }

@@ -1,14 +1,16 @@
 //! The first pass of a streamed file: every record framed (so a truncated file fails before
 //! any output), the processing parameters gathered (the last value of a key wins, as
-//! [`super::GsfFile::parameter`]), the attitude records checked, the pings counted from
-//! their headers. Ping data are not decoded and their checksums not summed here: the
-//! streaming pass does that. Memory: the parameters and, on request, four numbers a ping.
+//! [`super::GsfFile::parameter`]), the attitude records checked, the pings counted. Ping
+//! records are not decoded (only their headers, where the attitude is asked for) and their
+//! checksums not summed here: the streaming pass does that. Memory: the parameters and, on
+//! request, four numbers a ping.
 
 use super::blocks::{RecordBlocks, Verify};
-use super::convert::{attitude_is_fill, ParameterSource};
+use super::convert::{attitude_is_fill, vessel_attitude, ParameterSource};
 use super::ping::decode_ping_header;
 use super::records::{decode_attitude, decode_processing_parameters};
-use super::{fill, header_record, is_fill, no_records, record_id, GsfError, Loc, ProcessingParameterRecord};
+use super::{header_record, no_records, record_id, GsfError, Loc, ProcessingParameterRecord};
+use crate::joint::model::AttitudeSeries;
 use std::path::Path;
 
 /// Bytes a first pass reads at a time.
@@ -24,12 +26,26 @@ pub(crate) struct HeaderAttitudes {
     pub fill: Vec<bool>,
 }
 
+impl HeaderAttitudes {
+    /// The vessel attitude series of the line (`APPLIED_MRU_HEADING` α in radians), as
+    /// `line_from_gsf` gives its pings.
+    pub fn series(&self, alpha: f64, lever_arm_m: [f64; 3]) -> AttitudeSeries {
+        let n = self.time_s.len();
+        let (mut roll, mut pitch) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let v = vessel_attitude(self.roll_deg[i], self.pitch_deg[i], self.fill[i], alpha);
+            roll.push(v.roll);
+            pitch.push(v.pitch);
+        }
+        AttitudeSeries { time_s: self.time_s.clone(), roll, pitch, lever_arm_m }
+    }
+}
+
 /// What the first pass found.
 #[derive(Debug, Clone)]
 pub(crate) struct Scan {
     pub name: String,
     pub version_major: u32,
-    pub record_count: usize,
     pub ping_count: usize,
     /// Every processing parameters record, with its byte offset.
     pub parameter_records: Vec<(ProcessingParameterRecord, u64)>,
@@ -61,10 +77,19 @@ fn keep(first: &mut Option<GsfError>, r: Result<(), GsfError>) {
     }
 }
 
+/// How far a first pass reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Extent {
+    WholeFile,
+    /// Up to the first ping record (not counted): what precedes the pings, usually all the
+    /// processing parameters.
+    UntilFirstPing,
+}
+
 /// Reads `path` (named `name` in messages) once. Errors of the framing come first, as in
 /// [`super::read`]; then the first error in the records read (header, processing
 /// parameters, attitude, ping headers).
-pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan, GsfError> {
+pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool, extent: Extent) -> Result<Scan, GsfError> {
     let mut blocks = RecordBlocks::open(path, name, SCAN_BLOCK_BYTES, Verify::AllButPings)?;
     let mut warnings = Vec::new();
     let mut first_error: Option<GsfError> = None;
@@ -73,16 +98,23 @@ pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan
     let mut s = Scan {
         name: name.to_string(),
         version_major: 0,
-        record_count: 0,
         ping_count: 0,
         parameter_records: Vec::new(),
         attitudes: keep_attitudes.then(HeaderAttitudes::default),
         warnings: Vec::new(),
     };
-    let mut fill_corrector = 0usize;
     let mut reuse = None;
-    while let Some(block) = blocks.next_block(&mut warnings, reuse.take())? {
+    let mut framing = Vec::new();
+    'blocks: while let Some(block) = blocks.next_block(&mut framing, reuse.take())? {
+        // Up to the first ping the framing is left to the pass that follows, which reads on.
+        if extent == Extent::WholeFile {
+            warnings.append(&mut framing);
+        }
+        framing.clear();
         for rec in &block.records {
+            if extent == Extent::UntilFirstPing && rec.is_ping() {
+                break 'blocks;
+            }
             let ctx = rec.ctx(name);
             let body = rec.body(&block.bytes);
             let major = *major.get_or_insert_with(|| {
@@ -96,20 +128,17 @@ pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan
                 record_id::HEADER if rec.index > 0 => warnings.push(format!("{}: a second header record", ctx.loc())),
                 record_id::SWATH_BATHYMETRY_PING => {
                     s.ping_count += 1;
-                    keep(
-                        &mut first_error,
-                        decode_ping_header(body, &ctx, major).map(|h| {
-                            if is_fill(h.depth_corrector, fill::DEPTH_CORRECTOR) {
-                                fill_corrector += 1;
-                            }
-                            if let Some(a) = s.attitudes.as_mut() {
+                    if let Some(a) = s.attitudes.as_mut() {
+                        keep(
+                            &mut first_error,
+                            decode_ping_header(body, &ctx, major).map(|h| {
                                 a.time_s.push(h.time);
                                 a.roll_deg.push(h.roll);
                                 a.pitch_deg.push(h.pitch);
                                 a.fill.push(attitude_is_fill(h.roll, h.pitch, h.heave));
-                            }
-                        }),
-                    );
+                            }),
+                        );
+                    }
                 }
                 record_id::PROCESSING_PARAMETERS => keep(
                     &mut first_error,
@@ -120,7 +149,6 @@ pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan
                 _ => {}
             }
         }
-        s.record_count += block.records.len();
         reuse = Some(block.bytes);
     }
     let Some(major) = major else {
@@ -128,12 +156,6 @@ pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool) -> Result<Scan
     };
     if let Some(e) = first_error {
         return Err(e);
-    }
-    if fill_corrector > 0 {
-        warnings.push(format!(
-            "{name}: {fill_corrector} of {} pings hold the fill value 99.99 in depth_corrector",
-            s.ping_count
-        ));
     }
     s.version_major = major.unwrap_or(0);
     s.warnings = warnings;

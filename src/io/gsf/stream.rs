@@ -23,8 +23,9 @@ use super::batch::{decode_span, spans, Conversion, Decoded, SPAN_PINGS};
 use super::blocks::{Block, RecordBlocks, Verify};
 use super::convert::{LineBuilder, LineParams, Tally};
 use super::line::line_name;
-use super::scan::{scan, Scan};
-use super::{GsfError, ScaleFactors};
+use super::ping::Keep;
+use super::scan::{scan, Extent, Scan};
+use super::{fill_corrector_warning, GsfError, ScaleFactors};
 use crate::survey::Line;
 use rayon::prelude::*;
 use std::path::Path;
@@ -60,6 +61,7 @@ pub struct GsfLineStream {
     table: ScaleFactors,
     next_ping: usize,
     tally: Tally,
+    fill_depth_correctors: usize,
     warnings: Vec<String>,
     reader_warnings: Vec<String>,
     state: State,
@@ -76,7 +78,7 @@ impl GsfLineStream {
     /// Opens a file: the first pass (module comment), then positions at its start.
     pub fn open(path: &Path) -> Result<GsfLineStream, GsfError> {
         let name = path.display().to_string();
-        let scan = scan(path, &name, false)?;
+        let scan = scan(path, &name, false, Extent::WholeFile)?;
         let params = LineParams::read(&scan)?;
         let blocks = RecordBlocks::open(path, &name, BLOCK_BYTES, Verify::All)?;
         Ok(GsfLineStream {
@@ -92,6 +94,7 @@ impl GsfLineStream {
             table: ScaleFactors::new(),
             next_ping: 0,
             tally: Tally::default(),
+            fill_depth_correctors: 0,
             state: State::Reading,
         })
     }
@@ -152,6 +155,8 @@ impl GsfLineStream {
         let Some(mut built) = built else {
             self.state = State::Done;
             self.tally.warnings(&self.name, &mut self.warnings);
+            let fills = fill_corrector_warning(&self.name, self.fill_depth_correctors, self.scan.ping_count);
+            self.reader_warnings.extend(fills);
             return Ok(None);
         };
         self.warnings.append(&mut built.warnings);
@@ -178,7 +183,8 @@ impl GsfLineStream {
         while got < max_pings {
             if self.cursor == self.block.records.len() {
                 let reuse = std::mem::take(&mut self.block.bytes);
-                match self.blocks.next_block(&mut self.reader_warnings, Some(reuse))? {
+                // The first pass reported the framing.
+                match self.blocks.next_block(&mut Vec::new(), Some(reuse))? {
                     Some(b) => (self.block, self.cursor) = (b, 0),
                     None => break,
                 }
@@ -204,6 +210,7 @@ impl GsfLineStream {
                 alpha: self.params.applied_alpha_deg.to_radians(),
                 keep_beam_angles: false,
                 keep_pings: false,
+                keep: Keep { other_arrays: true, raw: false },
             };
             let block = &self.block;
             let decoded: Vec<Result<Decoded, GsfError>> =
@@ -211,6 +218,7 @@ impl GsfLineStream {
             for d in decoded {
                 let mut d = d?;
                 self.reader_warnings.append(&mut d.warnings);
+                self.fill_depth_correctors += d.fill_depth_correctors;
                 match out.as_mut() {
                     Some(o) => o.append(d.line),
                     None => out = Some(d.line),

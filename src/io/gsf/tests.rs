@@ -1,6 +1,6 @@
 //! Unit tests on small synthetic files built here from the specification's layouts.
 
-use super::ping::encode_value;
+use super::ping::{encode_value, encode_values, round_half_away};
 use super::*;
 
 fn u16b(v: u16) -> [u8; 2] {
@@ -442,6 +442,47 @@ fn encode_value_ranges() {
 }
 
 #[test]
+fn rounding_is_f64_round() {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut specials = vec![0.0, -0.0, 0.5, -0.5, 1.5, -2.5, 0.49999999999999994, -0.49999999999999994];
+    specials.extend([4_503_599_627_370_495.5, 4_503_599_627_370_496.0, 9.3e18, -9.3e18, 1e300, f64::MAX, f64::MIN]);
+    specials.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, 2147483647.5, -2147483648.5]);
+    for _ in 0..200_000 {
+        let bits = next(&mut state);
+        specials.push(f64::from_bits(bits));
+        specials.push((bits >> 11) as f64 / 1024.0 * if bits & 1 == 0 { 1.0 } else { -1.0 });
+    }
+    for x in specials {
+        let (a, b) = (round_half_away(x), x.round());
+        assert!(a == b || (a.is_nan() && b.is_nan()), "{x:e}: {a} against {b}");
+    }
+    // The array encoder writes what the value encoder gives, and refuses what it refuses.
+    let mut state = 7u64;
+    for (width, signed) in [(1, false), (1, true), (2, false), (2, true), (4, false), (4, true)] {
+        for offset in [0, -1000, 70] {
+            let sf = ScaleFactor { compression_flag: 0, multiplier: 100, offset };
+            let span = (1u64 << (8 * width)) as f64 / 100.0;
+            let values: Vec<f64> =
+                (0..500).map(|_| (next(&mut state) % 1_000_000) as f64 / 1e6 * (span - 0.01)).collect();
+            let values: Vec<f64> =
+                values.iter().map(|v| v - f64::from(offset) - if signed { span / 2.0 } else { 0.0 }).collect();
+            let mut fast = vec![0u8; values.len() * width];
+            assert!(encode_values(&values, width as u8, signed, &sf, &mut fast), "{width} {signed} {offset}");
+            for (v, slot) in values.iter().zip(fast.chunks(width)) {
+                let mut one = vec![0u8; width];
+                super::ping::put_value(&mut one, encode_value(*v, width as u8, signed, &sf).unwrap(), width as u8);
+                assert_eq!(one, slot, "{v} in {width} bytes, signed {signed}, offset {offset}");
+            }
+            let mut bad = values.clone();
+            bad[250] = span * 2.0 - f64::from(offset);
+            assert!(!encode_values(&bad, width as u8, signed, &sf, &mut fast), "{width} {signed} {offset}");
+            bad[250] = f64::NAN;
+            assert!(!encode_values(&bad, width as u8, signed, &sf, &mut fast));
+        }
+    }
+}
+
+#[test]
 fn records_are_kept_raw_with_registry_ids() {
     let bytes = sample_file(false);
     let f = parse(&bytes, "r.gsf").unwrap();
@@ -796,5 +837,63 @@ fn corrupted_files_never_panic_the_line_functions() {
                 let _ = attitude_series(&f);
             }
         }
+    }
+}
+
+// ---- The streaming correction where scale factor offsets must move ----
+
+/// A two-beam ping with 2-byte depths stored at 0.01 m from 1000 m (its own scale factors
+/// where `defines`, else those of an earlier ping) and pitch `pitch_centi_deg`.
+fn shallow_field_ping(depths_cm: [i64; 2], defines: bool, pitch_centi_deg: i16) -> Vec<u8> {
+    let mut p = ping_header(2, true);
+    p[32..34].copy_from_slice(&pitch_centi_deg.to_be_bytes());
+    if defines {
+        p.extend(scale_factors(&[(1, 0x20, 100, -1000), (2, 0x20, 100, 0)]));
+    }
+    p.extend(sub(1, &be_values(&depths_cm, 2)));
+    p.extend(sub(2, &be_values(&[-100, 100], 2)));
+    p
+}
+
+/// The in-memory and the streaming correction of `bytes` with a lever arm that moves the
+/// depths by about 1.3 m: the same bytes or the same error; the streamed result.
+fn streamed_against_memory(bytes: &[u8], c: &Correction) -> Result<StreamedCorrection, GsfError> {
+    let dir = tempfile::tempdir().unwrap();
+    let (input, out) = (dir.path().join("shallow.gsf"), dir.path().join("out.gsf"));
+    std::fs::write(&input, bytes).unwrap();
+    let memory = read(&input).and_then(|f| correct(&f, c, false));
+    let streamed = correct_file(&input, &out, c, false, &|_, _| {});
+    match (&memory, &streamed) {
+        (Ok(m), Ok(_)) => assert!(std::fs::read(&out).unwrap() == m.bytes, "the streamed file differs"),
+        (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+        (a, b) => panic!("in memory {:?}, streamed {:?}", a.as_ref().err(), b.as_ref().err()),
+    }
+    streamed
+}
+
+#[test]
+fn streamed_correction_moves_scale_factor_offsets_as_encode_does() {
+    let params = params_body(&["APPLIED_TRANSDUCER_OFFSET=+00.00,+00.00,+00.00", "APPLIED_MRU_HEADING=+00.00"]);
+    // Pitch -1.5° and a lever arm of -50 m forward: every depth rises by 50·sin 1.5° ≈ 1.31 m.
+    let c = Correction { alpha_deg: 0.5, lever_arm_m: Some([-50.0, 0.0, 0.0]), ..Default::default() };
+    for ck in [false, true] {
+        let records = [
+            (4, params.clone()),
+            (2, shallow_field_ping([2, 100], true, -150)),
+            (2, shallow_field_ping([1, 200], false, -150)),
+            (2, shallow_field_ping([20_000, 20_100], true, -150)),
+            (2, shallow_field_ping([30_000, 30_100], false, -150)),
+        ];
+        let bytes = file("GSF-v03.09", &records, ck);
+        let s = streamed_against_memory(&bytes, &c).unwrap();
+        assert_eq!(s.reads, 2, "the first group's offset moved: a second pass");
+        // The first ping's pitch turned up: its group spans more than the field holds.
+        let records = [
+            (4, params.clone()),
+            (2, shallow_field_ping([2, 100], true, -150)),
+            (2, shallow_field_ping([65_530, 60_000], false, 150)),
+        ];
+        let e = streamed_against_memory(&file("GSF-v03.09", &records, ck), &c).unwrap_err();
+        assert!(e.to_string().contains("no offset of the scale factor"), "{e}");
     }
 }

@@ -1,8 +1,11 @@
 //! Writing a parsed file back with edited beam positions and processing parameters.
 
-use super::ping::{encode_value, put_value, raw_range, ArraySpec, ACROSS, ALONG, DEPTH};
+use super::ping::{encode_value, encode_values, put_value, raw_range, ArraySpec, ACROSS, ALONG, DEPTH};
 use super::records::frame_record;
-use super::{fill, is_fill, record_id, subrecord_id, write_atomic, GsfError, GsfFile, RawRecord, ScaleFactor};
+use super::{
+    fill, is_fill, record_id, subrecord_id, write_atomic, GsfError, GsfFile, Ping, ProcessingParameterRecord,
+    RawRecord, ScaleFactor,
+};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -77,12 +80,36 @@ fn apply_array(
     scale: Option<ScaleFactor>,
 ) -> Result<(), GsfError> {
     let ping = file.pings.get(ping_index).ok_or_else(|| edit_err(file, format!("ping {ping_index} does not exist")))?;
+    let at = RecordAt { file: &file.name(), record: rec.index, header_len: rec.header_len() };
+    encode_array(&at, ping, ping_index, bytes, spec, values, scale)
+}
+
+/// Where a ping record is, for [`encode_array`].
+pub(crate) struct RecordAt<'a> {
+    pub file: &'a str,
+    pub record: usize,
+    /// 8, or 12 with a checksum word.
+    pub header_len: usize,
+}
+
+/// [`apply_array`] for a decoded ping and its framed record `bytes`.
+pub(crate) fn encode_array(
+    at: &RecordAt,
+    ping: &Ping,
+    ping_index: usize,
+    bytes: &mut [u8],
+    spec: &ArraySpec,
+    values: &[f64],
+    scale: Option<ScaleFactor>,
+) -> Result<(), GsfError> {
+    let err = |detail: String| GsfError::Edit { file: at.file.to_string(), detail };
     let n = usize::from(ping.number_beams);
     if values.len() != n {
-        return Err(edit_err(
-            file,
-            format!("ping {ping_index}: {} {} values given, the ping has {n} beams", values.len(), spec.name),
-        ));
+        return Err(err(format!(
+            "ping {ping_index}: {} {} values given, the ping has {n} beams",
+            values.len(),
+            spec.name
+        )));
     }
     // The last subrecord with this id is the one whose values were decoded.
     let sub = ping
@@ -90,33 +117,38 @@ fn apply_array(
         .iter()
         .rev()
         .find(|s| s.id == spec.id)
-        .ok_or_else(|| edit_err(file, format!("ping {ping_index} has no {} subrecord", spec.name)))?;
+        .ok_or_else(|| err(format!("ping {ping_index} has no {} subrecord", spec.name)))?;
     let (Some(width), Some(sf)) = (sub.bytes_per_value, scale.or(sub.scale)) else {
-        return Err(edit_err(file, format!("ping {ping_index}: {} was not decoded", spec.name)));
+        return Err(err(format!("ping {ping_index}: {} was not decoded", spec.name)));
     };
     let w = usize::from(width);
-    let start = rec.header_len() + sub.content_offset;
+    let start = at.header_len + sub.content_offset;
+    // Every value at once where all fit (the usual case), else one by one for the error.
+    let region = bytes.get_mut(start..start + values.len() * w);
+    if region.is_some_and(|r| encode_values(values, width, spec.signed, &sf, r)) {
+        return Ok(());
+    }
     for (beam, &v) in values.iter().enumerate() {
         let raw = encode_value(v, width, spec.signed, &sf).map_err(|detail| GsfError::ValueOutOfRange {
-            file: file.name(),
+            file: at.file.to_string(),
             ping: ping_index,
-            record: rec.index,
+            record: at.record,
             beam,
             field: spec.name.to_string(),
             detail,
         })?;
         let pos = start + beam * w;
-        let slot = bytes.get_mut(pos..pos + w).ok_or_else(|| {
-            edit_err(file, format!("ping {ping_index}: {} beam {beam} lies outside the record", spec.name))
-        })?;
+        let slot = bytes
+            .get_mut(pos..pos + w)
+            .ok_or_else(|| err(format!("ping {ping_index}: {} beam {beam} lies outside the record", spec.name)))?;
         put_value(slot, raw, width);
     }
     Ok(())
 }
 
 /// Recomputes the checksum word of a framed record in place, when it has one.
-fn refresh_checksum(rec: &RawRecord, bytes: &mut [u8]) {
-    if rec.has_checksum() {
+pub(crate) fn refresh_checksum(has_checksum: bool, bytes: &mut [u8]) {
+    if has_checksum {
         let sum = super::checksum(bytes.get(12..).unwrap_or(&[]));
         if let Some(slot) = bytes.get_mut(8..12) {
             slot.copy_from_slice(&sum.to_be_bytes());
@@ -136,6 +168,18 @@ fn rebuild_parameters(
     let Some(pr) = file.processing_parameter_records.iter().find(|p| p.record == rec.index) else {
         return Ok(None);
     };
+    rebuild_parameter_record(&file.name(), pr, rec.id_word, replace, append, found)
+}
+
+/// [`rebuild_parameters`] for a decoded record `pr` whose identifier word is `id_word`.
+pub(crate) fn rebuild_parameter_record(
+    file: &str,
+    pr: &ProcessingParameterRecord,
+    id_word: u32,
+    replace: &BTreeMap<&str, &str>,
+    append: &[(&str, &str)],
+    found: &mut BTreeSet<String>,
+) -> Result<Option<Vec<u8>>, GsfError> {
     let mut changed = !append.is_empty();
     for p in &pr.params {
         if let Some(v) = replace.get(p.key.as_str()) {
@@ -155,30 +199,59 @@ fn rebuild_parameters(
         })
         .chain(append.iter().map(|(k, v)| format!("{k}={v}\0").into_bytes()));
     let body = parameter_body(file, pr.time_sec, pr.time_nsec, texts)?;
-    Ok(Some(frame_record(rec.id_word, &body, rec.has_checksum())))
+    Ok(Some(frame_record(id_word, &body, id_word & 0x8000_0000 != 0)))
 }
 
 /// A processing parameters record's data (table 4-7): time, count, then each text with its size.
-fn parameter_body(
-    file: &GsfFile,
+pub(crate) fn parameter_body(
+    file: &str,
     time_sec: u32,
     time_nsec: u32,
     texts: impl Iterator<Item = Vec<u8>>,
 ) -> Result<Vec<u8>, GsfError> {
+    let edit_err = |detail: &str| GsfError::Edit { file: file.to_string(), detail: detail.to_string() };
     let texts: Vec<Vec<u8>> = texts.collect();
-    let count =
-        u16::try_from(texts.len()).map_err(|_| edit_err(file, "more than 65535 processing parameters".into()))?;
+    let count = u16::try_from(texts.len()).map_err(|_| edit_err("more than 65535 processing parameters"))?;
     let mut body = Vec::new();
     body.extend_from_slice(&time_sec.to_be_bytes());
     body.extend_from_slice(&time_nsec.to_be_bytes());
     body.extend_from_slice(&count.to_be_bytes());
     for text in texts {
-        let len = u16::try_from(text.len())
-            .map_err(|_| edit_err(file, "a processing parameter is longer than 65535 bytes".into()))?;
+        let len =
+            u16::try_from(text.len()).map_err(|_| edit_err("a processing parameter is longer than 65535 bytes"))?;
         body.extend_from_slice(&len.to_be_bytes());
         body.extend_from_slice(&text);
     }
     Ok(body)
+}
+
+/// The parameters to set, by key; an error for an empty key, '=' in a key or a NUL.
+pub(crate) fn parameter_map<'a>(
+    file: &str,
+    params: &'a [(String, String)],
+) -> Result<BTreeMap<&'a str, &'a str>, GsfError> {
+    let mut map = BTreeMap::new();
+    for (k, v) in params {
+        if k.is_empty() || k.contains('=') || k.contains('\0') || v.contains('\0') {
+            return Err(GsfError::Edit {
+                file: file.to_string(),
+                detail: format!("processing parameter '{k}={v}': empty key, '=' in the key or NUL"),
+            });
+        }
+        map.insert(k.as_str(), v.as_str());
+    }
+    Ok(map)
+}
+
+/// The new processing parameters record that goes after the header record of a file that
+/// has none: the `missing` parameters, framed with a checksum where the header has one.
+pub(crate) fn new_parameter_record(
+    file: &str,
+    missing: &[(&str, &str)],
+    with_checksum: bool,
+) -> Result<Vec<u8>, GsfError> {
+    let body = parameter_body(file, 0, 0, missing.iter().map(|(k, v)| format!("{k}={v}\0").into_bytes()))?;
+    Ok(frame_record(record_id::PROCESSING_PARAMETERS, &body, with_checksum))
 }
 
 /// The file's bytes with edits: for each [`PingEdit`], the given depth / across-track /
@@ -276,16 +349,7 @@ pub fn encode(file: &GsfFile, edits: &Edits) -> Result<Vec<u8>, GsfError> {
     }
 
     if !edits.params.is_empty() {
-        let mut map = BTreeMap::new();
-        for (k, v) in &edits.params {
-            if k.is_empty() || k.contains('=') || k.contains('\0') || v.contains('\0') {
-                return Err(edit_err(
-                    file,
-                    format!("processing parameter '{k}={v}': empty key, '=' in the key or NUL"),
-                ));
-            }
-            map.insert(k.as_str(), v.as_str());
-        }
+        let map = parameter_map(&file.name(), &edits.params)?;
         let mut found = BTreeSet::new();
         for rec in &file.records {
             if rec.record_id() != record_id::PROCESSING_PARAMETERS || replaced.contains_key(&rec.index) {
@@ -310,12 +374,10 @@ pub fn encode(file: &GsfFile, edits: &Edits) -> Result<Vec<u8>, GsfError> {
                     }
                 }
                 None => {
-                    let body =
-                        parameter_body(file, 0, 0, missing.iter().map(|(k, v)| format!("{k}={v}\0").into_bytes()))?;
                     // After the header record, where readers look for it.
                     let header = &file.records[0];
                     let mut bytes = replaced.remove(&0).unwrap_or_else(|| header.bytes.clone());
-                    bytes.extend(frame_record(record_id::PROCESSING_PARAMETERS, &body, header.has_checksum()));
+                    bytes.extend(new_parameter_record(&file.name(), &missing, header.has_checksum())?);
                     replaced.insert(0, bytes);
                 }
             }
@@ -326,7 +388,7 @@ pub fn encode(file: &GsfFile, edits: &Edits) -> Result<Vec<u8>, GsfError> {
         if *index == 0 {
             continue; // the header record itself is never edited, only followed
         }
-        refresh_checksum(&file.records[*index], bytes);
+        refresh_checksum(file.records[*index].has_checksum(), bytes);
     }
     let mut out = Vec::with_capacity(file.records.iter().map(|r| r.bytes.len()).sum());
     for rec in &file.records {
@@ -351,20 +413,11 @@ fn scale_groups(file: &GsfFile, id: u8) -> Vec<ScaleGroup> {
     let mut current: Option<ScaleGroup> = None;
     for (i, p) in file.pings.iter().enumerate() {
         let header_len = file.records.get(p.record).map_or(8, |r| r.header_len());
-        let mut entry = None;
-        for sub in p.subrecords.iter().filter(|s| s.id == subrecord_id::SCALE_FACTORS) {
-            let count = sub.raw.get(..4).map_or(0, |b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize);
-            for e in 0..count.min(sub.raw.len().saturating_sub(4) / 12) {
-                if sub.raw[4 + 12 * e] == id {
-                    entry = Some(header_len + sub.content_offset + 4 + 12 * e + 8);
-                }
-            }
-        }
-        if let Some(pos) = entry {
+        if let Some(pos) = scale_entry(p, header_len, id) {
             groups.extend(current.take());
             current = Some(ScaleGroup { defined_at: Some((i, pos)), pings: Vec::new() });
         }
-        if p.subrecords.iter().any(|s| s.id == id && s.scale.is_some()) {
+        if has_scaled_array(p, id) {
             current.get_or_insert(ScaleGroup { defined_at: None, pings: Vec::new() }).pings.push(i);
         }
     }
@@ -372,13 +425,48 @@ fn scale_groups(file: &GsfFile, id: u8) -> Vec<ScaleGroup> {
     groups
 }
 
+/// Where ping `p`'s scale factors subrecords define the entry of array `id` (the last
+/// definition): the byte position of the entry's offset word in the framed record, whose
+/// framing words are `header_len` bytes. A ping that defines it starts a new scale group.
+pub(crate) fn scale_entry(p: &Ping, header_len: usize, id: u8) -> Option<usize> {
+    let mut entry = None;
+    for sub in p.subrecords.iter().filter(|s| s.id == subrecord_id::SCALE_FACTORS) {
+        let count = sub.raw.get(..4).map_or(0, |b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize);
+        for e in 0..count.min(sub.raw.len().saturating_sub(4) / 12) {
+            if sub.raw[4 + 12 * e] == id {
+                entry = Some(header_len + sub.content_offset + 4 + 12 * e + 8);
+            }
+        }
+    }
+    entry
+}
+
+/// Whether ping `p`'s array `id` was decoded (with a scale factor): it belongs to a group.
+pub(crate) fn has_scaled_array(p: &Ping, id: u8) -> bool {
+    p.subrecords.iter().any(|s| s.id == id && s.scale.is_some())
+}
+
+/// The bytes per value and scale factor of ping `p`'s array `id` (its last subrecord).
+pub(crate) fn array_encoding(p: &Ping, id: u8) -> (Option<u8>, Option<ScaleFactor>) {
+    p.subrecords.iter().rev().find(|s| s.id == id).map_or((None, None), |s| (s.bytes_per_value, s.scale))
+}
+
+/// The smallest and largest of `values`, NaN left out (infinite where none is left).
+pub(crate) fn value_range(values: &[f64]) -> (f64, f64) {
+    values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+}
+
 /// The integer offset nearest `sf`'s that makes every value of `values` fit a `width`-byte
 /// field at `sf`'s multiplier, if there is one.
 fn widened_offset(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor) -> Option<i32> {
+    widened_offset_for(value_range(values), width, signed, sf)
+}
+
+/// [`widened_offset`] for values spanning `(vmin, vmax)` (from [`value_range`]).
+pub(crate) fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bool, sf: &ScaleFactor) -> Option<i32> {
     let (lo, hi) = raw_range(width, signed);
     let (lo, hi) = (lo as f64, hi as f64);
     let m = f64::from(sf.multiplier);
-    let (vmin, vmax) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     if !(vmin.is_finite() && vmax.is_finite()) {
         return None;
     }
@@ -390,6 +478,21 @@ fn widened_offset(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor) -> 
     }
     let o = f64::from(sf.offset).clamp(o_min, o_max);
     (o >= f64::from(i32::MIN) && o <= f64::from(i32::MAX)).then_some(o as i32)
+}
+
+/// The error of a group whose values no offset can hold: the first value that did not fit.
+pub(crate) fn no_offset_error(failure: GsfError) -> GsfError {
+    match failure {
+        GsfError::ValueOutOfRange { file, ping, record, beam, field, detail } => GsfError::ValueOutOfRange {
+            file,
+            ping,
+            record,
+            beam,
+            field,
+            detail: format!("{detail}; no offset of the scale factor holds the values at this multiplier"),
+        },
+        other => other,
+    }
 }
 
 /// The values a ping's array will hold: the new ones where given, else the decoded ones.
@@ -450,26 +553,15 @@ fn encode_group(
     let (Some((def_ping, pos)), true, GsfError::ValueOutOfRange { .. }) = (group.defined_at, widen, &failure) else {
         return Err(failure);
     };
-    let sub = |ping: usize| file.pings[ping].subrecords.iter().rev().find(|s| s.id == spec.id);
-    let (Some(width), Some(sf)) = sub(group.pings[0]).map_or((None, None), |s| (s.bytes_per_value, s.scale)) else {
+    let (Some(width), Some(sf)) = array_encoding(&file.pings[group.pings[0]], spec.id) else {
         return Err(failure);
     };
-    if group.pings.iter().any(|&p| sub(p).is_none_or(|s| s.bytes_per_value != Some(width) || s.scale != Some(sf))) {
+    if group.pings.iter().any(|&p| array_encoding(&file.pings[p], spec.id) != (Some(width), Some(sf))) {
         return Err(failure);
     }
     let all: Vec<f64> = group.pings.iter().flat_map(|&p| array_values(file, spec, p, new).iter().copied()).collect();
     let Some(offset) = widened_offset(&all, width, spec.signed, &sf) else {
-        return Err(match failure {
-            GsfError::ValueOutOfRange { file, ping, record, beam, field, detail } => GsfError::ValueOutOfRange {
-                file,
-                ping,
-                record,
-                beam,
-                field,
-                detail: format!("{detail}; no offset of the scale factor holds the values at this multiplier"),
-            },
-            other => other,
-        });
+        return Err(no_offset_error(failure));
     };
     let widened = ScaleFactor { offset, ..sf };
     for &ping in &group.pings {
@@ -493,7 +585,7 @@ fn apply_if_ungrouped(
     new: &BTreeMap<usize, &Vec<f64>>,
     replaced: &mut BTreeMap<usize, Vec<u8>>,
 ) -> Result<(), GsfError> {
-    if file.pings[ping].subrecords.iter().any(|s| s.id == spec.id && s.scale.is_some()) {
+    if has_scaled_array(&file.pings[ping], spec.id) {
         return Ok(());
     }
     let rec = ping_record(file, ping)?;

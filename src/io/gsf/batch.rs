@@ -11,7 +11,7 @@ use super::{fill, is_fill, GsfError, Ping, ScaleFactors};
 use std::ops::Range;
 
 /// Ping records a span holds at most.
-pub(crate) const SPAN_PINGS: usize = 64;
+pub(crate) const SPAN_PINGS: usize = 32;
 
 /// Consecutive records of a block, and the scale factors in force at the first.
 #[derive(Debug, Clone)]

@@ -5,7 +5,7 @@
 //! and the applied α are known before the first ping, and a truncated file fails at once.
 //! [`GsfLineStream::next_chunk`] then reads the file in blocks (`blocks.rs`) and converts its
 //! pings with the code [`super::line_from_gsf`] uses (`convert.rs`), decoding spans of pings
-//! in parallel (`batch.rs`). Memory holds one block of records (8 MiB) and one chunk.
+//! in parallel (`batch.rs`). Memory holds one block of records (2 MiB) and one chunk.
 //!
 //! Chunks concatenated are `line_from_gsf`'s line, with one difference: a chunk's
 //! `beam_angle_deg` is None. `line_from_gsf` makes beam angles positive to starboard by
@@ -16,8 +16,8 @@
 //! Errors name the file, record, byte offset and field as [`super::read`] does. A file with
 //! several faults may report another one first: the stream reports the framing of every
 //! record and the faults of the records the first pass reads (header, processing parameters,
-//! attitude, ping headers) at `open`, and faults inside ping data or checksums of ping
-//! records when it reaches them.
+//! attitude) at `open`, and faults inside ping records (their checksums included) when it
+//! reaches them.
 
 use super::batch::{decode_span, spans, Conversion, Decoded, SPAN_PINGS};
 use super::blocks::{Block, RecordBlocks, Verify};
@@ -30,8 +30,9 @@ use crate::survey::Line;
 use rayon::prelude::*;
 use std::path::Path;
 
-/// Bytes of the file read at a time.
-pub(crate) const BLOCK_BYTES: usize = 8 << 20;
+/// Bytes of the file read at a time. Measured on a 515 MB file (2 cores): 1, 2, 4 and 8 MiB
+/// blocks corrected it in the same time; smaller ones hold less memory.
+pub(crate) const BLOCK_BYTES: usize = 2 << 20;
 
 /// Pings [first_ping, first_ping + line.ping_count()) of a GSF file as a line, in the
 /// conventions of `line_from_gsf` (heave sign, correctors off, flags → valid, lever arm,

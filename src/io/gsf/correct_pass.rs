@@ -33,8 +33,18 @@ use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 const ARRAYS: [ArraySpec; 3] = [DEPTH, ACROSS, ALONG];
 
 /// Block buffers a pass holds: one being read, one being corrected, one being written, one
-/// waiting between each two.
-const BUFFERS: usize = 5;
+/// waiting for the corrector, and those waiting for the writer.
+const BUFFERS: usize = WRITE_QUEUE + 4;
+
+/// Blocks that may wait for the writer while it syncs (a sync of 64 MiB took about 40 ms:
+/// some 24 MB of corrected blocks at the correction's speed).
+const WRITE_QUEUE: usize = 12;
+
+/// Bytes written between syncs of the output. The output is synced before its rename
+/// anyway; on a 515 MB output that final sync took 0.23–0.25 s when it was the only one,
+/// and 16 ms after syncs every 64 MiB, which the writer makes while the correction goes
+/// on (0.94 s → 0.85 s in all).
+const SYNC_BYTES: u64 = 64 << 20;
 
 /// Why a pass stopped.
 #[derive(Debug)]
@@ -171,7 +181,7 @@ impl Job<'_> {
         }
         std::thread::scope(|scope| {
             let (read_tx, read_rx) = sync_channel::<Result<Prepared, Halt>>(1);
-            let (write_tx, write_rx) = sync_channel::<Prepared>(1);
+            let (write_tx, write_rx) = sync_channel::<Prepared>(WRITE_QUEUE);
             let edits = &edits;
             scope.spawn(move || {
                 let mut at = Position { table: ScaleFactors::new(), next_ping: 0, seen_ping: false };
@@ -185,10 +195,14 @@ impl Job<'_> {
                 }
             });
             let writer = scope.spawn(move || -> Result<(), GsfError> {
-                let mut written = 0u64;
+                let (mut written, mut synced) = (0u64, 0u64);
                 for p in write_rx {
                     write_block(out, &p.block, &p.replaced).map_err(|e| self.write_error(e))?;
                     written += p.block.bytes.len() as u64;
+                    if written - synced >= SYNC_BYTES {
+                        out.sync_data().map_err(|e| self.write_error(e))?;
+                        synced = written;
+                    }
                     (self.progress)(written.min(total), total);
                     let _ = recycle.send(p.block.bytes);
                 }

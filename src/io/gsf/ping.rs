@@ -194,33 +194,9 @@ fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> Gs
     }
 }
 
-/// The fixed header of a ping record (table 4-3), in the units of [`Ping`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct PingHeader {
-    pub time_sec: u32,
-    pub time_nsec: u32,
-    pub time: f64,
-    pub longitude: f64,
-    pub latitude: f64,
-    pub number_beams: u16,
-    pub center_beam: u16,
-    pub ping_flags: u16,
-    pub reserved: u16,
-    pub tide_corrector: f64,
-    pub depth_corrector: f64,
-    pub heading: f64,
-    pub pitch: f64,
-    pub roll: f64,
-    pub heave: f64,
-    pub course: f64,
-    pub speed: f64,
-    pub height: Option<f64>,
-    pub separation: Option<f64>,
-    pub gps_tide_corrector: Option<f64>,
-}
-
-/// Decodes the ping header at the start of `r`.
-fn read_header(r: &mut Reader, major: u32) -> Result<PingHeader, GsfError> {
+/// Decodes the ping header at the start of `r`: a ping of record `record` without its
+/// subrecords yet.
+fn read_header(r: &mut Reader, major: u32, record: usize) -> Result<Ping, GsfError> {
     let time_sec = r.u32("ping time (seconds)")?;
     let time_nsec = r.u32("ping time (nanoseconds)")?;
     let longitude = f64::from(r.i32("longitude")?) / 1.0e7;
@@ -246,7 +222,8 @@ fn read_header(r: &mut Reader, major: u32) -> Result<PingHeader, GsfError> {
     } else {
         (None, None, None)
     };
-    Ok(PingHeader {
+    Ok(Ping {
+        record,
         time_sec,
         time_nsec,
         time: f64::from(time_sec) + f64::from(time_nsec) / 1e9,
@@ -267,12 +244,23 @@ fn read_header(r: &mut Reader, major: u32) -> Result<PingHeader, GsfError> {
         height,
         separation,
         gps_tide_corrector,
+        has_scale_factors_subrecord: false,
+        scale_factors: ScaleFactors::new(),
+        depth: None,
+        across_track: None,
+        along_track: None,
+        travel_time: None,
+        beam_angle: None,
+        beam_angle_forward: None,
+        beam_flags: None,
+        subrecords: Vec::new(),
     })
 }
 
-/// Decodes only the header of a ping record's data (`data` may be cut after the header).
-pub(crate) fn decode_ping_header(data: &[u8], ctx: &Ctx, major: u32) -> Result<PingHeader, GsfError> {
-    read_header(&mut Reader::new(data, ctx), major)
+/// Decodes only the header of a ping record's data (`data` may be cut after the header): a
+/// ping without subrecords.
+pub(crate) fn decode_ping_header(data: &[u8], ctx: &Ctx, major: u32) -> Result<Ping, GsfError> {
+    read_header(&mut Reader::new(data, ctx), major, ctx.record)
 }
 
 /// One subrecord's framing: where it is and how long its content is.
@@ -324,7 +312,7 @@ pub(crate) fn advance_scale_factors(
     table: &mut ScaleFactors,
 ) -> Result<(), GsfError> {
     let mut r = Reader::new(data, ctx);
-    read_header(&mut r, major)?;
+    read_header(&mut r, major, ctx.record)?;
     while let Some(sub) = next_subrecord(&mut r, ctx)? {
         if sub.id == sid::SCALE_FACTORS {
             decode_scale_factors(sub.content, ctx, table)?;
@@ -369,44 +357,11 @@ pub(crate) fn decode_ping_with(
     keep: Keep,
 ) -> Result<Ping, GsfError> {
     let mut r = Reader::new(data, ctx);
-    let h = read_header(&mut r, major)?;
-    let n = usize::from(h.number_beams);
+    let mut ping = read_header(&mut r, major, ctx.record)?;
+    let n = usize::from(ping.number_beams);
     if n == 0 {
         warnings.push(format!("{}: ping has 0 beams", ctx.loc()));
     }
-    let mut ping = Ping {
-        record: ctx.record,
-        time_sec: h.time_sec,
-        time_nsec: h.time_nsec,
-        time: h.time,
-        longitude: h.longitude,
-        latitude: h.latitude,
-        number_beams: h.number_beams,
-        center_beam: h.center_beam,
-        ping_flags: h.ping_flags,
-        reserved: h.reserved,
-        tide_corrector: h.tide_corrector,
-        depth_corrector: h.depth_corrector,
-        heading: h.heading,
-        pitch: h.pitch,
-        roll: h.roll,
-        heave: h.heave,
-        course: h.course,
-        speed: h.speed,
-        height: h.height,
-        separation: h.separation,
-        gps_tide_corrector: h.gps_tide_corrector,
-        has_scale_factors_subrecord: false,
-        scale_factors: ScaleFactors::new(),
-        depth: None,
-        across_track: None,
-        along_track: None,
-        travel_time: None,
-        beam_angle: None,
-        beam_angle_forward: None,
-        beam_flags: None,
-        subrecords: Vec::new(),
-    };
 
     // Bit `id` set: a decoded array of subrecord id `id` (all below 32) has been seen; a
     // second one replaces the first.

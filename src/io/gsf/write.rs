@@ -473,8 +473,8 @@ pub(crate) fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bo
     // lo ≤ (v + o)·m ≤ hi for every v, kept half a count inside for the rounding.
     let o_min = ((lo + 0.5) / m - vmin).ceil();
     let o_max = ((hi - 0.5) / m - vmax).floor();
-    if !(o_min <= o_max) {
-        return None;
+    if o_min.partial_cmp(&o_max).is_none_or(|o| o.is_gt()) {
+        return None; // no offset, or a NaN
     }
     let o = f64::from(sf.offset).clamp(o_min, o_max);
     (o >= f64::from(i32::MIN) && o <= f64::from(i32::MAX)).then_some(o as i32)

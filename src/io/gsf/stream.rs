@@ -5,7 +5,7 @@
 //! and the applied α are known before the first ping, and a truncated file fails at once.
 //! [`GsfLineStream::next_chunk`] then reads the file in blocks (`blocks.rs`) and converts its
 //! pings with the code [`super::line_from_gsf`] uses (`convert.rs`), decoding spans of pings
-//! in parallel (`batch.rs`). Memory holds one block of records (8 MiB) and one chunk.
+//! in parallel (`batch.rs`). Memory holds one block of records (2 MiB) and one chunk.
 //!
 //! Chunks concatenated are `line_from_gsf`'s line, with one difference: a chunk's
 //! `beam_angle_deg` is None. `line_from_gsf` makes beam angles positive to starboard by
@@ -16,21 +16,23 @@
 //! Errors name the file, record, byte offset and field as [`super::read`] does. A file with
 //! several faults may report another one first: the stream reports the framing of every
 //! record and the faults of the records the first pass reads (header, processing parameters,
-//! attitude, ping headers) at `open`, and faults inside ping data or checksums of ping
-//! records when it reaches them.
+//! attitude) at `open`, and faults inside ping records (their checksums included) when it
+//! reaches them.
 
 use super::batch::{decode_span, spans, Conversion, Decoded, SPAN_PINGS};
 use super::blocks::{Block, RecordBlocks, Verify};
 use super::convert::{LineBuilder, LineParams, Tally};
 use super::line::line_name;
-use super::scan::{scan, Scan};
-use super::{GsfError, ScaleFactors};
+use super::ping::Keep;
+use super::scan::{scan, Extent, Scan};
+use super::{fill_corrector_warning, GsfError, ScaleFactors};
 use crate::survey::Line;
 use rayon::prelude::*;
 use std::path::Path;
 
-/// Bytes of the file read at a time.
-pub(crate) const BLOCK_BYTES: usize = 8 << 20;
+/// Bytes of the file read at a time. Measured on a 515 MB file (2 cores): 1, 2, 4 and 8 MiB
+/// blocks corrected it in the same time; smaller ones hold less memory.
+pub(crate) const BLOCK_BYTES: usize = 2 << 20;
 
 /// Pings [first_ping, first_ping + line.ping_count()) of a GSF file as a line, in the
 /// conventions of `line_from_gsf` (heave sign, correctors off, flags → valid, lever arm,
@@ -60,6 +62,7 @@ pub struct GsfLineStream {
     table: ScaleFactors,
     next_ping: usize,
     tally: Tally,
+    fill_depth_correctors: usize,
     warnings: Vec<String>,
     reader_warnings: Vec<String>,
     state: State,
@@ -76,7 +79,7 @@ impl GsfLineStream {
     /// Opens a file: the first pass (module comment), then positions at its start.
     pub fn open(path: &Path) -> Result<GsfLineStream, GsfError> {
         let name = path.display().to_string();
-        let scan = scan(path, &name, false)?;
+        let scan = scan(path, &name, false, Extent::WholeFile)?;
         let params = LineParams::read(&scan)?;
         let blocks = RecordBlocks::open(path, &name, BLOCK_BYTES, Verify::All)?;
         Ok(GsfLineStream {
@@ -92,6 +95,7 @@ impl GsfLineStream {
             table: ScaleFactors::new(),
             next_ping: 0,
             tally: Tally::default(),
+            fill_depth_correctors: 0,
             state: State::Reading,
         })
     }
@@ -152,6 +156,8 @@ impl GsfLineStream {
         let Some(mut built) = built else {
             self.state = State::Done;
             self.tally.warnings(&self.name, &mut self.warnings);
+            let fills = fill_corrector_warning(&self.name, self.fill_depth_correctors, self.scan.ping_count);
+            self.reader_warnings.extend(fills);
             return Ok(None);
         };
         self.warnings.append(&mut built.warnings);
@@ -178,7 +184,8 @@ impl GsfLineStream {
         while got < max_pings {
             if self.cursor == self.block.records.len() {
                 let reuse = std::mem::take(&mut self.block.bytes);
-                match self.blocks.next_block(&mut self.reader_warnings, Some(reuse))? {
+                // The first pass reported the framing.
+                match self.blocks.next_block(&mut Vec::new(), Some(reuse))? {
                     Some(b) => (self.block, self.cursor) = (b, 0),
                     None => break,
                 }
@@ -204,6 +211,7 @@ impl GsfLineStream {
                 alpha: self.params.applied_alpha_deg.to_radians(),
                 keep_beam_angles: false,
                 keep_pings: false,
+                keep: Keep { other_arrays: true, raw: false },
             };
             let block = &self.block;
             let decoded: Vec<Result<Decoded, GsfError>> =
@@ -211,6 +219,7 @@ impl GsfLineStream {
             for d in decoded {
                 let mut d = d?;
                 self.reader_warnings.append(&mut d.warnings);
+                self.fill_depth_correctors += d.fill_depth_correctors;
                 match out.as_mut() {
                     Some(o) => o.append(d.line),
                     None => out = Some(d.line),

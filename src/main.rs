@@ -3,6 +3,7 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
+    return_freed_memory();
     let cli = mrualign::cli::Cli::parse();
     match mrualign::cli::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -16,5 +17,18 @@ fn main() -> std::process::ExitCode {
             eprintln!("mrualign: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// An estimate allocates and frees buffers of megabytes for every window of every line.
+/// glibc raises its mmap threshold each time such a block is freed (up to 32 MiB), after
+/// which those buffers come from the heap, which fragments and keeps what it held: the peak
+/// then grew with the number of lines (tests/survey_memory.rs). A fixed threshold of 1 MiB
+/// keeps the buffers mmapped and gives them back whole when they are freed.
+fn return_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator threshold; called before any other thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
     }
 }

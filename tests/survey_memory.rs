@@ -20,8 +20,8 @@ fn peak_memory_does_not_grow_with_the_lines() {
     let dir = tempfile::tempdir().unwrap();
     let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     let mut lines = Vec::new();
-    for seed in 1..=8 {
-        let name = p(&format!("line{seed}.gsf"));
+    for seed in 1..=24 {
+        let name = p(&format!("line{seed:02}.gsf"));
         let seed = seed.to_string();
         mrualign(&[
             "simulate",
@@ -48,14 +48,15 @@ fn peak_memory_does_not_grow_with_the_lines() {
         (e["peak_resident_mib"].as_f64().expect("peak_resident_mib"), e["alpha_deg"].as_f64().unwrap())
     };
     let (one, _) = peak(&lines[..1], "one.json");
-    let (two, _) = peak(&lines[..2], "two.json");
-    let (eight, alpha) = peak(&lines, "eight.json");
-    println!("peak resident memory: {one:.1} MiB for 1 line, {two:.1} for 2, {eight:.1} for 8; α̂ {alpha}");
+    let (eight, _) = peak(&lines[..8], "eight.json");
+    let (all, alpha) = peak(&lines, "all.json");
+    println!("peak resident memory: {one:.1} MiB for 1 line, {eight:.1} for 8, {all:.1} for 24; α̂ {alpha}");
     assert!((alpha - 1.2).abs() < 0.02, "α̂ = {alpha}");
-    // The partials (some 0.6 KB a ping) of eight lines of 6000 pings would add 25 MiB if they
-    // were kept; the peak moves by a few MiB from run to run (threads, allocator).
-    let growth = two.max(eight) - one;
-    assert!(growth < 8.0, "peak {one:.1} MiB for one line, {two:.1} for two, {eight:.1} for eight");
+    // The partials (some 0.6 KB a ping) of 16 more lines of 6000 pings would add 54 MiB if
+    // they were kept. The allocator settles over the first few lines (a few MiB) and the
+    // peak moves by a MiB or two from run to run.
+    assert!(all - eight < 10.0, "peak {eight:.1} MiB for eight lines, {all:.1} MiB for 24");
+    assert!(all - one < 16.0, "peak {one:.1} MiB for one line, {all:.1} MiB for 24");
 }
 
 #[test]

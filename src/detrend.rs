@@ -185,8 +185,14 @@ pub struct Resampler {
     /// Blocks of consecutive pings: (first ping, pings, cells), cells per (column, ping of
     /// the block) `cells[column * pings + ping]`: (beam a, beam b, weight of b) or None for a
     /// gap. In blocks so that pings resample in parallel and a column still reads runs.
-    blocks: Vec<(usize, usize, Vec<Option<(u32, u32, f64)>>)>,
+    blocks: Vec<CellBlock>,
 }
+
+/// A resampling cell: the two bracketing beams and the weight of the second.
+type Cell = Option<(u32, u32, f64)>;
+
+/// A block of pings' cells: (first ping, pings, cells by column then ping).
+type CellBlock = (usize, usize, Vec<Cell>);
 
 /// Pings per block of the resampling.
 const RESAMPLE_BLOCK_PINGS: usize = 512;

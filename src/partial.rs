@@ -92,7 +92,7 @@ pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> a
     crate::io::write_atomic_with(path, |f| {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
         // The head object without its closing brace, then the lines one by one.
-        w.write_all(head[..head.len() - 1].as_bytes())?;
+        w.write_all(&head.as_bytes()[..head.len() - 1])?;
         w.write_all(b",\"lines\":[")?;
         let mut first = true;
         let mut failed = None;

@@ -148,16 +148,15 @@ impl WindowPlan {
     }
 }
 
+/// What [`for_each_window`] calls: (line, window, interior, first_ping).
+pub type WindowVisitor<'f> = &'f mut dyn FnMut(&Line, Range<usize>, Range<usize>, usize) -> Result<(), EstimateError>;
+
 /// Calls `f(line, window, interior, first_ping)` for every window of `plan` in order:
 /// `window` the range of the window's pings in `line`, `interior` the range of its own pings
 /// (also in `line`), `first_ping` the line's index of the window's first ping. A line in
 /// memory is read in place; any other source is read piece by piece into a buffer that holds
 /// at most a window and a piece.
-pub fn for_each_window(
-    source: &dyn LineSource,
-    plan: &WindowPlan,
-    f: &mut dyn FnMut(&Line, Range<usize>, Range<usize>, usize) -> Result<(), EstimateError>,
-) -> Result<(), EstimateError> {
+pub fn for_each_window(source: &dyn LineSource, plan: &WindowPlan, f: WindowVisitor) -> Result<(), EstimateError> {
     let windows = plan.windows();
     if let Some(line) = source.in_memory() {
         for (w, interior) in windows {

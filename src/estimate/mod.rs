@@ -22,15 +22,15 @@ use crate::robust;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use window::{LineSource, WindowPlan};
 
 pub mod window;
-use nalgebra::{Matrix3, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone)]
 pub struct EstimateConfig {
@@ -1020,7 +1020,6 @@ pub fn line_partial_from(
                     input.append(&b);
                 }
             }
-            pass.beams_used = pass.regressors.iter().map(|r| r.n as usize).sum();
             if !from_moments {
                 for (t, s) in pass.sums.iter_mut().zip(engine.sweep(&input, &alphas, usize::MAX)?) {
                     *t += s;
@@ -1029,6 +1028,7 @@ pub fn line_partial_from(
             done += 1;
             Ok(())
         })?;
+        pass.beams_used = pass.regressors.iter().map(|r| r.n as usize).sum();
         if pass.beams_used < 10 {
             return Err(EstimateError::NoBeams(format!(
                 "{name}: {} beams have a trend (is the swath too narrow or the line too short?)",

@@ -295,8 +295,35 @@ fn symmetric_index(t: isize, n: usize) -> usize {
     }
 }
 
+/// A sample the filters run over: one value, or the values of several series of the same
+/// length at once (`[f64; L]`: the same operations in the same order per series, which the
+/// compiler turns into vector instructions).
+pub trait Sample: Copy + Send + Sync {
+    const ZERO: Self;
+    /// `acc += c * x`, series by series.
+    fn add_scaled(acc: &mut Self, c: f64, x: Self);
+}
+
+impl Sample for f64 {
+    const ZERO: f64 = 0.0;
+    #[inline(always)]
+    fn add_scaled(acc: &mut f64, c: f64, x: f64) {
+        *acc += c * x;
+    }
+}
+
+impl<const L: usize> Sample for [f64; L] {
+    const ZERO: [f64; L] = [0.0; L];
+    #[inline(always)]
+    fn add_scaled(acc: &mut [f64; L], c: f64, x: [f64; L]) {
+        for l in 0..L {
+            acc[l] += c * x[l];
+        }
+    }
+}
+
 /// Writes `x` with `pad` samples of symmetric extension on each side into `ext`.
-fn extend_symmetric(x: &[f64], pad: usize, ext: &mut Vec<f64>) {
+fn extend_symmetric<T: Sample>(x: &[T], pad: usize, ext: &mut Vec<T>) {
     let n = x.len();
     ext.clear();
     ext.reserve(n + 2 * pad);
@@ -307,16 +334,16 @@ fn extend_symmetric(x: &[f64], pad: usize, ext: &mut Vec<f64>) {
 
 /// One analysis band: `out[o] = sum_j filter[j] * x[2o + 1 - j]` over the symmetric
 /// extension of `x`, which `ext` holds with `F - 1` samples of padding on each side.
-fn analysis_band(ext: &[f64], filter: &[f64], out_len: usize, out: &mut Vec<f64>) {
+fn analysis_band<T: Sample>(ext: &[T], filter: &[f64], out_len: usize, out: &mut Vec<T>) {
     let f = filter.len();
     out.clear();
     out.reserve(out_len);
     // x[2o + 1 - j] is ext[2o + 1 - j + (F - 1)] = ext[2o + F - j].
     out.extend((0..out_len).map(|o| {
         let window = &ext[2 * o + 1..2 * o + 1 + f];
-        let mut sum = 0.0;
+        let mut sum = T::ZERO;
         for (j, c) in filter.iter().enumerate() {
-            sum += c * window[f - 1 - j];
+            T::add_scaled(&mut sum, *c, window[f - 1 - j]);
         }
         sum
     }));
@@ -324,19 +351,19 @@ fn analysis_band(ext: &[f64], filter: &[f64], out_len: usize, out: &mut Vec<f64>
 
 /// One synthesis band, added into `out` (length `2 * (m - F/2 + 1)`):
 /// pywt's `upsampling_convolution_valid_sf`.
-fn synthesis_band_add(coeffs: &[f64], filter: &[f64], out: &mut [f64]) {
+fn synthesis_band_add<T: Sample>(coeffs: &[T], filter: &[f64], out: &mut [T]) {
     let half = filter.len() / 2;
     for (m, pair) in out.chunks_exact_mut(2).enumerate() {
         let i = m + half - 1;
-        let mut even = 0.0;
-        let mut odd = 0.0;
+        let mut even = T::ZERO;
+        let mut odd = T::ZERO;
         for j in 0..half {
             let c = coeffs[i - j];
-            even += filter[2 * j] * c;
-            odd += filter[2 * j + 1] * c;
+            T::add_scaled(&mut even, filter[2 * j], c);
+            T::add_scaled(&mut odd, filter[2 * j + 1], c);
         }
-        pair[0] += even;
-        pair[1] += odd;
+        T::add_scaled(&mut pair[0], 1.0, even);
+        T::add_scaled(&mut pair[1], 1.0, odd);
     }
 }
 
@@ -444,6 +471,11 @@ pub fn waverec(coeffs: &[Vec<f64>], wavelet: Wavelet) -> Vec<f64> {
 /// two reused buffers: `O(n * F)` work in all. Level 0 returns `x`; an empty `x`
 /// returns an empty vector; levels above [`max_level`] are computed as pywt does.
 pub fn approximation(x: &[f64], wavelet: Wavelet, level: usize) -> Vec<f64> {
+    approximation_of(x, wavelet, level)
+}
+
+/// [`approximation`] of samples of any [`Sample`] type: of several series at once.
+pub fn approximation_of<T: Sample>(x: &[T], wavelet: Wavelet, level: usize) -> Vec<T> {
     let n = x.len();
     if n == 0 || level == 0 {
         return x.to_vec();
@@ -472,7 +504,7 @@ pub fn approximation(x: &[f64], wavelet: Wavelet, level: usize) -> Vec<f64> {
     for k in (1..=level).rev() {
         let m = cur.len().min(lens[k]);
         next.clear();
-        next.resize(rec_len(m, f), 0.0);
+        next.resize(rec_len(m, f), T::ZERO);
         synthesis_band_add(&cur[..m], rec_lo, &mut next);
         std::mem::swap(&mut cur, &mut next);
     }

@@ -73,6 +73,22 @@ impl AcrossGrid {
     pub fn y_m(&self, k: usize) -> f64 {
         self.y0_m + k as f64 * self.spacing_m
     }
+
+    /// The columns j, j + 1 that bracket `across_m` and the weight of j + 1; None outside
+    /// the grid or where either column is not `usable`.
+    #[inline]
+    pub fn bracket(&self, across_m: f64, usable: &[bool]) -> Option<(usize, f64)> {
+        let x = (across_m - self.y0_m) / self.spacing_m;
+        if !(x >= 0.0) || x > (self.columns - 1) as f64 {
+            return None;
+        }
+        // x ≥ 0: truncation is the floor (and no call to libm's).
+        let j = (x as usize).min(self.columns.saturating_sub(2));
+        if !usable[j] || !usable[j + 1] {
+            return None;
+        }
+        Some((j, x - j as f64))
+    }
 }
 
 /// What the detrending of a line fixes once from all its pings, so that the line can be
@@ -154,19 +170,10 @@ impl TrendSurface {
     /// position is outside the usable columns.
     #[inline]
     pub fn at(&self, ping: usize, across_m: f64) -> Option<(f64, f64)> {
-        let g = &self.grid;
-        let x = (across_m - g.y0_m) / g.spacing_m;
-        if !(x >= 0.0) || x > (g.columns - 1) as f64 {
-            return None;
-        }
-        let j = (x.floor() as usize).min(g.columns.saturating_sub(2));
-        if !self.usable[j] || !self.usable[j + 1] {
-            return None;
-        }
-        let t = x - j as f64;
+        let (j, t) = self.grid.bracket(across_m, &self.usable)?;
         let a = self.values[j * self.pings + ping];
         let b = self.values[(j + 1) * self.pings + ping];
-        Some((a + t * (b - a), (b - a) / g.spacing_m))
+        Some((a + t * (b - a), (b - a) / self.grid.spacing_m))
     }
 
     /// The series of one column (NaN where unused).
@@ -208,29 +215,11 @@ impl Resampler {
                 let mut cells = vec![None; grid.columns * n];
                 let mut order: Vec<usize> = Vec::new();
                 for i in 0..n {
-                    let p = p0 + i;
-                    order.clear();
-                    order.extend(
-                        (ping_offsets[p]..ping_offsets[p + 1]).filter(|&j| valid[j] && across_m[j].is_finite()),
-                    );
-                    order.sort_unstable_by(|&a, &b| across_m[a].total_cmp(&across_m[b]).then(a.cmp(&b)));
-                    if order.len() < 2 {
-                        continue;
-                    }
-                    let mut s = 0;
-                    for k in 0..grid.columns {
-                        let y = grid.y_m(k);
-                        if y < across_m[order[0]] || y > across_m[order[order.len() - 1]] {
-                            continue;
-                        }
-                        while s + 2 < order.len() && across_m[order[s + 1]] < y {
-                            s += 1;
-                        }
-                        let (a, b) = (order[s], order[s + 1]);
-                        let (ya, yb) = (across_m[a], across_m[b]);
-                        let w = if yb > ya { ((y - ya) / (yb - ya)).clamp(0.0, 1.0) } else { 0.5 };
-                        cells[k * n + i] = Some((a as u32, b as u32, w));
-                    }
+                    let r = ping_offsets[p0 + i]..ping_offsets[p0 + i + 1];
+                    let first = r.start;
+                    resample_ping(&grid, &across_m[r.clone()], &valid[r], &mut order, |k, a, b, w| {
+                        cells[k * n + i] = Some(((first + a) as u32, (first + b) as u32, w));
+                    });
                 }
                 (p0, n, cells)
             })
@@ -290,6 +279,41 @@ impl Resampler {
                 TrendSurface { grid: self.grid, pings, values: flat, usable: usable.clone() }
             })
             .collect()
+    }
+}
+
+/// The resampling of one ping's beams onto `grid`: for every column within the span of the
+/// beams `i` with `valid[i]` and a finite `across_m[i]`, `cell(k, a, b, w)` with the two beams
+/// that bracket column k in across-track order (ties by index) and the weight w of b.
+/// `order` is scratch.
+#[inline]
+pub fn resample_ping(
+    grid: &AcrossGrid,
+    across_m: &[f64],
+    valid: &[bool],
+    order: &mut Vec<usize>,
+    mut cell: impl FnMut(usize, usize, usize, f64),
+) {
+    order.clear();
+    order.extend((0..across_m.len()).filter(|&j| valid[j] && across_m[j].is_finite()));
+    order.sort_unstable_by(|&a, &b| across_m[a].total_cmp(&across_m[b]).then(a.cmp(&b)));
+    if order.len() < 2 {
+        return;
+    }
+    let (lo, hi) = (across_m[order[0]], across_m[order[order.len() - 1]]);
+    let mut s = 0;
+    for k in 0..grid.columns {
+        let y = grid.y_m(k);
+        if y < lo || y > hi {
+            continue;
+        }
+        while s + 2 < order.len() && across_m[order[s + 1]] < y {
+            s += 1;
+        }
+        let (a, b) = (order[s], order[s + 1]);
+        let (ya, yb) = (across_m[a], across_m[b]);
+        let w = if yb > ya { ((y - ya) / (yb - ya)).clamp(0.0, 1.0) } else { 0.5 };
+        cell(k, a, b, w);
     }
 }
 

@@ -221,6 +221,18 @@ pub struct RegressorSums {
     pub gpgr: f64,
 }
 
+impl RegressorSums {
+    /// Adds one beam's detrended regressors to the sums (not to the count).
+    #[inline]
+    pub fn add_regressors(&mut self, gp: f64, gr: f64) {
+        self.gp += gp;
+        self.gr += gr;
+        self.gp2 += gp * gp;
+        self.gr2 += gr * gr;
+        self.gpgr += gp * gr;
+    }
+}
+
 impl std::ops::AddAssign for RegressorSums {
     fn add_assign(&mut self, o: Self) {
         self.n += o.n;
@@ -355,12 +367,7 @@ pub fn regressor_sums(input: &EngineInput, block_pings: usize) -> Vec<RegressorS
             // Padding lanes hold g = 0 and add nothing.
             for g in &input.groups[input.group_offsets[p_lo]..input.group_offsets[p_hi]] {
                 for l in 0..LANES {
-                    let (gp, gr) = (g.g_pitch[l], g.g_roll[l]);
-                    s.gp += gp;
-                    s.gr += gr;
-                    s.gp2 += gp * gp;
-                    s.gr2 += gr * gr;
-                    s.gpgr += gp * gr;
+                    s.add_regressors(g.g_pitch[l], g.g_roll[l]);
                 }
             }
             s

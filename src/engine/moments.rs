@@ -36,6 +36,26 @@ pub struct PingMoments {
 }
 
 impl PingMoments {
+    /// Adds one beam: base residual `e0`, basis values `u`, detrended regressors `gp`, `gr`.
+    #[inline]
+    pub fn add_beam(&mut self, e0: f64, u: &[f64; BASIS], gp: f64, gr: f64) {
+        self.e0 += e0;
+        self.e0e0 += e0 * e0;
+        self.e0gp += e0 * gp;
+        self.e0gr += e0 * gr;
+        let mut i = 0;
+        for k in 0..BASIS {
+            self.u[k] += u[k];
+            self.e0u[k] += e0 * u[k];
+            self.ugp[k] += u[k] * gp;
+            self.ugr[k] += u[k] * gr;
+            for ul in &u[k..] {
+                self.uu[i] += u[k] * ul;
+                i += 1;
+            }
+        }
+    }
+
     /// The sums of this ping under per-ping coefficient differences `d`.
     #[inline]
     pub fn sums(&self, d: &[f64; BASIS]) -> CandidateSums {
@@ -67,23 +87,7 @@ pub fn ping_moments(input: &EngineInput) -> Vec<PingMoments> {
             let mut m = PingMoments::default();
             for g in &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]] {
                 for l in 0..LANES {
-                    let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
-                    let u: [f64; BASIS] = std::array::from_fn(|k| g.u[k][l]);
-                    m.e0 += e0;
-                    m.e0e0 += e0 * e0;
-                    m.e0gp += e0 * gp;
-                    m.e0gr += e0 * gr;
-                    let mut i = 0;
-                    for k in 0..BASIS {
-                        m.u[k] += u[k];
-                        m.e0u[k] += e0 * u[k];
-                        m.ugp[k] += u[k] * gp;
-                        m.ugr[k] += u[k] * gr;
-                        for ul in &u[k..] {
-                            m.uu[i] += u[k] * ul;
-                            i += 1;
-                        }
-                    }
+                    m.add_beam(g.eps0[l], &std::array::from_fn(|k| g.u[k][l]), g.g_pitch[l], g.g_roll[l]);
                 }
             }
             m

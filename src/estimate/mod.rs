@@ -30,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use window::{LineSource, WindowPlan};
 
+pub mod fused;
 pub mod window;
 
 #[derive(Debug, Clone)]
@@ -259,11 +260,10 @@ impl<'a> LineGeometry<'a> {
                     if !self.valid[j] {
                         continue;
                     }
-                    let v = self.vectors[j];
-                    let z = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
-                    vertical[j - b0] = z;
-                    depth[j - b0] = z - heave - c[5];
-                    across[j - b0] = c[3] * v[1] + c[4] * v[2];
+                    let b = georeference_beam(c, self.vectors[j], heave);
+                    vertical[j - b0] = b.vertical_m;
+                    depth[j - b0] = b.depth_m;
+                    across[j - b0] = b.across_m;
                 }
             }
         });
@@ -273,13 +273,22 @@ impl<'a> LineGeometry<'a> {
     /// How far each ping's valid beams reach where the sonar put them (α = 0 under the
     /// attitude it applied): what fixes the line's detrending frame.
     pub fn extents(&self) -> Vec<PingExtent> {
-        let geo = self.georeference_all(&self.alpha_coefficients(0.0));
+        let coefs = self.alpha_coefficients(0.0);
         (0..self.ping_count())
             .into_par_iter()
-            .map(|p| {
-                let r = self.beam_range(p);
-                PingExtent::of(&geo.across[r.clone()], &geo.vertical[r.clone()], &self.valid[r])
-            })
+            .map_init(
+                || (Vec::new(), Vec::new()),
+                |(across, vertical), p| {
+                    across.clear();
+                    vertical.clear();
+                    for j in self.beam_range(p) {
+                        let b = georeference_beam(&coefs[p], self.vectors[j], self.heave_m(p));
+                        across.push(if self.valid[j] { b.across_m } else { f64::NAN });
+                        vertical.push(if self.valid[j] { b.vertical_m } else { f64::NAN });
+                    }
+                    PingExtent::of(across, vertical, &self.valid[self.beam_range(p)])
+                },
+            )
             .collect()
     }
 
@@ -332,9 +341,7 @@ impl<'a> LineGeometry<'a> {
         series.extend(raw.iter().map(|r| &r[..]));
         let mut trends = resampler.trends(&series, detrend_cfg, usable);
         let trend = trends.remove(0);
-        // Mid-outer beams for the diagnosis: level angles between half and nine tenths of the
-        // line's typical outermost one, compared as tangents.
-        let (tan_lo, tan_hi) = ((0.5 * frame.outer_theta_rad).tan(), (0.9 * frame.outer_theta_rad).tan());
+        let (tan_lo, tan_hi) = frame.mid_outer_tan();
         let out = blocks_of(interior)
             .into_par_iter()
             .map(|pings| {
@@ -354,24 +361,14 @@ impl<'a> LineGeometry<'a> {
                             let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
                             detrended[k] = raw[k][j] - tk;
                         }
-                        let inv = 1.0 / t0;
-                        let v = self.vectors[j];
+                        let (eps0, u) = beam_terms(self.vectors[j], geo.depth[j], t0, slope);
                         out.beam.push(j);
-                        out.eps0.push((geo.depth[j] - t0) * inv);
-                        out.u.push([
-                            v[0] * inv,
-                            v[1] * inv,
-                            v[2] * inv,
-                            -slope * v[1] * inv,
-                            -slope * v[2] * inv,
-                            -inv,
-                        ]);
+                        out.eps0.push(eps0);
+                        out.u.push(u);
                         for (k, d) in detrended.iter().enumerate() {
                             out.regressors[k].push(*d);
                         }
-                        let tan = geo.tan_theta(j).abs();
-                        let mid_outer = tan >= tan_lo && tan <= tan_hi;
-                        out.side.push(if mid_outer { geo.across[j].signum() } else { 0.0 });
+                        out.side.push(diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi));
                     }
                     out.ping_offsets.push(out.beam.len());
                 }
@@ -486,6 +483,12 @@ pub struct SwathFrame {
 }
 
 impl SwathFrame {
+    /// The mid-outer beams of the diagnosis: level angles between half and nine tenths of the
+    /// line's typical outermost one, as a range of tangents.
+    pub fn mid_outer_tan(&self) -> (f64, f64) {
+        ((0.5 * self.outer_theta_rad).tan(), (0.9 * self.outer_theta_rad).tan())
+    }
+
     /// None when the beams span no width.
     pub fn from_extents(extents: &[PingExtent], min_coverage: f64) -> Option<SwathFrame> {
         let columns = Columns::from_extents(extents, min_coverage)?;
@@ -501,6 +504,52 @@ pub fn alpha_coefficients(measured: &[RollPitch], alpha: f64, lever_arm_m: [f64;
         .iter()
         .map(|m| PingCoefficients::new(geometry::vessel_from_mru(*m, alpha), lever_arm_m).flatten())
         .collect()
+}
+
+/// One beam re-georeferenced (eq. 5–7 with the per-ping coefficients).
+#[derive(Debug, Clone, Copy)]
+pub struct LevelBeam {
+    /// Below the transducer.
+    pub vertical_m: f64,
+    pub depth_m: f64,
+    pub across_m: f64,
+}
+
+impl LevelBeam {
+    /// tanθ: across-track over vertical, θ from the vertical in the level frame.
+    #[inline]
+    pub fn tan_theta(&self) -> f64 {
+        self.across_m / self.vertical_m
+    }
+}
+
+/// Transducer-frame vector `v` of a ping with coefficients `c` ([`geometry::PingCoefficients`]
+/// flattened: depth row, across row, induced heave) and applied heave `heave_m`.
+#[inline]
+pub fn georeference_beam(c: &[f64; BASIS], v: [f64; 3], heave_m: f64) -> LevelBeam {
+    let z = c[0] * v[0] + c[1] * v[1] + c[2] * v[2];
+    LevelBeam { vertical_m: z, depth_m: z - heave_m - c[5], across_m: c[3] * v[1] + c[4] * v[2] }
+}
+
+/// A beam's base residual ε0 = (z − t)/t as a fraction of the trend t, and its basis values u
+/// (engine/mod.rs): under a candidate ε = ε0 + d·u, the trend moving with the across-track
+/// position by its slope.
+#[inline]
+pub fn beam_terms(v: [f64; 3], depth_m: f64, trend_m: f64, slope: f64) -> (f64, [f64; BASIS]) {
+    let inv = 1.0 / trend_m;
+    ((depth_m - trend_m) * inv, [v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv])
+}
+
+/// +1 / −1 for a mid-outer beam (|tanθ| within `tan_lo..=tan_hi`) of the starboard / port
+/// side, 0 otherwise.
+#[inline]
+pub fn diagnosis_side(across_m: f64, tan_theta: f64, tan_lo: f64, tan_hi: f64) -> f64 {
+    let tan = tan_theta.abs();
+    if tan >= tan_lo && tan <= tan_hi {
+        across_m.signum()
+    } else {
+        0.0
+    }
 }
 
 /// Every beam of a line re-georeferenced: depth, across-track distance, and vertical below
@@ -829,6 +878,18 @@ pub struct SideMoments {
     pub n: f64,
 }
 
+impl SideMoments {
+    /// Adds a mid-outer beam of side `side` (±1) with base residual `e0` and basis values `u`.
+    #[inline]
+    pub fn add_beam(&mut self, side: f64, e0: f64, u: &[f64; BASIS]) {
+        self.e0 += side * e0;
+        for k in 0..BASIS {
+            self.u[k] += side * u[k];
+        }
+        self.n += 1.0;
+    }
+}
+
 impl LinePartial {
     fn measured(&self) -> Vec<RollPitch> {
         self.measured.iter().map(|m| RollPitch::new(m[0], m[1])).collect()
@@ -927,11 +988,7 @@ fn side_moments(prepared: &PreparedLine) -> Vec<SideMoments> {
                 let s = prepared.diagnosis_side[input.ping_offsets[p] + b];
                 if s != 0.0 {
                     let v = input.beam(p, b);
-                    m.e0 += s * v.eps0;
-                    for k in 0..BASIS {
-                        m.u[k] += s * v.u[k];
-                    }
-                    m.n += 1.0;
+                    m.add_beam(s, v.eps0, &v.u);
                 }
             }
             m
@@ -991,6 +1048,7 @@ pub fn line_partial_from(
     let from_moments = engine.sweeps_moments();
     let windows = plan.windows().len();
 
+    let mut workspace = fused::Workspace::default();
     let mut base_deg: f64 = 0.0;
     let mut history = Vec::new();
     let (base, pass) = loop {
@@ -1005,22 +1063,25 @@ pub fn line_partial_from(
             };
             let wbase = &base[first_ping..first_ping + w.len()];
             let own = interior.start - w.start..interior.end - w.start;
-            // Per block of pings, while it is in cache: its moments, regressor and side sums,
-            // and its beams only for an engine that sweeps them.
-            let blocks = g.prepared_blocks(wbase, &d.config, frame.as_ref(), own, &|p: PreparedLine| {
-                let sums = (ping_moments(&p.input), engine::regressor_sums(&p.input, 1), side_moments(&p));
-                (sums, (!from_moments).then_some(p.input))
-            });
-            let mut input = EngineInput::new(g.lever_arm_m);
-            for ((moments, regressors, side), block_input) in blocks {
-                pass.moments.extend(moments);
-                pass.regressors.extend(regressors);
-                pass.side.extend(side);
-                if let Some(b) = block_input {
-                    input.append(&b);
+            if from_moments {
+                let m = g.window_moments(wbase, &d.config, frame.as_ref(), own, &mut workspace);
+                pass.moments.extend(m.moments);
+                pass.regressors.extend(m.regressors);
+                pass.side.extend(m.side);
+            } else {
+                // Per block of pings, while it is in cache: its moments, regressor and side
+                // sums, and its beams for the engine to sweep.
+                let blocks = g.prepared_blocks(wbase, &d.config, frame.as_ref(), own, &|p: PreparedLine| {
+                    let sums = (ping_moments(&p.input), engine::regressor_sums(&p.input, 1), side_moments(&p));
+                    (sums, p.input)
+                });
+                let mut input = EngineInput::new(g.lever_arm_m);
+                for ((moments, regressors, side), block_input) in blocks {
+                    pass.moments.extend(moments);
+                    pass.regressors.extend(regressors);
+                    pass.side.extend(side);
+                    input.append(&block_input);
                 }
-            }
-            if !from_moments {
                 for (t, s) in pass.sums.iter_mut().zip(engine.sweep(&input, &alphas, usize::MAX)?) {
                     *t += s;
                 }

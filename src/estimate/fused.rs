@@ -1,0 +1,301 @@
+//! The factorised engine's pass over a window of a line, in three sweeps and without a
+//! single per-beam array: what [`LineGeometry::prepared_blocks`] followed by
+//! [`ping_moments`](crate::engine::moments::ping_moments) gives, bit for bit (the same
+//! operations in the same order), at a fraction of the memory traffic.
+//!
+//! 1. Per ping: re-georeference its beams under the base, resample depth, g_p and g_r onto
+//!    the line's grid (detrend.rs).
+//! 2. Per group of columns: bridge the gaps and take the wavelet approximation of each
+//!    series along track (eq. 11–12), into a column-major trend.
+//! 3. Per ping of the interior: re-georeference its beams again, look their trend up, and
+//!    add their residual, basis values and regressors to the ping's moments.
+//!
+//! A beam is re-georeferenced twice rather than kept: its five multiplications cost less
+//! than writing and reading back the twenty values the per-beam path stores for it. The
+//! two grids are kept in a [`Workspace`] from one window to the next, so a pass over a line
+//! maps no fresh memory after its first window.
+
+use super::{beam_terms, diagnosis_side, georeference_beam, LevelBeam, LineGeometry, SideMoments, SwathFrame};
+use crate::detrend::{resample_ping, DetrendConfig};
+use crate::engine::moments::PingMoments;
+use crate::engine::{RegressorSums, BASIS};
+use crate::wavelet;
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// The series resampled and detrended: depth, g_p = tanθ·sin p′, g_r = tanθ·sin r′.
+const SERIES: usize = 3;
+
+/// Columns per task of the along-track transforms.
+const COLUMN_GROUP: usize = 8;
+
+/// Series transformed together, as the lanes of one sample.
+const LANES: usize = 4;
+
+/// Pings per task of the resampling and of the moments.
+const BLOCK_PINGS: usize = 256;
+
+/// The grids of a window, kept for the next.
+#[derive(Default)]
+pub struct Workspace {
+    /// Resampled series by blocks of [`BLOCK_PINGS`] pings, in a block by column then ping:
+    /// `grid[b * BLOCK_PINGS * columns + column * n + i]` for ping i of block b of n pings (a
+    /// block is resampled in one task and a column read in runs of pings).
+    grid: Vec<[f64; SERIES]>,
+    /// Their trends, `trend[column * pings + ping]` (NaN in columns not used).
+    trend: Vec<[f64; SERIES]>,
+}
+
+/// What the interior of a window gives, per ping.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct WindowMoments {
+    pub moments: Vec<PingMoments>,
+    pub regressors: Vec<RegressorSums>,
+    pub side: Vec<SideMoments>,
+}
+
+/// `v` holding exactly `n` entries, its old ones kept (every one is written before it is read).
+fn resize(v: &mut Vec<[f64; SERIES]>, n: usize) {
+    if v.len() < n {
+        v.resize(n, [f64::NAN; SERIES]);
+    } else {
+        v.truncate(n);
+    }
+}
+
+impl LineGeometry<'_> {
+    /// The moments of pings `interior` under base coefficients `base` (one per ping of the
+    /// geometry), detrended over every ping of the geometry in `frame`.
+    pub fn window_moments(
+        &self,
+        base: &[[f64; BASIS]],
+        cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: Range<usize>,
+        ws: &mut Workspace,
+    ) -> WindowMoments {
+        let Some(frame) = frame.filter(|_| self.ping_count() > 0) else {
+            let n = interior.len();
+            return WindowMoments {
+                moments: vec![PingMoments::default(); n],
+                regressors: vec![RegressorSums::default(); n],
+                side: vec![SideMoments::default(); n],
+            };
+        };
+        let pings = self.ping_count();
+        let grid = frame.columns.grid;
+        let columns = grid.columns;
+        let usable: Vec<bool> = frame.columns.usable.iter().map(|&u| u && pings > 0).collect();
+        resize(&mut ws.grid, pings * columns);
+        resize(&mut ws.trend, pings * columns);
+
+        // 1. Resample.
+        ws.grid.par_chunks_mut(BLOCK_PINGS * columns).enumerate().for_each_init(
+            || (Vec::new(), Vec::new(), Vec::new(), Vec::new()),
+            |(across, ok, values, order), (blk, rows)| {
+                let n = rows.len() / columns;
+                rows.fill([f64::NAN; SERIES]);
+                for i in 0..n {
+                    let p = blk * BLOCK_PINGS + i;
+                    let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                    across.clear();
+                    ok.clear();
+                    values.clear();
+                    for j in self.beam_range(p) {
+                        let b = self.level_beam(base, p, j);
+                        across.push(b.map_or(f64::NAN, |b| b.across_m));
+                        ok.push(b.is_some());
+                        values.push(b.map_or([0.0; SERIES], |b| {
+                            let tan = b.tan_theta();
+                            [b.depth_m, tan * sp, tan * sr]
+                        }));
+                    }
+                    resample_ping(&grid, across, ok, order, |k, a, b, w| {
+                        if usable[k] {
+                            let (va, vb) = (values[a], values[b]);
+                            rows[k * n + i] = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
+                        }
+                    });
+                }
+            },
+        );
+
+        // 2. Detrend along track, a group of columns at a time (one read of the rows).
+        let rows = &ws.grid;
+        ws.trend.par_chunks_mut(COLUMN_GROUP * pings).enumerate().for_each_init(
+            || (vec![Vec::new(); COLUMN_GROUP * SERIES], Vec::new(), Vec::<[f64; LANES]>::new()),
+            |(series, known, packed), (g, out)| {
+                let first = g * COLUMN_GROUP;
+                let group = out.len() / pings.max(1);
+                for s in series.iter_mut() {
+                    s.clear();
+                }
+                for block in rows.chunks(BLOCK_PINGS * columns) {
+                    let n = block.len() / columns;
+                    for c in 0..group {
+                        for v in &block[(first + c) * n..(first + c + 1) * n] {
+                            for s in 0..SERIES {
+                                series[c * SERIES + s].push(v[s]);
+                            }
+                        }
+                    }
+                }
+                // Bridge every used series, then transform them LANES at a time.
+                let mut used: Vec<(usize, usize)> = Vec::with_capacity(group * SERIES);
+                for c in 0..group {
+                    if !usable[first + c] {
+                        out[c * pings..(c + 1) * pings].fill([f64::NAN; SERIES]);
+                        continue;
+                    }
+                    for s in 0..SERIES {
+                        let x = &mut series[c * SERIES + s];
+                        known.clear();
+                        known.extend(x.iter().map(|v: &f64| v.is_finite()));
+                        wavelet::bridge_gaps(x, known);
+                        used.push((c, s));
+                    }
+                }
+                for lanes in used.chunks(LANES) {
+                    packed.clear();
+                    packed.extend((0..pings).map(|p| {
+                        std::array::from_fn(|l| lanes.get(l).map_or(0.0, |&(c, s)| series[c * SERIES + s][p]))
+                    }));
+                    let approx = wavelet::approximation_of(packed, cfg.wavelet, cfg.level);
+                    for (l, &(c, s)) in lanes.iter().enumerate() {
+                        for (t, a) in out[c * pings..(c + 1) * pings].iter_mut().zip(&approx) {
+                            t[s] = a[l];
+                        }
+                    }
+                }
+            },
+        );
+
+        // 3. Moments.
+        let trend = &ws.trend;
+        let (tan_lo, tan_hi) = frame.mid_outer_tan();
+        let blocks: Vec<WindowMoments> = interior
+            .clone()
+            .step_by(BLOCK_PINGS)
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|p0| {
+                let block = p0..(p0 + BLOCK_PINGS).min(interior.end);
+                let mut out = WindowMoments::default();
+                for p in block {
+                    let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                    let (mut m, mut r, mut side) =
+                        (PingMoments::default(), RegressorSums::default(), SideMoments::default());
+                    for j in self.beam_range(p) {
+                        let Some(b) = self.level_beam(base, p, j) else { continue };
+                        let Some((k, t)) = grid.bracket(b.across_m, &usable) else { continue };
+                        let (lo, hi) = (trend[k * pings + p], trend[(k + 1) * pings + p]);
+                        let at = |s: usize| lo[s] + t * (hi[s] - lo[s]);
+                        let t0 = at(0);
+                        if !(t0 > 0.0) {
+                            continue;
+                        }
+                        let slope = (hi[0] - lo[0]) / grid.spacing_m;
+                        let (eps0, u) = beam_terms(self.vectors[j], b.depth_m, t0, slope);
+                        let tan = b.tan_theta();
+                        let (gp, gr) = (tan * sp - at(1), tan * sr - at(2));
+                        m.add_beam(eps0, &u, gp, gr);
+                        r.n += 1.0;
+                        r.add_regressors(gp, gr);
+                        let s = diagnosis_side(b.across_m, tan, tan_lo, tan_hi);
+                        if s != 0.0 {
+                            side.add_beam(s, eps0, &u);
+                        }
+                    }
+                    out.moments.push(m);
+                    out.regressors.push(r);
+                    out.side.push(side);
+                }
+                out
+            })
+            .collect();
+        let mut out = WindowMoments::default();
+        for b in blocks {
+            out.moments.extend(b.moments);
+            out.regressors.extend(b.regressors);
+            out.side.extend(b.side);
+        }
+        out
+    }
+
+    /// Beam `j` of ping `p` re-georeferenced under coefficients `coefs`; None for a beam not used.
+    #[inline]
+    fn level_beam(&self, coefs: &[[f64; BASIS]], p: usize, j: usize) -> Option<LevelBeam> {
+        self.valid[j].then(|| georeference_beam(&coefs[p], self.vectors[j], self.heave_m(p)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::moments::ping_moments;
+    use crate::estimate::{side_moments, EstimateConfig, PreparedLine};
+    use crate::sim::{simulate, SimConfig, Terrain};
+    use crate::wavelet::Wavelet;
+
+    /// What the per-beam path gives for the same window: its prepared beams' moments.
+    fn per_beam(
+        g: &LineGeometry,
+        base: &[[f64; BASIS]],
+        cfg: &DetrendConfig,
+        frame: &SwathFrame,
+        interior: Range<usize>,
+    ) -> WindowMoments {
+        let blocks = g.prepared_blocks(base, cfg, Some(frame), interior, &|p: PreparedLine| {
+            (ping_moments(&p.input), crate::engine::regressor_sums(&p.input, 1), side_moments(&p))
+        });
+        let mut out = WindowMoments::default();
+        for (m, r, s) in blocks {
+            out.moments.extend(m);
+            out.regressors.extend(r);
+            out.side.extend(s);
+        }
+        out
+    }
+
+    /// Bit for bit the per-beam path's moments, over sand waves with flagged beams and a
+    /// stretch of pings without their outer beams, with one workspace for windows of
+    /// different sizes in turn.
+    #[test]
+    fn the_fused_pass_gives_the_per_beam_moments_bit_for_bit() {
+        let mut line = simulate(&SimConfig {
+            pings: 2400,
+            beams: 41,
+            alpha_deg: 1.3,
+            terrain: Terrain::Sandwaves,
+            seed: 9,
+            ..Default::default()
+        })
+        .recorded;
+        for p in 0..line.ping_count() {
+            let r = line.beam_range(p);
+            for (k, j) in r.clone().enumerate() {
+                if ((900..1000).contains(&p) && k < 4) || (p * 41 + k) % 89 == 0 {
+                    line.beams.valid[j] = false;
+                }
+            }
+        }
+        let g = LineGeometry::new(&line, None).unwrap();
+        let cfg =
+            DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: EstimateConfig::default().min_coverage };
+        let frame = SwathFrame::from_extents(&g.extents(), cfg.min_coverage).unwrap();
+        let mut ws = Workspace::default();
+        for (pings, interior) in [(0..2400, 0..2400), (700..1900, 200..1000), (100..600, 0..500)] {
+            let w = g.window(pings.clone());
+            let base = alpha_base(&w, 0.8f64.to_radians());
+            let fused = w.window_moments(&base, &cfg, Some(&frame), interior.clone(), &mut ws);
+            let expected = per_beam(&w, &base, &cfg, &frame, interior.clone());
+            assert_eq!(fused.moments.len(), interior.len());
+            assert!(fused.regressors.iter().map(|r| r.n).sum::<f64>() > 10_000.0);
+            assert_eq!(fused, expected, "window {pings:?}, interior {interior:?}");
+        }
+    }
+
+    fn alpha_base(g: &LineGeometry, alpha: f64) -> Vec<[f64; BASIS]> {
+        g.alpha_coefficients(alpha)
+    }
+}

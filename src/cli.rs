@@ -815,9 +815,9 @@ fn read_line_for_estimate(path: &Path) -> Result<Line> {
     if format_or_bail(path)? != Format::Gsf {
         return read_line(path);
     }
-    let mut stream = gsf::GsfLineStream::open(path)?;
+    let mut stream = gsf::GsfLineStream::open(path)?.positions_only();
     let mut line: Option<Line> = None;
-    while let Some(chunk) = stream.next_chunk(1 << 16)? {
+    while let Some(chunk) = stream.next_chunk(usize::MAX)? {
         match line.as_mut() {
             Some(l) => l.append(&chunk.line),
             None => line = Some(chunk.line),

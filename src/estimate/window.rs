@@ -97,7 +97,7 @@ impl LineSource for GsfSource {
         f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
     ) -> Result<(), EstimateError> {
         let read = |e: crate::io::gsf::GsfError| EstimateError::Source(e.to_string());
-        let mut stream = GsfLineStream::open(&self.path).map_err(read)?;
+        let mut stream = GsfLineStream::open(&self.path).map_err(read)?.positions_only();
         while let Some(chunk) = stream.next_chunk(max_pings.max(1)).map_err(read)? {
             let mut line = chunk.line;
             line.name = self.name();

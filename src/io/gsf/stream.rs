@@ -66,6 +66,8 @@ pub struct GsfLineStream {
     warnings: Vec<String>,
     reader_warnings: Vec<String>,
     state: State,
+    /// Whether the lines keep the beam arrays other than the positions (travel times).
+    other_arrays: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,7 +99,15 @@ impl GsfLineStream {
             tally: Tally::default(),
             fill_depth_correctors: 0,
             state: State::Reading,
+            other_arrays: true,
         })
+    }
+
+    /// Lines of beam positions and flags only, for what needs no travel times (an
+    /// estimate): their arrays are checked but not decoded.
+    pub fn positions_only(mut self) -> GsfLineStream {
+        self.other_arrays = false;
+        self
     }
 
     pub fn ping_count(&self) -> usize {
@@ -211,7 +221,7 @@ impl GsfLineStream {
                 alpha: self.params.applied_alpha_deg.to_radians(),
                 keep_beam_angles: false,
                 keep_pings: false,
-                keep: Keep { other_arrays: true, raw: false },
+                keep: Keep { other_arrays: self.other_arrays, raw: false },
             };
             let block = &self.block;
             let decoded: Vec<Result<Decoded, GsfError>> =

@@ -97,6 +97,17 @@ fn assert_stream_matches(path: &Path) {
         b.sort();
         assert_eq!(a, b, "{}: reader warnings", path.display());
     }
+    // Positions only, in one piece, as an estimate reads a line: the same line without its
+    // travel times.
+    if !f.pings.is_empty() {
+        let mut s = GsfLineStream::open(path).unwrap().positions_only();
+        let got = s.next_chunk(usize::MAX).unwrap().unwrap();
+        assert!(s.next_chunk(usize::MAX).unwrap().is_none());
+        assert!(want_line.beams.travel_time_s.is_some(), "{}: no travel times to leave out", path.display());
+        let mut positions = want_line.clone();
+        positions.beams.travel_time_s = None;
+        assert!(got.line == positions, "{}: positions only: the lines differ", path.display());
+    }
 }
 
 #[test]

@@ -1216,8 +1216,7 @@ pub fn combine_from(
 
     // Bootstrap and before/after statistics from per-block sums at four candidates; the
     // diagnosis from the longest line.
-    let h = 0.2f64;
-    let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
+    let probe_deg = probe_candidates_deg(alpha_hat);
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
     let mut block_reg: Vec<RegressorSums> = Vec::new();
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
@@ -1253,62 +1252,107 @@ pub fn combine_from(
         sums: block_sums.iter().zip(&block_reg).map(|(c, r)| std::array::from_fn(|k| (*r, c[k]))).collect(),
         line_blocks,
     };
-    let (all, alpha_se, before_se, after_se, per_line) = probes.summarise(cfg)?;
-    let lines_out: Vec<LineEstimate> = meta
-        .iter()
-        .zip(per_line)
-        .map(|(p, (alpha_deg, alpha_stderr_deg))| LineEstimate {
-            file: p.name.clone(),
-            pings: p.pings,
-            beams_used: p.beams_used,
-            alpha_deg,
-            alpha_stderr_deg,
-        })
-        .collect();
-
-    // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
-    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &roll_spec, &pitch_spec);
-
-    let z = alpha_hat / alpha_se;
-    let groups = group_line_estimates(&lines_out, cfg.significance_z);
-    Ok(Estimate {
-        alpha_deg: alpha_hat,
-        alpha_stderr_deg: alpha_se,
-        alpha_z: z,
-        misalignment_significant: z.abs() > cfg.significance_z,
-        diagnosis,
-        slope_pitch_before: all[0].slope_pitch,
-        slope_pitch_after: all[1].slope_pitch,
-        slope_roll_before: all[0].slope_roll,
-        slope_roll_after: all[1].slope_roll,
-        slope_pitch_before_stderr: before_se,
-        slope_pitch_after_stderr: after_se,
-        residual_period_s: evidence.residual_period_s,
-        roll_period_s: evidence.roll_period_s,
-        pitch_period_s: evidence.pitch_period_s,
-        spectral_evidence: evidence,
-        wavelet: cfg.wavelet.name().to_string(),
+    EstimateParts {
+        alpha_hat,
+        probes,
+        lines: meta,
+        spectra: [&residual_spec, &roll_spec, &pitch_spec],
         wavelet_levels,
-        trend_max_frequency_hz: trend_max_hz,
-        lowest_attitude_frequency_hz: f_a,
-        iterations: meta.iter().map(|p| p.iterations).max().unwrap_or(0),
+        trend_max_hz,
+        lowest_attitude_hz: f_a,
         alpha_history_deg: main_history,
         candidates: alphas.len(),
-        alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
-        beams_used: meta.iter().map(|p| p.beams_used).sum(),
-        pings: meta.iter().map(|p| p.pings).sum(),
-        lever_arm_m: meta[0].lever_arm_m,
-        bootstrap_replicates: cfg.bootstrap_replicates,
-        bootstrap_block_pings: meta.iter().map(|p| p.block_pings).max().unwrap_or(0),
-        residual_rms_before_pct: 100.0 * all[0].residual_rms,
-        residual_rms_after_pct: 100.0 * all[1].residual_rms,
-        lines: lines_out,
-        groups,
-        metric: cfg.metric,
         backend: backend.to_string(),
-        elapsed_s: start.elapsed().as_secs_f64(),
-        peak_resident_mib: peak_resident_mib(),
-    })
+        start,
+    }
+    .finish(cfg)
+}
+
+/// The four candidates the bootstrap and the before/after statistics take their per-block
+/// sums at: α = 0, α̂, and α̂ ± 0.2° for the slope of the crossing.
+fn probe_candidates_deg(alpha_hat: f64) -> [f64; 4] {
+    let h = 0.2f64;
+    [0.0, alpha_hat, alpha_hat - h, alpha_hat + h]
+}
+
+/// What an estimate rests on once α̂ is found, by either path: the per-block sums at the
+/// probes, the lines, the main line's spectra (mid-outer residual, roll, pitch) and
+/// detrending, and the run's particulars.
+struct EstimateParts<'s> {
+    alpha_hat: f64,
+    probes: ProbeBlocks,
+    lines: Vec<LineMeta>,
+    spectra: [&'s spectrum::Spectrum; 3],
+    wavelet_levels: usize,
+    trend_max_hz: f64,
+    lowest_attitude_hz: f64,
+    alpha_history_deg: Vec<f64>,
+    candidates: usize,
+    backend: String,
+    start: std::time::Instant,
+}
+
+impl EstimateParts<'_> {
+    /// The bootstrap, the per-line estimates, the diagnosis, and the estimate.
+    fn finish(self, cfg: &EstimateConfig) -> Result<Estimate, EstimateError> {
+        let (all, alpha_se, before_se, after_se, per_line) = self.probes.summarise(cfg)?;
+        let meta = &self.lines;
+        let lines_out: Vec<LineEstimate> = meta
+            .iter()
+            .zip(per_line)
+            .map(|(p, (alpha_deg, alpha_stderr_deg))| LineEstimate {
+                file: p.name.clone(),
+                pings: p.pings,
+                beams_used: p.beams_used,
+                alpha_deg,
+                alpha_stderr_deg,
+            })
+            .collect();
+        // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
+        let [residual_spec, roll_spec, pitch_spec] = self.spectra;
+        let (diagnosis, evidence) = spectrum::diagnose(residual_spec, roll_spec, pitch_spec);
+        let alpha_hat = self.alpha_hat;
+        let z = alpha_hat / alpha_se;
+        let groups = group_line_estimates(&lines_out, cfg.significance_z);
+        Ok(Estimate {
+            alpha_deg: alpha_hat,
+            alpha_stderr_deg: alpha_se,
+            alpha_z: z,
+            misalignment_significant: z.abs() > cfg.significance_z,
+            diagnosis,
+            slope_pitch_before: all[0].slope_pitch,
+            slope_pitch_after: all[1].slope_pitch,
+            slope_roll_before: all[0].slope_roll,
+            slope_roll_after: all[1].slope_roll,
+            slope_pitch_before_stderr: before_se,
+            slope_pitch_after_stderr: after_se,
+            residual_period_s: evidence.residual_period_s,
+            roll_period_s: evidence.roll_period_s,
+            pitch_period_s: evidence.pitch_period_s,
+            spectral_evidence: evidence,
+            wavelet: cfg.wavelet.name().to_string(),
+            wavelet_levels: self.wavelet_levels,
+            trend_max_frequency_hz: self.trend_max_hz,
+            lowest_attitude_frequency_hz: self.lowest_attitude_hz,
+            iterations: meta.iter().map(|p| p.iterations).max().unwrap_or(0),
+            alpha_history_deg: self.alpha_history_deg,
+            candidates: self.candidates,
+            alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
+            beams_used: meta.iter().map(|p| p.beams_used).sum(),
+            pings: meta.iter().map(|p| p.pings).sum(),
+            lever_arm_m: meta[0].lever_arm_m,
+            bootstrap_replicates: cfg.bootstrap_replicates,
+            bootstrap_block_pings: meta.iter().map(|p| p.block_pings).max().unwrap_or(0),
+            residual_rms_before_pct: 100.0 * all[0].residual_rms,
+            residual_rms_after_pct: 100.0 * all[1].residual_rms,
+            lines: lines_out,
+            groups,
+            metric: cfg.metric,
+            backend: self.backend,
+            elapsed_s: self.start.elapsed().as_secs_f64(),
+            peak_resident_mib: peak_resident_mib(),
+        })
+    }
 }
 
 /// The estimate with every beam evaluated under every candidate by the engine, the lines
@@ -1369,8 +1413,7 @@ fn estimate_per_beam(
     // The final prepared input was built at the previous base (within the tolerance of α̂).
 
     // Bootstrap and before/after statistics from per-block sums at four candidates.
-    let h = 0.2f64;
-    let probe_deg = [0.0, alpha_hat, alpha_hat - h, alpha_hat + h];
+    let probe_deg = probe_candidates_deg(alpha_hat);
     let probe: Vec<f64> = probe_deg.iter().map(|a| a.to_radians()).collect();
     // Per block: the regression sums at each probe (under the robust metric, with the
     // weights of the fit to all the data).
@@ -1378,7 +1421,6 @@ fn estimate_per_beam(
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let block_pings: Vec<usize> =
         prepared.iter().map(|p| d.block_pings(p.ping_rate_hz, p.input.ping_count())).collect();
-    let block_pings_used = block_pings.iter().copied().max().unwrap_or(1);
     for line in blocked_sums(engine, &prepared, &probe, cfg.metric, &block_pings)? {
         let nb = line.len() / probe.len();
         let first = block_sums.len();
@@ -1387,65 +1429,35 @@ fn estimate_per_beam(
         }
         line_blocks.push(first..block_sums.len());
     }
-    let probes = ProbeBlocks { probe_deg, sums: block_sums, line_blocks };
-    let (all, alpha_se, before_se, after_se, per_line) = probes.summarise(cfg)?;
-    let lines_out: Vec<LineEstimate> = prepared
+    let lines_meta: Vec<LineMeta> = prepared
         .iter()
         .zip(&geoms)
-        .zip(per_line)
-        .map(|((p, g), (alpha_deg, alpha_stderr_deg))| LineEstimate {
-            file: g.line.name.clone(),
+        .zip(&block_pings)
+        .map(|((p, g), &block_pings)| LineMeta {
+            name: g.line.name.clone(),
             pings: g.ping_count(),
             beams_used: p.input.beam_count(),
-            alpha_deg,
-            alpha_stderr_deg,
+            block_pings,
+            iterations: history.len(),
+            lever_arm_m: g.lever_arm_m,
         })
         .collect();
-
-    // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
     let series = side_series(&prepared[d.main], 0.0);
     let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
-    let (diagnosis, evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum);
-
-    let z = alpha_hat / alpha_se;
-    Ok(Estimate {
-        alpha_deg: alpha_hat,
-        alpha_stderr_deg: alpha_se,
-        alpha_z: z,
-        misalignment_significant: z.abs() > cfg.significance_z,
-        diagnosis,
-        slope_pitch_before: all[0].slope_pitch,
-        slope_pitch_after: all[1].slope_pitch,
-        slope_roll_before: all[0].slope_roll,
-        slope_roll_after: all[1].slope_roll,
-        slope_pitch_before_stderr: before_se,
-        slope_pitch_after_stderr: after_se,
-        residual_period_s: evidence.residual_period_s,
-        roll_period_s: evidence.roll_period_s,
-        pitch_period_s: evidence.pitch_period_s,
-        spectral_evidence: evidence,
-        wavelet: cfg.wavelet.name().to_string(),
+    EstimateParts {
+        alpha_hat,
+        probes: ProbeBlocks { probe_deg, sums: block_sums, line_blocks },
+        lines: lines_meta,
+        spectra: [&residual_spec, &d.roll_spectrum, &d.pitch_spectrum],
         wavelet_levels: level,
-        trend_max_frequency_hz: trend_max_hz,
-        lowest_attitude_frequency_hz: f_a,
-        iterations: history.len(),
+        trend_max_hz,
+        lowest_attitude_hz: f_a,
         alpha_history_deg: history,
         candidates: alphas.len(),
-        alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
-        beams_used: prepared.iter().map(|p| p.input.beam_count()).sum(),
-        pings: lines.iter().map(|l| l.ping_count()).sum(),
-        lever_arm_m: geoms[0].lever_arm_m,
-        bootstrap_replicates: cfg.bootstrap_replicates,
-        bootstrap_block_pings: block_pings_used,
-        residual_rms_before_pct: 100.0 * all[0].residual_rms,
-        residual_rms_after_pct: 100.0 * all[1].residual_rms,
-        groups: group_line_estimates(&lines_out, cfg.significance_z),
-        lines: lines_out,
-        metric: cfg.metric,
         backend: engine.name(),
-        elapsed_s: start.elapsed().as_secs_f64(),
-        peak_resident_mib: peak_resident_mib(),
-    })
+        start,
+    }
+    .finish(cfg)
 }
 
 /// Per line, per block of `block_pings[line]` pings, each candidate's regression sums under

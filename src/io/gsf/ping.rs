@@ -474,7 +474,7 @@ impl Field {
 /// rule of [`encode_value`] and [`encode_values`].
 #[inline(always)]
 fn stored(v: f64, f: Field) -> (f64, bool) {
-    let raw = round_half_away((v + f.offset) * f.multiplier);
+    let raw = round_half_away_below_2_52((v + f.offset) * f.multiplier);
     (raw, v.is_finite() & (raw >= f.lo) & (raw <= f.hi))
 }
 
@@ -534,14 +534,15 @@ fn encode_error(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> String {
     )
 }
 
-/// `x.round()` (halves away from zero) without a call into libm, which `round` is on
-/// x86-64 without SSE4.1, and without branches on the value: the same result for every `x`.
-pub(crate) fn round_half_away(x: f64) -> f64 {
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
+const TWO_52: f64 = 4_503_599_627_370_496.0;
+
+/// `x.round()` (halves away from zero) for |x| < 2^52, without a call into libm, which
+/// `round` is on x86-64 without SSE4.1, and without a branch, so that loops over values
+/// vectorise. Other `x` give a NaN or a number of magnitude at least 2^52, which no stored
+/// field holds.
+#[inline(always)]
+pub(crate) fn round_half_away_below_2_52(x: f64) -> f64 {
     let a = x.abs();
-    if a.is_nan() || a >= TWO_52 {
-        return x; // whole already, or NaN or infinite: round gives it back
-    }
     // In [2^52, 2^53) the spacing of f64 is 1: the sum rounds `a` to the nearest whole
     // number, ties to even; both operations are exact otherwise.
     let even = (a + TWO_52) - TWO_52;

@@ -1,6 +1,6 @@
 //! Unit tests on small synthetic files built here from the specification's layouts.
 
-use super::ping::{encode_value, encode_values, round_half_away};
+use super::ping::{encode_value, encode_values, round_half_away_below_2_52};
 use super::*;
 
 fn u16b(v: u16) -> [u8; 2] {
@@ -453,8 +453,13 @@ fn rounding_is_f64_round() {
         specials.push((bits >> 11) as f64 / 1024.0 * if bits & 1 == 0 { 1.0 } else { -1.0 });
     }
     for x in specials {
-        let (a, b) = (round_half_away(x), x.round());
-        assert!(a == b || (a.is_nan() && b.is_nan()), "{x:e}: {a} against {b}");
+        let (a, b) = (round_half_away_below_2_52(x), x.round());
+        if x.abs() < 4_503_599_627_370_496.0 {
+            assert_eq!(a.to_bits(), b.to_bits(), "{x:e}: {a} against {b}");
+        } else {
+            // Out of its domain: nothing a stored field could hold.
+            assert!(a.is_nan() || a.abs() >= 4_503_599_627_370_496.0, "{x:e}: {a}");
+        }
     }
     // The array encoder writes what the value encoder gives, and refuses what it refuses.
     let mut state = 7u64;
@@ -514,6 +519,23 @@ fn header_errors() {
 }
 
 /// xorshift64* for the corruption loops.
+#[test]
+fn value_range_is_the_fold_of_min_and_max_without_nan() {
+    let mut state = 11u64;
+    for n in 0..40usize {
+        let mut values: Vec<f64> = (0..n).map(|_| (next(&mut state) % 100_000) as f64 / 7.0 - 5000.0).collect();
+        for k in (0..n).step_by(3) {
+            values[k] = f64::NAN; // every lane and the remainder meet NaN
+        }
+        let fold = values
+            .iter()
+            .filter(|v| !v.is_nan())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        assert_eq!(write::value_range(&values), fold, "{n} values");
+    }
+    assert_eq!(write::value_range(&[f64::NAN, 2.0, f64::NEG_INFINITY]), (f64::NEG_INFINITY, 2.0));
+}
+
 fn next(state: &mut u64) -> u64 {
     *state ^= *state >> 12;
     *state ^= *state << 25;

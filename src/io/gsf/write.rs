@@ -453,7 +453,28 @@ pub(crate) fn array_encoding(p: &Ping, id: u8) -> (Option<u8>, Option<ScaleFacto
 
 /// The smallest and largest of `values`, NaN left out (infinite where none is left).
 pub(crate) fn value_range(values: &[f64]) -> (f64, f64) {
-    values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)))
+    // Four running bounds, so that the loop vectorises; a comparison with NaN is false, so
+    // NaN never becomes a bound.
+    let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+    let mut take = |k: usize, v: f64| {
+        lo[k] = if v < lo[k] { v } else { lo[k] };
+        hi[k] = if v > hi[k] { v } else { hi[k] };
+    };
+    let quads = values.chunks_exact(4);
+    let rest = quads.remainder();
+    for q in quads {
+        for (k, &v) in q.iter().enumerate() {
+            take(k, v);
+        }
+    }
+    for &v in rest {
+        take(0, v);
+    }
+    let (l, h) = (lo, hi);
+    (
+        l[1..].iter().fold(l[0], |a, &v| if v < a { v } else { a }),
+        h[1..].iter().fold(h[0], |a, &v| if v > a { v } else { a }),
+    )
 }
 
 /// The integer offset nearest `sf`'s that makes every value of `values` fit a `width`-byte

@@ -204,7 +204,10 @@ pub(crate) fn edit_array(
     let (Some(old), true) = (old, is_edited(p, line, line_ping)) else { return false };
     out.clear();
     let r = line.beam_range(line_ping);
-    out.extend(r.enumerate().map(|(k, j)| if b.valid[j] { new[j] + add } else { old[k] }));
+    // The ping's arrays and the line's ping hold the same beams (`LineBuilder::push`).
+    debug_assert_eq!(old.len(), r.len());
+    let (new, valid) = (&new[r.clone()], &b.valid[r]);
+    out.extend(new.iter().zip(valid).zip(old).map(|((&n, &v), &o)| if v { n + add } else { o }));
     true
 }
 

@@ -87,18 +87,15 @@ pub fn regeoreference_in_place(
         let new = new_attitude(p, applied);
         line.pings.roll[p] = new.roll;
         line.pings.pitch[p] = new.pitch;
-        let (from, to) = (PingFrame::new(applied, heave, lever_applied), PingFrame::new(new, heave, lever_new));
+        let turn = PingFrame::new(applied, heave, lever_applied).onto(&PingFrame::new(new, heave, lever_new));
         let range = line.beam_range(p);
         let b = &mut line.beams;
-        for j in range {
-            if !b.valid[j] {
-                continue;
+        let beams = b.along_m[range.clone()].iter_mut().zip(&mut b.across_m[range.clone()]);
+        for (((along, across), depth), &valid) in beams.zip(&mut b.depth_m[range.clone()]).zip(&b.valid[range]) {
+            if valid {
+                let pos = turn.apply(BeamPosition { along_m: *along, across_m: *across, depth_m: *depth });
+                (*along, *across, *depth) = (pos.along_m, pos.across_m, pos.depth_m);
             }
-            let rec = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
-            let pos = to.georeference(from.back_compute(rec));
-            b.along_m[j] = pos.along_m;
-            b.across_m[j] = pos.across_m;
-            b.depth_m[j] = pos.depth_m;
         }
     }
     line.lever_arm_m = lever_new;

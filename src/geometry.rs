@@ -134,6 +134,33 @@ impl PingFrame {
         let vertical = beam.depth_m + self.heave_m + self.induced_heave_m;
         self.rotation.transpose() * Vector3::new(beam.along_m, beam.across_m, vertical)
     }
+
+    /// [`back_compute`](Self::back_compute) under this frame, then
+    /// [`georeference`](Self::georeference) under `to`, as one rotation per ping: a beam is
+    /// then one product by a matrix instead of two (the same result to rounding).
+    pub fn onto(&self, to: &PingFrame) -> Regeoreferencing {
+        Regeoreferencing {
+            rotation: to.rotation * self.rotation.transpose(),
+            vertical_in_m: self.heave_m + self.induced_heave_m,
+            vertical_out_m: to.heave_m + to.induced_heave_m,
+        }
+    }
+}
+
+/// A beam recorded under one ping frame, georeferenced under another ([`PingFrame::onto`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Regeoreferencing {
+    rotation: Matrix3<f64>,
+    vertical_in_m: f64,
+    vertical_out_m: f64,
+}
+
+impl Regeoreferencing {
+    #[inline]
+    pub fn apply(&self, beam: BeamPosition) -> BeamPosition {
+        let w = self.rotation * Vector3::new(beam.along_m, beam.across_m, beam.depth_m + self.vertical_in_m);
+        BeamPosition { along_m: w.x, across_m: w.y, depth_m: w.z - self.vertical_out_m }
+    }
 }
 
 /// Georeferencing (eq. 6–9): the beam with transducer-frame vector `v` under attitude `att`,
@@ -199,6 +226,23 @@ mod tests {
     use super::*;
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
+
+    #[test]
+    fn one_turn_per_ping_is_back_computing_then_georeferencing() {
+        let from = PingFrame::new(RollPitch::from_deg(8.0, 5.0), 0.7, [1.2, -0.4, 2.5]);
+        let to = PingFrame::new(RollPitch::from_deg(8.25, 4.57), 0.7, [0.0, 0.3, 1.0]);
+        let turn = from.onto(&to);
+        for k in 0..50 {
+            let theta = (-65.0 + 2.6 * k as f64) * DEG;
+            let beam = to.georeference(transducer_vector(40.0 + k as f64, theta, 0.5 * DEG));
+            let (a, b) = (turn.apply(beam), to.georeference(from.back_compute(beam)));
+            for (x, y) in [(a.along_m, b.along_m), (a.across_m, b.across_m), (a.depth_m, b.depth_m)] {
+                assert!((x - y).abs() < 1e-12, "beam {k}: {x} against {y}");
+            }
+            // And it moves the beam: the frames differ.
+            assert!((a.depth_m - beam.depth_m).abs() > 1e-3, "beam {k}");
+        }
+    }
 
     #[test]
     fn paper_numbers_alpha3_p5_r8() {

@@ -94,7 +94,6 @@ impl LineGeometry<'_> {
             || (Vec::new(), Vec::new(), Vec::new(), Vec::new()),
             |(across, ok, values, order), (blk, rows)| {
                 let n = rows.len() / columns;
-                rows.fill([f64::NAN; SERIES]);
                 for i in 0..n {
                     let p = blk * BLOCK_PINGS + i;
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
@@ -110,12 +109,19 @@ impl LineGeometry<'_> {
                             [b.depth_m, tan * sp, tan * sr]
                         }));
                     }
+                    // The columns the ping reaches are a run (the grid ascends across track):
+                    // the usable ones outside it are gaps, NaN. Unusable columns are never read.
+                    let mut reached = usize::MAX..0;
                     resample_ping(&grid, across, ok, order, |k, a, b, w| {
                         if usable[k] {
                             let (va, vb) = (values[a], values[b]);
                             rows[k * n + i] = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
+                            reached = reached.start.min(k)..k + 1;
                         }
                     });
+                    for k in (0..columns).filter(|k| usable[*k] && !reached.contains(k)) {
+                        rows[k * n + i] = [f64::NAN; SERIES];
+                    }
                 }
             },
         );

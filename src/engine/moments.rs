@@ -267,6 +267,10 @@ pub mod chebyshev {
         t
     }
 
+    /// Pings a task of the sweep sums, in order (fixed, so that the sums do not depend on
+    /// how the work was shared).
+    const SWEEP_RUN_PINGS: usize = 256;
+
     /// The Chebyshev form of the sweep; None where the candidates span no range.
     pub fn sweep(
         moments: &[PingMoments],
@@ -292,33 +296,40 @@ pub mod chebyshev {
         let series: Vec<BlockSeries> = (0..blocks)
             .into_par_iter()
             .map(|b| {
-                let pings = b * block_pings..((b + 1) * block_pings).min(p);
-                pings
+                // Pings in runs of a fixed length, summed in order: the same bits whatever
+                // the threads (a fold split where work was stolen summed in another order).
+                let (start, end) = (b * block_pings, ((b + 1) * block_pings).min(p));
+                let runs: Vec<BlockSeries> = (start..end)
+                    .step_by(SWEEP_RUN_PINGS)
+                    .collect::<Vec<_>>()
                     .into_par_iter()
-                    .with_min_len(64)
-                    .fold(BlockSeries::zero, |mut acc, i| {
-                        let mut c = [[0.0; N]; BASIS];
-                        for (n, &(sa, ca)) in node_sc.iter().enumerate() {
-                            let coef = candidate_coefficients(measured_sc[i], sa, ca, lever_arm_m);
-                            for k in 0..BASIS {
-                                let d = coef[k] - base[i][k];
-                                for j in 0..N {
-                                    c[k][j] += d * t_nodes[n][j];
+                    .map(|r| {
+                        let mut acc = BlockSeries::zero();
+                        for i in r..(r + SWEEP_RUN_PINGS).min(end) {
+                            let mut c = [[0.0; N]; BASIS];
+                            for (n, &(sa, ca)) in node_sc.iter().enumerate() {
+                                let coef = candidate_coefficients(measured_sc[i], sa, ca, lever_arm_m);
+                                for k in 0..BASIS {
+                                    let d = coef[k] - base[i][k];
+                                    for j in 0..N {
+                                        c[k][j] += d * t_nodes[n][j];
+                                    }
                                 }
                             }
-                        }
-                        for row in c.iter_mut() {
-                            for (j, v) in row.iter_mut().enumerate() {
-                                *v *= if j == 0 { 1.0 } else { 2.0 } / N as f64;
+                            for row in c.iter_mut() {
+                                for (j, v) in row.iter_mut().enumerate() {
+                                    *v *= if j == 0 { 1.0 } else { 2.0 } / N as f64;
+                                }
                             }
+                            acc.add_ping(&moments[i], &c);
                         }
-                        acc.add_ping(&moments[i], &c);
                         acc
                     })
-                    .reduce(BlockSeries::zero, |mut a, b| {
-                        a.add(&b);
-                        a
-                    })
+                    .collect();
+                runs.iter().fold(BlockSeries::zero(), |mut a, r| {
+                    a.add(r);
+                    a
+                })
             })
             .collect();
         let mut out = Vec::with_capacity(alphas.len() * blocks);
@@ -420,6 +431,25 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_chebyshev_sweep_has_the_same_bits_on_any_number_of_threads() {
+        let input = synthetic_input(3000, 5);
+        let m = ping_moments(&input);
+        let sc = measured_sin_cos(&input.measured);
+        let alphas: Vec<f64> = (0..201).map(|i| f64::to_radians(-5.0 + 0.05 * i as f64)).collect();
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| chebyshev::sweep(&m, &sc, &input.base, input.lever_arm_m, &alphas, usize::MAX).unwrap())
+        };
+        let bits = |s: &[CandidateSums]| -> Vec<[u64; 4]> {
+            s.iter().map(|x| [x.eps, x.eps2, x.eps_gp, x.eps_gr].map(f64::to_bits)).collect()
+        };
+        let one = bits(&on(1));
+        for threads in [2, 3, 8] {
+            assert_eq!(bits(&on(threads)), one, "{threads} threads");
         }
     }
 

@@ -25,10 +25,17 @@ fn main() -> std::process::ExitCode {
 /// which those buffers come from the heap, which fragments and keeps what it held: the peak
 /// then grew with the number of lines (tests/survey_memory.rs). A fixed threshold of 1 MiB
 /// keeps the buffers mmapped and gives them back whole when they are freed.
+///
+/// A fixed mmap threshold also leaves the trim threshold at 128 KiB, so the heap gave its
+/// top back after nearly every window's temporaries (the wavelet's bands, the read's
+/// spans) and took the pages again at the next: 384 k page faults in an estimate of a
+/// 9.5 M-beam line. Keeping up to 32 MiB at the top: 230 k, 0.86 → 0.54 s of system time,
+/// 2.35 → 2.25 s in all, the same peak (a bound, whatever the number of lines).
 fn return_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets an allocator threshold; called before any other thread starts.
+    // SAFETY: mallopt only sets allocator thresholds; called before any other thread starts.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 32 << 20);
     }
 }

@@ -797,7 +797,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             line.name = name;
             estimate::line_partial(&line, &cfg, engine, &|_, _, _| {})?
         };
-        spill.push(&partial)?;
+        spill.push(partial)?;
         pb.inc(1);
     }
     pb.finish_and_clear();

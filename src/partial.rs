@@ -122,21 +122,27 @@ pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> a
 /// (bincode): written and read back at memory speed, and only ever by this process.
 pub struct Spill {
     file: std::fs::File,
+    /// Partials in the file.
     lines: usize,
+    /// The last partial pushed, kept in memory: a survey of one line is never written out
+    /// and read back (twice, by the combination: 0.1 s for a 9.5 M-beam line), and memory
+    /// holds one partial more at most, as while it was computed.
+    last: Option<LinePartial>,
 }
 
 impl Spill {
     pub fn new() -> anyhow::Result<Spill> {
         let file = tempfile::tempfile().map_err(|e| anyhow::anyhow!("cannot create a temporary file: {e}"))?;
-        Ok(Spill { file, lines: 0 })
+        Ok(Spill { file, lines: 0, last: None })
     }
 
-    pub fn push(&mut self, p: &LinePartial) -> anyhow::Result<()> {
+    pub fn push(&mut self, p: LinePartial) -> anyhow::Result<()> {
         use std::io::{Seek, SeekFrom, Write};
+        let Some(before) = self.last.replace(p) else { return Ok(()) };
         let mut f = &self.file;
         f.seek(SeekFrom::End(0))?;
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-        bincode::serialize_into(&mut w, p).map_err(|e| anyhow::anyhow!("temporary file: {e}"))?;
+        bincode::serialize_into(&mut w, &before).map_err(|e| anyhow::anyhow!("temporary file: {e}"))?;
         w.flush()?;
         self.lines += 1;
         Ok(())
@@ -152,6 +158,9 @@ impl Spill {
         for _ in 0..self.lines {
             let p: LinePartial = bincode::deserialize_from(&mut r).map_err(|e| fail(e.to_string()))?;
             visit(&p);
+        }
+        if let Some(p) = &self.last {
+            visit(p);
         }
         Ok(())
     }
@@ -184,4 +193,37 @@ pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig
     }
     let lines = files.iter().flat_map(|f| f.lines.iter().cloned()).collect();
     Ok((first.config.to_config()?, lines))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::{line_partial, EstimateConfig};
+    use crate::sim::{simulate, SimConfig};
+
+    #[test]
+    fn a_spill_gives_back_every_partial_in_order_as_often_as_asked() {
+        let cfg = EstimateConfig::default();
+        let partial = |seed: u64| {
+            let mut line = simulate(&SimConfig { pings: 600, seed, ..Default::default() }).recorded;
+            line.name = format!("line {seed}");
+            line_partial(&line, &cfg, &crate::engine::moments::MomentsEngine, &|_, _, _| {}).unwrap()
+        };
+        for count in [1u64, 3] {
+            let mut spill = Spill::new().unwrap();
+            let pushed: Vec<LinePartial> = (1..=count).map(partial).collect();
+            for p in &pushed {
+                spill.push(p.clone()).unwrap();
+            }
+            for _ in 0..2 {
+                let mut seen = Vec::new();
+                spill.visit(&mut |p| seen.push(p.clone())).unwrap();
+                assert_eq!(seen.len(), pushed.len());
+                for (a, b) in seen.iter().zip(&pushed) {
+                    assert_eq!(a.name, b.name);
+                    assert_eq!(serde_json::to_string(a).unwrap(), serde_json::to_string(b).unwrap());
+                }
+            }
+        }
+    }
 }

@@ -869,6 +869,11 @@ pub struct LinePartial {
     pub regressors: Vec<RegressorSums>,
     /// Per ping: Σ side·ε0, Σ side·u, and the count of mid-outer beams.
     pub side: Vec<SideMoments>,
+    /// The last pass's sweep of the moments in one block, with its candidates (radians):
+    /// what [`LinePartial::sweep`] gives for them, kept so that the combination does not
+    /// compute it again. Not written out.
+    #[serde(skip)]
+    pub swept: Option<(Vec<f64>, Vec<CandidateSums>)>,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -897,6 +902,11 @@ impl LinePartial {
 
     /// Sums per candidate (radians) per block of `block_pings`.
     pub fn sweep(&self, alphas: &[f64], block_pings: usize) -> Vec<CandidateSums> {
+        if let Some((swept, sums)) = &self.swept {
+            if block_pings >= self.pings && swept[..] == alphas[..] {
+                return sums.clone();
+            }
+        }
         let sc = engine::measured_sin_cos(&self.measured());
         sweep_moments(&self.moments, &sc, &self.base, self.lever_arm_m, alphas, block_pings)
     }
@@ -1127,6 +1137,7 @@ pub fn line_partial_from(
         block_pings: d.block_pings(ping_rate_hz, pings),
         measured: scan.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
         base,
+        swept: from_moments.then(|| (alphas, pass.sums)),
         moments: pass.moments,
         regressors: pass.regressors,
         side: pass.side,

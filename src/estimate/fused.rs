@@ -135,6 +135,7 @@ impl LineGeometry<'_> {
                 let group = out.len() / pings.max(1);
                 for s in series.iter_mut() {
                     s.clear();
+                    s.reserve(pings); // once: rayon starts a task's buffers empty
                 }
                 for block in rows.chunks(BLOCK_PINGS * columns) {
                     let n = block.len() / columns;

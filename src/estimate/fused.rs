@@ -111,15 +111,15 @@ impl LineGeometry<'_> {
                     }
                     // The columns the ping reaches are a run (the grid ascends across track):
                     // the usable ones outside it are gaps, NaN. Unusable columns are never read.
-                    let mut reached = usize::MAX..0;
+                    let (mut first, mut end) = (columns, 0);
                     resample_ping(&grid, across, ok, order, |k, a, b, w| {
                         if usable[k] {
                             let (va, vb) = (values[a], values[b]);
                             rows[k * n + i] = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
-                            reached = reached.start.min(k)..k + 1;
+                            (first, end) = (first.min(k), k + 1);
                         }
                     });
-                    for k in (0..columns).filter(|k| usable[*k] && !reached.contains(k)) {
+                    for k in (0..columns).filter(|&k| usable[k] && !(first..end).contains(&k)) {
                         rows[k * n + i] = [f64::NAN; SERIES];
                     }
                 }

@@ -470,10 +470,9 @@ pub(crate) fn value_range(values: &[f64]) -> (f64, f64) {
     for &v in rest {
         take(0, v);
     }
-    let (l, h) = (lo, hi);
     (
-        l[1..].iter().fold(l[0], |a, &v| if v < a { v } else { a }),
-        h[1..].iter().fold(h[0], |a, &v| if v > a { v } else { a }),
+        lo[1..].iter().fold(lo[0], |a, &v| if v < a { v } else { a }),
+        hi[1..].iter().fold(hi[0], |a, &v| if v > a { v } else { a }),
     )
 }
 

@@ -150,6 +150,7 @@ fn value_width(
 }
 
 /// One stored value (`b` is 1, 2 or 4 bytes) as f64.
+#[inline(always)]
 fn read_value(b: &[u8], signed: bool) -> f64 {
     match (b, signed) {
         (&[x], false) => f64::from(x),
@@ -171,6 +172,24 @@ fn array_bytes<'a>(content: &'a [u8], n: usize, width: u8, spec: &ArraySpec, ctx
 
 /// Decodes stored values (`width` bytes each) into physical ones.
 fn decode_values(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the one feature the function is compiled for.
+        return unsafe { decode_values_avx2(bytes, width, signed, sf) };
+    }
+    decode_values_any(bytes, width, signed, sf)
+}
+
+/// [`decode_values`] in AVX2's wider registers: the same operations (no FMA), so the same
+/// bits, on four values at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn decode_values_avx2(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
+    decode_values_any(bytes, width, signed, sf)
+}
+
+#[inline(always)]
+fn decode_values_any(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
     let m = f64::from(sf.multiplier);
     let o = f64::from(sf.offset);
     let w = usize::from(width);
@@ -486,6 +505,24 @@ pub(crate) fn encode_values(values: &[f64], width: u8, signed: bool, sf: &ScaleF
     if out.len() != values.len() * usize::from(width) {
         return false;
     }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the one feature the function is compiled for.
+        return unsafe { encode_avx2(values, width, f, out) };
+    }
+    encode_any(values, width, f, out)
+}
+
+/// [`encode_any`] in AVX2's wider registers: the same operations (no FMA), so the same
+/// bytes, on four values at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn encode_avx2(values: &[f64], width: u8, f: Field, out: &mut [u8]) -> bool {
+    encode_any(values, width, f, out)
+}
+
+#[inline(always)]
+fn encode_any(values: &[f64], width: u8, f: Field, out: &mut [u8]) -> bool {
     match width {
         1 => encode_fixed::<1>(values, f, out),
         2 => encode_fixed::<2>(values, f, out),
@@ -504,6 +541,7 @@ fn whole_to_i64(x: f64) -> i64 {
 }
 
 /// [`encode_values`] for `W`-byte fields.
+#[inline(always)]
 fn encode_fixed<const W: usize>(values: &[f64], f: Field, out: &mut [u8]) -> bool {
     let mut ok = true;
     for (slot, &v) in out.chunks_exact_mut(W).zip(values) {
@@ -560,5 +598,51 @@ pub(crate) fn put_value(out: &mut [u8], raw: i64, width: u8) {
         (2, [a, b]) => [*a, *b] = [be[2], be[3]],
         (4, [a, b, c, d]) => [*a, *b, *c, *d] = be,
         _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dispatched paths (AVX2 where the CPU has it) against the portable ones.
+    #[test]
+    fn the_wide_paths_give_the_portable_bits() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for (width, signed) in [(1u8, false), (1, true), (2, false), (2, true), (4, false), (4, true)] {
+            for multiplier in [1, 100, 1000, 7] {
+                let sf = ScaleFactor { compression_flag: 0, multiplier, offset: -3 };
+                for n in [0usize, 1, 3, 4, 5, 127, 255] {
+                    let bytes: Vec<u8> = (0..n * usize::from(width)).map(|_| next() as u8).collect();
+                    let (fast, portable) =
+                        (decode_values(&bytes, width, signed, &sf), decode_values_any(&bytes, width, signed, &sf));
+                    assert_eq!(
+                        fast.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                    );
+                    // Back again: the stored bytes themselves.
+                    let f = Field::new(width, signed, &sf);
+                    let mut again = vec![0u8; bytes.len()];
+                    assert!(encode_values(&fast, width, signed, &sf, &mut again));
+                    assert_eq!(again, bytes, "width {width} signed {signed} ×{multiplier} n {n}");
+                    // The same bytes and verdict from both paths, with a value out of range.
+                    let mut values = fast.clone();
+                    if n > 2 {
+                        values[n / 2] = 1e12;
+                    }
+                    let (mut a, mut b) = (vec![0u8; bytes.len()], vec![0u8; bytes.len()]);
+                    let ok_a = encode_values(&values, width, signed, &sf, &mut a);
+                    let ok_b = encode_any(&values, width, f, &mut b);
+                    assert_eq!((ok_a, &a), (ok_b, &b), "width {width} signed {signed} ×{multiplier} n {n}");
+                    assert_eq!(ok_a, n <= 2);
+                }
+            }
+        }
     }
 }

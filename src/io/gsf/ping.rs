@@ -215,6 +215,16 @@ fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> Gs
 
 /// Decodes the ping header at the start of `r`: a ping of record `record` without its
 /// subrecords yet.
+/// Bytes of the ping header [`read_header`] reads (section 4.3.4.1): 42, and 14 more from
+/// version 3 on (height, separation, GPS tide corrector, spare).
+fn header_bytes(major: u32) -> usize {
+    if major >= 3 {
+        56
+    } else {
+        42
+    }
+}
+
 fn read_header(r: &mut Reader, major: u32, record: usize) -> Result<Ping, GsfError> {
     let time_sec = r.u32("ping time (seconds)")?;
     let time_nsec = r.u32("ping time (nanoseconds)")?;
@@ -331,7 +341,7 @@ pub(crate) fn advance_scale_factors(
     table: &mut ScaleFactors,
 ) -> Result<(), GsfError> {
     let mut r = Reader::new(data, ctx);
-    read_header(&mut r, major, ctx.record)?;
+    r.take(header_bytes(major), "ping header")?;
     while let Some(sub) = next_subrecord(&mut r, ctx)? {
         if sub.id == sid::SCALE_FACTORS {
             decode_scale_factors(sub.content, ctx, table)?;
@@ -604,6 +614,17 @@ pub(crate) fn put_value(out: &mut [u8], raw: i64, width: u8) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_header_is_as_long_as_its_reader_reads() {
+        let data = [0u8; 80];
+        let ctx = Ctx { file: "f", record: 0, offset: 0 };
+        for major in [1, 2, 3, 4] {
+            let mut r = Reader::new(&data, &ctx);
+            read_header(&mut r, major, 0).unwrap();
+            assert_eq!(r.pos(), header_bytes(major), "version {major}");
+        }
+    }
 
     /// The dispatched paths (AVX2 where the CPU has it) against the portable ones.
     #[test]

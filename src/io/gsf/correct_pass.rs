@@ -3,8 +3,9 @@
 //! pings, the processing parameters records rebuilt as `write::encode` rebuilds them), this
 //! one corrects the spans of each block in parallel (decoded and converted by `batch.rs`,
 //! corrected by `correct::correct_part`, re-encoded in place by `write::encode_array`), a
-//! thread writes the blocks out in order. Each stage hands the next one block at a time,
-//! and the blocks' buffers go round, so memory holds a few blocks whatever the file's size.
+//! thread writes the blocks out in order and another syncs what it wrote. Each stage hands
+//! the next one block at a time, and the blocks' buffers go round, so memory holds a few
+//! blocks whatever the file's size.
 
 use super::batch::{decode_span, spans, Conversion, Span, SPAN_PINGS};
 use super::blocks::{Block, RecordBlocks, RecordRef, Verify};
@@ -36,14 +37,15 @@ const ARRAYS: [ArraySpec; 3] = [DEPTH, ACROSS, ALONG];
 /// waiting for the corrector, and those waiting for the writer.
 const BUFFERS: usize = WRITE_QUEUE + 4;
 
-/// Blocks that may wait for the writer while it syncs (a sync of 64 MiB took about 40 ms:
-/// some 24 MB of corrected blocks at the correction's speed).
+/// Blocks that may wait for the writer (a sync of 64 MiB took about 40 ms: some 24 MB of
+/// corrected blocks at the correction's speed).
 const WRITE_QUEUE: usize = 12;
 
 /// Bytes written between syncs of the output. The output is synced before its rename
 /// anyway; on a 515 MB output that final sync took 0.23–0.25 s when it was the only one,
-/// and 16 ms after syncs every 64 MiB, which the writer makes while the correction goes
-/// on (0.94 s → 0.85 s in all).
+/// and 16 ms after syncs every 64 MiB (0.94 s → 0.85 s in all). A thread of their own makes
+/// them, so that neither the writer nor the correction waits for the disk (medians of ten
+/// runs: 0.78 → 0.70 s and 0.80 → 0.76 s, against the writer syncing itself).
 const SYNC_BYTES: u64 = 64 << 20;
 
 /// Why a pass stopped.
@@ -194,19 +196,32 @@ impl Job<'_> {
                     }
                 }
             });
+            // The writer hands the syncs to a thread of their own: a sync waits for the disk,
+            // and a writer that waited with it held up the blocks behind it, and the correction.
+            let out: &std::fs::File = out;
+            let (sync_tx, sync_rx) = channel::<()>();
+            let syncer = scope.spawn(move || -> std::io::Result<()> {
+                while sync_rx.recv().is_ok() {
+                    while sync_rx.try_recv().is_ok() {} // one sync covers every request so far
+                    out.sync_data()?;
+                }
+                Ok(())
+            });
             let writer = scope.spawn(move || -> Result<(), GsfError> {
                 let (mut written, mut synced) = (0u64, 0u64);
+                let mut sink = out;
                 for p in write_rx {
-                    write_block(out, &p.block, &p.replaced).map_err(|e| self.write_error(e))?;
+                    write_block(&mut sink, &p.block, &p.replaced).map_err(|e| self.write_error(e))?;
                     written += p.block.bytes.len() as u64;
                     if written - synced >= SYNC_BYTES {
-                        out.sync_data().map_err(|e| self.write_error(e))?;
+                        let _ = sync_tx.send(());
                         synced = written;
                     }
                     (self.progress)(written.min(total), total);
                     let _ = recycle.send(p.block.bytes);
                 }
-                Ok(())
+                drop(sync_tx);
+                syncer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)).map_err(|e| self.write_error(e))
             });
             let corrected = self.correct_blocks(&read_rx, &write_tx, widened);
             drop((read_rx, write_tx));

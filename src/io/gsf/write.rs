@@ -456,19 +456,17 @@ pub(crate) fn value_range(values: &[f64]) -> (f64, f64) {
     // Four running bounds, so that the loop vectorises; a comparison with NaN is false, so
     // NaN never becomes a bound.
     let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
-    let mut take = |k: usize, v: f64| {
-        lo[k] = if v < lo[k] { v } else { lo[k] };
-        hi[k] = if v > hi[k] { v } else { hi[k] };
-    };
     let quads = values.chunks_exact(4);
     let rest = quads.remainder();
     for q in quads {
-        for (k, &v) in q.iter().enumerate() {
-            take(k, v);
+        for k in 0..4 {
+            lo[k] = if q[k] < lo[k] { q[k] } else { lo[k] };
+            hi[k] = if q[k] > hi[k] { q[k] } else { hi[k] };
         }
     }
     for &v in rest {
-        take(0, v);
+        lo[0] = if v < lo[0] { v } else { lo[0] };
+        hi[0] = if v > hi[0] { v } else { hi[0] };
     }
     (
         lo[1..].iter().fold(lo[0], |a, &v| if v < a { v } else { a }),

@@ -213,8 +213,6 @@ fn beam_count_error(ctx: &Ctx, name: &str, n: usize, w: usize, len: usize) -> Gs
     }
 }
 
-/// Decodes the ping header at the start of `r`: a ping of record `record` without its
-/// subrecords yet.
 /// Bytes of the ping header [`read_header`] reads (section 4.3.4.1): 42, and 14 more from
 /// version 3 on (height, separation, GPS tide corrector, spare).
 fn header_bytes(major: u32) -> usize {
@@ -225,6 +223,8 @@ fn header_bytes(major: u32) -> usize {
     }
 }
 
+/// Decodes the ping header at the start of `r`: a ping of record `record` without its
+/// subrecords yet.
 fn read_header(r: &mut Reader, major: u32, record: usize) -> Result<Ping, GsfError> {
     let time_sec = r.u32("ping time (seconds)")?;
     let time_nsec = r.u32("ping time (nanoseconds)")?;

@@ -3,7 +3,8 @@
 //! pings, the processing parameters records rebuilt as `write::encode` rebuilds them), this
 //! one corrects the spans of each block in parallel (decoded and converted by `batch.rs`,
 //! corrected by `correct::correct_part`, re-encoded in place by `write::encode_array`), a
-//! thread writes the blocks out in order and another syncs what it wrote. Each stage hands
+//! thread writes the blocks out in order, past the page cache where the file system allows
+//! (`io::direct`), and another syncs what it wrote where it does not. Each stage hands
 //! the next one block at a time, and the blocks' buffers go round, so memory holds a few
 //! blocks whatever the file's size.
 
@@ -22,11 +23,11 @@ use super::write::{
 };
 use super::{record_id, GsfError, Ping, ScaleFactors};
 use crate::correct::{correct_owned, correct_part};
+use crate::io::direct::StagedWriter;
 use crate::joint::model::AttitudeSeries;
 use crate::survey::Line;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Write;
 use std::path::Path;
 use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 
@@ -41,9 +42,9 @@ const BUFFERS: usize = WRITE_QUEUE + 4;
 /// corrected blocks at the correction's speed).
 const WRITE_QUEUE: usize = 12;
 
-/// Bytes written between syncs of the output. The output is synced before its rename
-/// anyway; on a 515 MB output that final sync took 0.23–0.25 s when it was the only one,
-/// and 16 ms after syncs every 64 MiB (0.94 s → 0.85 s in all). A thread of their own makes
+/// Bytes written through the page cache between syncs of the output (direct writes need
+/// none). The output is synced before its rename anyway; on a 515 MB output that final sync
+/// took 0.23–0.25 s when it was the only one, and 16 ms after syncs every 64 MiB (0.94 s → 0.85 s in all). A thread of their own makes
 /// them, so that neither the writer nor the correction waits for the disk (medians of ten
 /// runs: 0.78 → 0.70 s and 0.80 → 0.76 s, against the writer syncing itself).
 const SYNC_BYTES: u64 = 64 << 20;
@@ -209,17 +210,19 @@ impl Job<'_> {
             });
             let writer = scope.spawn(move || -> Result<(), GsfError> {
                 let (mut written, mut synced) = (0u64, 0u64);
-                let mut sink = out;
+                let mut sink = StagedWriter::new(out);
                 for p in write_rx {
                     write_block(&mut sink, &p.block, &p.replaced).map_err(|e| self.write_error(e))?;
                     written += p.block.bytes.len() as u64;
-                    if written - synced >= SYNC_BYTES {
+                    // Direct writes leave nothing for writeback to do.
+                    if !sink.is_direct() && written - synced >= SYNC_BYTES {
                         let _ = sync_tx.send(());
                         synced = written;
                     }
                     (self.progress)(written.min(total), total);
                     let _ = recycle.send(p.block.bytes);
                 }
+                sink.finish().map_err(|e| self.write_error(e))?;
                 drop(sync_tx);
                 syncer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)).map_err(|e| self.write_error(e))
             });
@@ -445,25 +448,15 @@ fn decoded(p: &Ping, s: usize) -> Option<&[f64]> {
     [&p.depth, &p.across_track, &p.along_track][s].as_deref()
 }
 
-/// Bytes per `write` call. Measured on Linux 6.18 (ext4, page cache): 515 MB written in
-/// calls of 64 KiB to 512 KiB took 0.17–0.2 s of system time, in calls of 1 MiB or 8 MiB
-/// 0.9–1.2 s.
-const WRITE_BYTES: usize = 256 << 10;
-
-/// `write_all` in calls of [`WRITE_BYTES`].
-fn write_in_pieces(out: &mut impl Write, bytes: &[u8]) -> std::io::Result<()> {
-    bytes.chunks(WRITE_BYTES).try_for_each(|piece| out.write_all(piece))
-}
-
 /// Writes a block's records in order, `replaced` ones (by index in the block) by their new
 /// bytes.
-fn write_block(out: &mut impl Write, block: &Block, replaced: &[(usize, Vec<u8>)]) -> std::io::Result<()> {
+fn write_block(out: &mut StagedWriter, block: &Block, replaced: &[(usize, Vec<u8>)]) -> std::io::Result<()> {
     let mut from = 0usize;
     for (k, bytes) in replaced {
         let rec = &block.records[*k];
-        write_in_pieces(out, &block.bytes[from..rec.start])?;
-        out.write_all(bytes)?;
+        out.write(&block.bytes[from..rec.start])?;
+        out.write(bytes)?;
         from = rec.start + rec.len;
     }
-    write_in_pieces(out, &block.bytes[from..])
+    out.write(&block.bytes[from..])
 }

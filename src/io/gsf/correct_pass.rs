@@ -1,12 +1,17 @@
 //! One pass of the streaming correction (`stream_correct.rs`) over a file: a thread reads
 //! blocks of records and does what is sequential (the scale factors in force at each span of
-//! pings, the processing parameters records rebuilt as `write::encode` rebuilds them), this
-//! one corrects the spans of each block in parallel (decoded and converted by `batch.rs`,
-//! corrected by `correct::correct_part`, re-encoded in place by `write::encode_array`), a
-//! thread writes the blocks out in order, past the page cache where the file system allows
-//! (`io::direct`), and another syncs what it wrote where it does not. Each stage hands
-//! the next one block at a time, and the blocks' buffers go round, so memory holds a few
-//! blocks whatever the file's size.
+//! pings, the processing parameters records rebuilt as `write::encode` rebuilds them), one
+//! corrector thread per core corrects whole blocks, each its own (decoded and converted by
+//! `batch.rs`, corrected by `correct::correct_part`, re-encoded in place by
+//! `write::encode_array`), this one adds up their findings in the file's order, a thread
+//! writes the blocks out in order, past the page cache where the file system allows
+//! (`io::direct`), and another syncs what it wrote where it does not. Each stage hands the
+//! next one block at a time, and the blocks' buffers go round, so memory holds a few blocks
+//! per core whatever the file's size.
+//!
+//! Correctors own whole blocks rather than sharing each block's spans (rayon over the spans
+//! of one block at a time): the threads no longer meet at the end of every block, nor wait
+//! for one another to wake.
 
 use super::batch::{decode_span, spans, Conversion, Span, SPAN_PINGS};
 use super::blocks::{Block, RecordBlocks, RecordRef, Verify};
@@ -26,7 +31,6 @@ use crate::correct::{correct_owned, correct_part};
 use crate::io::direct::StagedWriter;
 use crate::joint::model::AttitudeSeries;
 use crate::survey::Line;
-use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
@@ -34,9 +38,12 @@ use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 /// The arrays a correction re-encodes, in the order `encode` handles them.
 const ARRAYS: [ArraySpec; 3] = [DEPTH, ACROSS, ALONG];
 
-/// Block buffers a pass holds: one being read, one being corrected, one being written, one
-/// waiting for the corrector, and those waiting for the writer.
-const BUFFERS: usize = WRITE_QUEUE + 4;
+/// Block buffers a pass holds beyond those of its correctors: one being read, one being
+/// merged, one being written, and those waiting for the writer.
+const BUFFERS: usize = WRITE_QUEUE + 3;
+
+/// Block buffers each corrector holds: one waiting for it, one it corrects, one corrected.
+const CORRECTOR_BUFFERS: usize = 3;
 
 /// Blocks that may wait for the writer (a sync of 64 MiB took about 40 ms: some 24 MB of
 /// corrected blocks at the correction's speed).
@@ -150,6 +157,12 @@ struct Prepared {
     replaced: Vec<(usize, Vec<u8>)>,
 }
 
+/// A block corrected, and what its spans found.
+struct Corrected {
+    prepared: Prepared,
+    outcomes: Vec<Result<SpanOutcome, GsfError>>,
+}
+
 /// What correcting one span found.
 #[derive(Debug, Default)]
 struct SpanOutcome {
@@ -170,8 +183,8 @@ impl Job<'_> {
     /// One pass over the file into `out`, with the offsets of `widened` moved. Reading,
     /// correcting and writing overlap: a thread reads blocks and prepares them (what is
     /// sequential: the scale factors in force at each span, the processing parameters
-    /// records), this one corrects them (spans in parallel), a thread writes them, each
-    /// handing the next one block at a time.
+    /// records), correctors correct them, this one merges them in order, a thread writes
+    /// them, each handing the next one block at a time.
     pub fn pass(&self, out: &mut std::fs::File, widened: &[Vec<Widened>; 3]) -> Result<Pass, Halt> {
         let edits = ParameterEdits::new(self.name, self.scan, &self.plan.params)?;
         let mut blocks = RecordBlocks::open(self.input, self.name, BLOCK_BYTES, Verify::All)?;
@@ -179,24 +192,44 @@ impl Job<'_> {
         // The blocks' buffers go round, reader to writer and back: memory stays bounded
         // whatever the file's size, and the pages of a buffer are touched once.
         let (recycle, reusable) = channel::<Vec<u8>>();
-        for _ in 0..BUFFERS {
+        for _ in 0..BUFFERS + CORRECTOR_BUFFERS * rayon::current_num_threads().max(1) {
             let _ = recycle.send(Vec::new());
         }
         std::thread::scope(|scope| {
-            let (read_tx, read_rx) = sync_channel::<Result<Prepared, Halt>>(1);
+            // Block k goes to corrector k mod n and comes back from it in turn: the blocks stay
+            // in order with no reordering, and the correctors never wait for each other.
+            let correctors = rayon::current_num_threads().max(1);
+            let (to_correct, from_reader): (Vec<_>, Vec<_>) =
+                (0..correctors).map(|_| sync_channel::<Result<Prepared, Halt>>(1)).unzip();
+            let (to_merge, corrected): (Vec<_>, Vec<_>) =
+                (0..correctors).map(|_| sync_channel::<Result<Corrected, Halt>>(1)).unzip();
             let (write_tx, write_rx) = sync_channel::<Prepared>(WRITE_QUEUE);
             let edits = &edits;
             scope.spawn(move || {
                 let mut at = Position { table: ScaleFactors::new(), next_ping: 0, seen_ping: false };
-                while let Ok(buffer) = reusable.recv() {
+                for corrector in to_correct.iter().cycle() {
+                    let Ok(buffer) = reusable.recv() else { break };
                     let read = self.prepare(&mut blocks, buffer, edits, &mut at).transpose();
                     let Some(read) = read else { break };
                     let stop = read.is_err();
-                    if read_tx.send(read).is_err() || stop {
+                    if corrector.send(read).is_err() || stop {
                         break;
                     }
                 }
             });
+            for (blocks, done) in from_reader.into_iter().zip(to_merge) {
+                scope.spawn(move || {
+                    for read in blocks {
+                        let fixed = read.map(|mut p| {
+                            let outcomes = self.correct_spans(&mut p.block, &p.spans, widened);
+                            Corrected { prepared: p, outcomes }
+                        });
+                        if done.send(fixed).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
             // The writer hands the syncs to a thread of their own: a sync waits for the disk,
             // and a writer that waited with it held up the blocks behind it, and the correction.
             let out: &std::fs::File = out;
@@ -226,10 +259,10 @@ impl Job<'_> {
                 drop(sync_tx);
                 syncer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)).map_err(|e| self.write_error(e))
             });
-            let corrected = self.correct_blocks(&read_rx, &write_tx, widened);
-            drop((read_rx, write_tx));
+            let merged = self.merge_blocks(&corrected, &write_tx, widened);
+            drop((corrected, write_tx));
             let written = writer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            let pass = corrected?;
+            let pass = merged?;
             written?;
             Ok(pass)
         })
@@ -283,19 +316,20 @@ impl Job<'_> {
         Ok(())
     }
 
-    /// The correcting stage of [`Job::pass`]: blocks from `blocks`, corrected, to `done`.
-    fn correct_blocks(
+    /// The last stage of [`Job::pass`] before the writer: the blocks from `correctors` in
+    /// turn, in the file's order, their findings added up, to `done`.
+    fn merge_blocks(
         &self,
-        blocks: &Receiver<Result<Prepared, Halt>>,
+        correctors: &[Receiver<Result<Corrected, Halt>>],
         done: &SyncSender<Prepared>,
         widened: &[Vec<Widened>; 3],
     ) -> Result<Pass, Halt> {
         let mut trackers = ARRAYS.map(Tracker::new);
         let mut pass = Pass::default();
-        while let Ok(read) = blocks.recv() {
-            let mut p = read?;
+        for corrector in correctors.iter().cycle() {
+            let Ok(fixed) = corrector.recv() else { break };
+            let Corrected { prepared: mut p, outcomes } = fixed?;
             pass.reader_warnings.append(&mut p.warnings);
-            let outcomes = self.correct_spans(&mut p.block, &p.spans, widened);
             for o in outcomes {
                 let o = o?;
                 pass.tally.add(&o.tally);
@@ -331,7 +365,8 @@ impl Job<'_> {
         Ok(pass)
     }
 
-    /// Corrects the spans of a block in parallel, each in its own part of the block's bytes.
+    /// Corrects the spans of a block in turn, each in its own part of the block's bytes, up
+    /// to the first that fails.
     fn correct_spans(
         &self,
         block: &mut Block,
@@ -339,21 +374,21 @@ impl Job<'_> {
         widened: &[Vec<Widened>; 3],
     ) -> Vec<Result<SpanOutcome, GsfError>> {
         let Block { bytes, records } = block;
-        let mut parts = Vec::with_capacity(found.len());
+        let mut outcomes = Vec::with_capacity(found.len());
         let mut rest: &mut [u8] = bytes;
         let mut at = 0usize;
         for s in found {
             let end = records[s.records.end - 1].start + records[s.records.end - 1].len;
             let (part, tail) = std::mem::take(&mut rest).split_at_mut(end - at);
-            parts.push((at, part));
+            let outcome = self.correct_span(part, at, records, s, widened);
+            let failed = outcome.is_err();
+            outcomes.push(outcome);
+            if failed {
+                break;
+            }
             (rest, at) = (tail, end);
         }
-        let records = &records[..];
-        found
-            .par_iter()
-            .zip(parts)
-            .map(|(s, (base, part))| self.correct_span(part, base, records, s, widened))
-            .collect()
+        outcomes
     }
 
     /// Decodes, corrects and re-encodes the pings of one span in `bytes` (the block's bytes

@@ -6,7 +6,7 @@
 
 use super::blocks::{Block, RecordRef};
 use super::convert::LineBuilder;
-use super::ping::{advance_scale_factors, decode_ping_with, Keep};
+use super::ping::{advance_scale_factors, decode_ping_reusing, Keep, Recycled};
 use super::{fill, is_fill, GsfError, Ping, ScaleFactors};
 use std::ops::Range;
 
@@ -95,13 +95,15 @@ pub(crate) struct Conversion<'a> {
 }
 
 /// Decodes and converts the ping records of `span`; `bytes` holds the block's bytes from
-/// block offset `base` on, `records` the block's records.
+/// block offset `base` on, `records` the block's records. The pings decode into the
+/// allocations of those in `spare` (pings done with), and those not kept go back there.
 pub(crate) fn decode_span(
     bytes: &[u8],
     base: usize,
     records: &[RecordRef],
     span: &Span,
     c: &Conversion,
+    spare: &mut Vec<Ping>,
 ) -> Result<Decoded, GsfError> {
     let mut table = span.table.clone();
     let mut out = Decoded {
@@ -118,11 +120,14 @@ pub(crate) fn decode_span(
     out.pings.reserve(if c.keep_pings { pings } else { 0 });
     for (ping_index, rec) in (span.first_ping..).zip(ping_records) {
         let body = &bytes[rec.start + rec.header_len - base..rec.start + rec.len - base];
-        let ping = decode_ping_with(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings, c.keep)?;
+        let room = spare.pop().map(Recycled::from).unwrap_or_default();
+        let ping = decode_ping_reusing(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings, c.keep, room)?;
         out.line.push(&ping, ping_index, rec.offset);
         out.fill_depth_correctors += usize::from(is_fill(ping.depth_corrector, fill::DEPTH_CORRECTOR));
         if c.keep_pings {
             out.pings.push(ping);
+        } else {
+            spare.push(ping);
         }
     }
     Ok(out)

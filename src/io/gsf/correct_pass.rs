@@ -219,9 +219,10 @@ impl Job<'_> {
             });
             for (blocks, done) in from_reader.into_iter().zip(to_merge) {
                 scope.spawn(move || {
+                    let mut scratch = Scratch::default();
                     for read in blocks {
                         let fixed = read.map(|mut p| {
-                            let outcomes = self.correct_spans(&mut p.block, &p.spans, widened);
+                            let outcomes = self.correct_spans(&mut p.block, &p.spans, widened, &mut scratch);
                             Corrected { prepared: p, outcomes }
                         });
                         if done.send(fixed).is_err() {
@@ -372,6 +373,7 @@ impl Job<'_> {
         block: &mut Block,
         found: &[Span],
         widened: &[Vec<Widened>; 3],
+        scratch: &mut Scratch,
     ) -> Vec<Result<SpanOutcome, GsfError>> {
         let Block { bytes, records } = block;
         let mut outcomes = Vec::with_capacity(found.len());
@@ -380,7 +382,7 @@ impl Job<'_> {
         for s in found {
             let end = records[s.records.end - 1].start + records[s.records.end - 1].len;
             let (part, tail) = std::mem::take(&mut rest).split_at_mut(end - at);
-            let outcome = self.correct_span(part, at, records, s, widened);
+            let outcome = self.correct_span(part, at, records, s, widened, scratch);
             let failed = outcome.is_err();
             outcomes.push(outcome);
             if failed {
@@ -400,6 +402,7 @@ impl Job<'_> {
         records: &[RecordRef],
         span: &Span,
         widened: &[Vec<Widened>; 3],
+        scratch: &mut Scratch,
     ) -> Result<SpanOutcome, GsfError> {
         let c = Conversion {
             name: self.name,
@@ -409,7 +412,7 @@ impl Job<'_> {
             keep_pings: true,
             keep: Keep { other_arrays: false, raw: false },
         };
-        let d = decode_span(bytes, base, records, span, &c)?;
+        let d = decode_span(bytes, base, records, span, &c, &mut scratch.pings)?;
         let b = d.line;
         let line = Line {
             name: String::new(),
@@ -432,7 +435,7 @@ impl Job<'_> {
             notes: Vec::with_capacity(d.pings.len()),
         };
         let pings = records[span.records.clone()].iter().filter(|r| r.is_ping());
-        let mut buffers: [Vec<f64>; 3] = Default::default();
+        let buffers = &mut scratch.values;
         for (k, (p, rec)) in d.pings.iter().zip(pings).enumerate() {
             let i = span.first_ping + k;
             let framed = &mut bytes[rec.start - base..rec.start - base + rec.len];
@@ -474,8 +477,17 @@ impl Job<'_> {
             }
             out.notes.push((i, notes));
         }
+        scratch.pings.extend(d.pings);
         Ok(out)
     }
+}
+
+/// What a corrector keeps from span to span: the allocations of the pings it decoded and
+/// of the values it encodes.
+#[derive(Default)]
+struct Scratch {
+    pings: Vec<Ping>,
+    values: [Vec<f64>; 3],
 }
 
 /// The decoded values of array `s` (depth, across-track, along-track) of a ping.

@@ -170,38 +170,43 @@ fn array_bytes<'a>(content: &'a [u8], n: usize, width: u8, spec: &ArraySpec, ctx
     content.get(..n * w).ok_or_else(|| beam_count_error(ctx, spec.name, n, w, content.len()))
 }
 
-/// Decodes stored values (`width` bytes each) into physical ones.
-fn decode_values(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
+/// Decodes stored values (`width` bytes each) into physical ones, in `out`'s allocation (its
+/// values replaced).
+fn decode_values_into(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor, mut out: Vec<f64>) -> Vec<f64> {
+    out.clear();
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, the one feature the function is compiled for.
-        return unsafe { decode_values_avx2(bytes, width, signed, sf) };
+        unsafe { decode_values_avx2(bytes, width, signed, sf, &mut out) };
+        return out;
     }
-    decode_values_any(bytes, width, signed, sf)
+    decode_values_any(bytes, width, signed, sf, &mut out);
+    out
 }
 
-/// [`decode_values`] in AVX2's wider registers: the same operations (no FMA), so the same
+/// [`decode_values_into`] in AVX2's wider registers: the same operations (no FMA), so the same
 /// bits, on four values at a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn decode_values_avx2(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
-    decode_values_any(bytes, width, signed, sf)
+unsafe fn decode_values_avx2(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor, out: &mut Vec<f64>) {
+    decode_values_any(bytes, width, signed, sf, out)
 }
 
+/// Appends the values of `bytes` to `out`.
 #[inline(always)]
-fn decode_values_any(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor) -> Vec<f64> {
+fn decode_values_any(bytes: &[u8], width: u8, signed: bool, sf: &ScaleFactor, out: &mut Vec<f64>) {
     let m = f64::from(sf.multiplier);
     let o = f64::from(sf.offset);
     let w = usize::from(width);
     // One loop per field type, so that each compiles to a tight loop.
     match (w, signed) {
-        (1, false) => bytes.iter().map(|&b| read_value(&[b], false) / m - o).collect(),
-        (1, true) => bytes.iter().map(|&b| read_value(&[b], true) / m - o).collect(),
-        (2, false) => bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], false) / m - o).collect(),
-        (2, true) => bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], true) / m - o).collect(),
-        (4, false) => bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], false) / m - o).collect(),
-        (4, true) => bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], true) / m - o).collect(),
-        _ => bytes.chunks_exact(w.max(1)).map(|c| read_value(c, signed) / m - o).collect(),
+        (1, false) => out.extend(bytes.iter().map(|&b| read_value(&[b], false) / m - o)),
+        (1, true) => out.extend(bytes.iter().map(|&b| read_value(&[b], true) / m - o)),
+        (2, false) => out.extend(bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], false) / m - o)),
+        (2, true) => out.extend(bytes.chunks_exact(2).map(|c| read_value(&[c[0], c[1]], true) / m - o)),
+        (4, false) => out.extend(bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], false) / m - o)),
+        (4, true) => out.extend(bytes.chunks_exact(4).map(|c| read_value(&[c[0], c[1], c[2], c[3]], true) / m - o)),
+        _ => out.extend(bytes.chunks_exact(w.max(1)).map(|c| read_value(c, signed) / m - o)),
     }
 }
 
@@ -350,7 +355,7 @@ pub(crate) fn advance_scale_factors(
     Ok(())
 }
 
-/// What [`decode_ping_with`] keeps beyond what every decode checks.
+/// What [`decode_ping_reusing`] keeps beyond what every decode checks.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Keep {
     /// The values of the beam arrays other than depth, across and along track (travel time,
@@ -373,20 +378,51 @@ pub(crate) fn decode_ping(
     table: &mut ScaleFactors,
     warnings: &mut Vec<String>,
 ) -> Result<Ping, GsfError> {
-    decode_ping_with(data, ctx, major, table, warnings, Keep::ALL)
+    decode_ping_reusing(data, ctx, major, table, warnings, Keep::ALL, Recycled::default())
 }
 
-/// [`decode_ping`], keeping only what `keep` asks for: the same checks, errors and warnings.
-pub(crate) fn decode_ping_with(
+/// The allocations of a ping decoded earlier, for [`decode_ping_reusing`]: a stream that
+/// decodes pings by the thousand and drops them by the span frees and allocates the same
+/// few sizes in bulk, which glibc's per-thread cache does not hold (`correct` on 515 MB:
+/// 7% of its CPU time).
+#[derive(Debug, Default)]
+pub(crate) struct Recycled {
+    /// Depth, across-track, along-track.
+    positions: [Vec<f64>; 3],
+    beam_flags: Vec<u8>,
+    subrecords: Vec<Subrecord>,
+    scale_factors_raw: Vec<u8>,
+}
+
+impl From<Ping> for Recycled {
+    fn from(p: Ping) -> Self {
+        let Ping { depth, across_track, along_track, beam_flags, mut subrecords, .. } = p;
+        let scale_factors_raw =
+            subrecords.iter_mut().find(|s| s.raw.capacity() > 0).map(|s| std::mem::take(&mut s.raw));
+        subrecords.clear();
+        Recycled {
+            positions: [depth, across_track, along_track].map(Option::unwrap_or_default),
+            beam_flags: beam_flags.unwrap_or_default(),
+            subrecords,
+            scale_factors_raw: scale_factors_raw.unwrap_or_default(),
+        }
+    }
+}
+
+/// [`decode_ping`], keeping only what `keep` asks for (the same checks, errors and
+/// warnings), in the allocations of `spare`.
+pub(crate) fn decode_ping_reusing(
     data: &[u8],
     ctx: &Ctx,
     major: u32,
     table: &mut ScaleFactors,
     warnings: &mut Vec<String>,
     keep: Keep,
+    mut spare: Recycled,
 ) -> Result<Ping, GsfError> {
     let mut r = Reader::new(data, ctx);
     let mut ping = read_header(&mut r, major, ctx.record)?;
+    ping.subrecords = spare.subrecords;
     let n = usize::from(ping.number_beams);
     if n == 0 {
         warnings.push(format!("{}: ping has 0 beams", ctx.loc()));
@@ -408,7 +444,16 @@ pub(crate) fn decode_ping_with(
             len,
             bytes_per_value: None,
             scale: None,
-            raw: if keep.raw || id == sid::SCALE_FACTORS { content.to_vec() } else { Vec::new() },
+            raw: if id == sid::SCALE_FACTORS {
+                let mut raw = std::mem::take(&mut spare.scale_factors_raw);
+                raw.clear();
+                raw.extend_from_slice(content);
+                raw
+            } else if keep.raw {
+                content.to_vec()
+            } else {
+                Vec::new()
+            },
         };
         if !defined_in_spec(id) || (id == 0 && len > 0) {
             warnings.push(format!(
@@ -422,7 +467,10 @@ pub(crate) fn decode_ping_with(
         } else if id == sid::BEAM_FLAGS {
             let flags = content.get(..n).ok_or_else(|| beam_count_error(ctx, "beam_flags", n, 1, len))?;
             sub.bytes_per_value = Some(1);
-            if ping.beam_flags.replace(flags.to_vec()).is_some() {
+            let mut kept = std::mem::take(&mut spare.beam_flags);
+            kept.clear();
+            kept.extend_from_slice(flags);
+            if ping.beam_flags.replace(kept).is_some() {
                 warnings.push(format!("{}: a second beam_flags subrecord", ctx.loc()));
             }
         } else if let Some(spec) = spec_for(id) {
@@ -450,7 +498,13 @@ pub(crate) fn decode_ping_with(
             };
             let beam_positions = matches!(id, sid::DEPTH | sid::ACROSS_TRACK | sid::ALONG_TRACK);
             if beam_positions || keep.other_arrays {
-                *slot = Some(decode_values(stored, width, spec.signed, &sf));
+                let room = match id {
+                    sid::DEPTH => std::mem::take(&mut spare.positions[0]),
+                    sid::ACROSS_TRACK => std::mem::take(&mut spare.positions[1]),
+                    sid::ALONG_TRACK => std::mem::take(&mut spare.positions[2]),
+                    _ => Vec::new(),
+                };
+                *slot = Some(decode_values_into(stored, width, spec.signed, &sf, room));
             }
         }
         ping.subrecords.push(sub);
@@ -641,8 +695,10 @@ mod tests {
                 let sf = ScaleFactor { compression_flag: 0, multiplier, offset: -3 };
                 for n in [0usize, 1, 3, 4, 5, 127, 255] {
                     let bytes: Vec<u8> = (0..n * usize::from(width)).map(|_| next() as u8).collect();
-                    let (fast, portable) =
-                        (decode_values(&bytes, width, signed, &sf), decode_values_any(&bytes, width, signed, &sf));
+                    // Into a used allocation, as a stream decodes: its old values go.
+                    let fast = decode_values_into(&bytes, width, signed, &sf, vec![9.0; 300]);
+                    let mut portable = Vec::new();
+                    decode_values_any(&bytes, width, signed, &sf, &mut portable);
                     assert_eq!(
                         fast.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                         portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>()

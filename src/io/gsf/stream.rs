@@ -224,8 +224,10 @@ impl GsfLineStream {
                 keep: Keep { other_arrays: self.other_arrays, raw: false },
             };
             let block = &self.block;
-            let decoded: Vec<Result<Decoded, GsfError>> =
-                found.par_iter().map(|s| decode_span(&block.bytes, 0, &block.records, s, &c)).collect();
+            let decoded: Vec<Result<Decoded, GsfError>> = found
+                .par_iter()
+                .map(|s| decode_span(&block.bytes, 0, &block.records, s, &c, &mut Vec::new()))
+                .collect();
             for d in decoded {
                 let mut d = d?;
                 self.reader_warnings.append(&mut d.warnings);

@@ -919,3 +919,38 @@ fn streamed_correction_moves_scale_factor_offsets_as_encode_does() {
         assert!(e.to_string().contains("no offset of the scale factor"), "{e}");
     }
 }
+
+#[test]
+fn a_ping_decoded_in_another_pings_allocations_is_the_same_ping() {
+    use crate::sim::{simulate, SimConfig};
+    // Pings of two shapes, each decoded fresh and in the allocations of the other line's
+    // pings: more beams, fewer, every array or only some.
+    let lines = [40usize, 126].map(|beams| {
+        let s = simulate(&SimConfig { pings: 30, beams, ..Default::default() });
+        let bytes = file_from_line(&s.recorded, "sim.gsf").unwrap();
+        let f = parse(&bytes, "sim.gsf").unwrap();
+        let bodies: Vec<Vec<u8>> = f.pings.iter().map(|p| f.records[p.record].body().to_vec()).collect();
+        (bodies, f.version_major)
+    });
+    for keep in [ping::Keep { other_arrays: false, raw: false }, ping::Keep::ALL] {
+        for (which, (bodies, major)) in lines.iter().enumerate() {
+            let (others, other_major) = &lines[1 - which];
+            let decode = |body: &[u8], major: u32, table: &mut ScaleFactors, room: ping::Recycled| {
+                let ctx = records::Ctx { file: "sim.gsf", record: 7, offset: 0 };
+                ping::decode_ping_reusing(body, &ctx, major, table, &mut Vec::new(), keep, room).unwrap()
+            };
+            let mut table = ScaleFactors::new();
+            let mut used: Vec<Ping> =
+                others.iter().map(|b| decode(b, *other_major, &mut table, Default::default())).collect();
+            let (mut fresh_table, mut reused_table) = (ScaleFactors::new(), ScaleFactors::new());
+            for body in bodies {
+                let fresh = decode(body, *major, &mut fresh_table, Default::default());
+                let room = used.pop().map(ping::Recycled::from).unwrap_or_default();
+                let reused = decode(body, *major, &mut reused_table, room);
+                assert_eq!(fresh, reused);
+                assert!(fresh.depth.is_some() && fresh.beam_flags.is_some());
+            }
+            assert_eq!(fresh_table, reused_table);
+        }
+    }
+}

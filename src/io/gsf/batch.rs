@@ -40,12 +40,13 @@ pub(crate) fn spans(
     let mut start = records.start;
     let (mut pings, mut first_ping) = (0usize, *next_ping);
     let mut at_start = table.clone();
+    let mut last = Vec::new();
     for i in records.clone() {
         let rec = &block.records[i];
         if !rec.is_ping() {
             continue;
         }
-        let walked = advance_scale_factors(rec.body(&block.bytes), &rec.ctx(name), major, table);
+        let walked = advance_scale_factors(rec.body(&block.bytes), &rec.ctx(name), major, table, &mut last);
         pings += 1;
         *next_ping += 1;
         if let Err(e) = walked {
@@ -106,6 +107,7 @@ pub(crate) fn decode_span(
     spare: &mut Vec<Ping>,
 ) -> Result<Decoded, GsfError> {
     let mut table = span.table.clone();
+    let mut last = Vec::new();
     let mut out = Decoded {
         line: LineBuilder::new(c.name, c.alpha, c.keep_beam_angles),
         pings: Vec::new(),
@@ -121,7 +123,16 @@ pub(crate) fn decode_span(
     for (ping_index, rec) in (span.first_ping..).zip(ping_records) {
         let body = &bytes[rec.start + rec.header_len - base..rec.start + rec.len - base];
         let room = spare.pop().map(Recycled::from).unwrap_or_default();
-        let ping = decode_ping_reusing(body, &rec.ctx(c.name), c.major, &mut table, &mut out.warnings, c.keep, room)?;
+        let ping = decode_ping_reusing(
+            body,
+            &rec.ctx(c.name),
+            c.major,
+            &mut table,
+            &mut last,
+            &mut out.warnings,
+            c.keep,
+            room,
+        )?;
         out.line.push(&ping, ping_index, rec.offset);
         out.fill_depth_correctors += usize::from(is_fill(ping.depth_corrector, fill::DEPTH_CORRECTOR));
         if c.keep_pings {

@@ -567,6 +567,7 @@ pub fn parse(bytes: &[u8], name: &str) -> Result<GsfFile, GsfError> {
     let mut attitude = Vec::new();
     let mut pp_records = Vec::new();
     let mut scale = ScaleFactors::new();
+    let mut last_scale_factors = Vec::new();
     let mut fill_corrector = 0usize;
     for rec in &records {
         let ctx = records::Ctx { file: name, record: rec.index, offset: rec.offset };
@@ -575,7 +576,7 @@ pub fn parse(bytes: &[u8], name: &str) -> Result<GsfFile, GsfError> {
                 warnings.push(format!("{}: a second header record", ctx.loc()));
             }
             record_id::SWATH_BATHYMETRY_PING => {
-                let p = ping::decode_ping(rec.body(), &ctx, major, &mut scale, &mut warnings)?;
+                let p = ping::decode_ping(rec.body(), &ctx, major, &mut scale, &mut last_scale_factors, &mut warnings)?;
                 if is_fill(p.depth_corrector, fill::DEPTH_CORRECTOR) {
                     fill_corrector += 1;
                 }

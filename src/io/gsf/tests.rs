@@ -210,6 +210,52 @@ fn scale_factors_carry_over_and_merge() {
 }
 
 #[test]
+fn repeated_and_returning_scale_factors_decode_as_written() {
+    // Subrecords A, A, B, A, none: a decoder that skips one equal to the last it took must
+    // still take A again after B, and a ping without one keeps the table of the one before.
+    let ping = |sf: Option<u32>| {
+        let mut p = ping_header(2, true);
+        if let Some(m) = sf {
+            p.extend(scale_factors(&[(1, 0, m, 0)]));
+        }
+        p.extend(sub(1, &be_values(&[150, 250], 2)));
+        p
+    };
+    let pings = [Some(100), Some(100), Some(10), Some(100), None];
+    let records: Vec<(u32, Vec<u8>)> = pings.iter().map(|&m| (2, ping(m))).collect();
+    let bytes = file("GSF-v03.06", &records, false);
+    let want = [[1.5, 2.5], [1.5, 2.5], [15.0, 25.0], [1.5, 2.5], [1.5, 2.5]];
+    let f = parse(&bytes, "sf.gsf").unwrap();
+    for (p, w) in f.pings.iter().zip(want) {
+        assert_eq!(p.depth.as_deref(), Some(&w[..]));
+    }
+    // The streaming reader's walk and its decoding, in spans of one ping and of several.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sf.gsf");
+    std::fs::write(&path, &bytes).unwrap();
+    let blocks = blocks::RecordBlocks::open(&path, "sf.gsf", 1 << 20, blocks::Verify::All).unwrap();
+    let block = { blocks }.next_block(&mut Vec::new(), None).unwrap().unwrap();
+    for span_pings in [1, 2, 5] {
+        let (mut table, mut next) = (ScaleFactors::new(), 0usize);
+        let all = 0..block.records.len();
+        let (found, err) = batch::spans(&block, all, "sf.gsf", 3, &mut table, &mut next, span_pings);
+        assert!(err.is_none());
+        assert_eq!(table.get(&1).unwrap().multiplier, 100);
+        let keep = ping::Keep { other_arrays: false, raw: false };
+        let c =
+            batch::Conversion { name: "sf.gsf", major: 3, alpha: 0.0, keep_beam_angles: false, keep_pings: true, keep };
+        let decoded: Vec<Ping> = found
+            .iter()
+            .flat_map(|s| batch::decode_span(&block.bytes, 0, &block.records, s, &c, &mut Vec::new()).unwrap().pings)
+            .collect();
+        assert_eq!(decoded.len(), want.len());
+        for (p, w) in decoded.iter().zip(want) {
+            assert_eq!(p.depth.as_deref(), Some(&w[..]), "spans of {span_pings}");
+        }
+    }
+}
+
+#[test]
 fn missing_and_unknown_scale_factors_are_errors() {
     let mut a = ping_header(2, true);
     a.extend(sub(1, &be_values(&[1, 2], 2)));
@@ -937,7 +983,8 @@ fn a_ping_decoded_in_another_pings_allocations_is_the_same_ping() {
             let (others, other_major) = &lines[1 - which];
             let decode = |body: &[u8], major: u32, table: &mut ScaleFactors, room: ping::Recycled| {
                 let ctx = records::Ctx { file: "sim.gsf", record: 7, offset: 0 };
-                ping::decode_ping_reusing(body, &ctx, major, table, &mut Vec::new(), keep, room).unwrap()
+                ping::decode_ping_reusing(body, &ctx, major, table, &mut Vec::new(), &mut Vec::new(), keep, room)
+                    .unwrap()
             };
             let mut table = ScaleFactors::new();
             let mut used: Vec<Ping> =

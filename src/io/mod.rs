@@ -2,7 +2,6 @@
 //! Every writer goes through [`write_atomic_with`]: the output appears whole or not at all.
 
 pub mod asc;
-pub mod direct;
 pub mod gsf;
 pub mod text;
 

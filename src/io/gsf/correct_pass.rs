@@ -4,10 +4,9 @@
 //! corrector thread per core corrects whole blocks, each its own (decoded and converted by
 //! `batch.rs`, corrected by `correct::correct_part`, re-encoded in place by
 //! `write::encode_array`), this one adds up their findings in the file's order, a thread
-//! writes the blocks out in order, past the page cache where the file system allows
-//! (`io::direct`), and another syncs what it wrote where it does not. Each stage hands the
-//! next one block at a time, and the blocks' buffers go round, so memory holds a few blocks
-//! per core whatever the file's size.
+//! writes the blocks out in order, and another starts the disk writing what was written
+//! (write-behind). Each stage hands the next one block at a time, and the blocks' buffers
+//! go round, so memory holds a few blocks per core whatever the file's size.
 //!
 //! Correctors own whole blocks rather than sharing each block's spans (rayon over the spans
 //! of one block at a time): the threads no longer meet at the end of every block, nor wait
@@ -28,10 +27,10 @@ use super::write::{
 };
 use super::{record_id, GsfError, Ping, ScaleFactors};
 use crate::correct::{correct_owned, correct_part};
-use crate::io::direct::StagedWriter;
 use crate::joint::model::AttitudeSeries;
 use crate::survey::Line;
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
 use std::path::Path;
 use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 
@@ -49,12 +48,16 @@ const CORRECTOR_BUFFERS: usize = 3;
 /// corrected blocks at the correction's speed).
 const WRITE_QUEUE: usize = 12;
 
-/// Bytes written through the page cache between syncs of the output (direct writes need
-/// none). The output is synced before its rename anyway; on a 515 MB output that final sync
-/// took 0.23–0.25 s when it was the only one, and 16 ms after syncs every 64 MiB (0.94 s → 0.85 s in all). A thread of their own makes
-/// them, so that neither the writer nor the correction waits for the disk (medians of ten
-/// runs: 0.78 → 0.70 s and 0.80 → 0.76 s, against the writer syncing itself).
-const SYNC_BYTES: u64 = 64 << 20;
+/// Bytes written between starts of their writeback (write-behind). The output is synced
+/// before its rename anyway; on a 515 MB output that final sync took 0.23–0.25 s when it was
+/// the only one, and 16 ms after syncs every 64 MiB (0.94 s → 0.85 s in all). A thread of
+/// their own starts them, so that neither the writer nor the correction waits for the disk
+/// (0.78 → 0.70 s and 0.80 → 0.76 s, medians of ten, against the writer syncing itself).
+/// It only starts the writeback (`sync_file_range`): waiting for it (`fdatasync`) held the
+/// writer up on the file system's locks, and writing past the page cache (`O_DIRECT`) left
+/// the disk writing one request at a time; in the same rounds, 0.505 s against 0.530 and
+/// 0.569 s (medians of nine).
+const WRITE_BEHIND_BYTES: u64 = 64 << 20;
 
 /// Why a pass stopped.
 #[derive(Debug)]
@@ -231,33 +234,36 @@ impl Job<'_> {
                     }
                 });
             }
-            // The writer hands the syncs to a thread of their own: a sync waits for the disk,
-            // and a writer that waited with it held up the blocks behind it, and the correction.
+            // The writer hands the starts of writeback to a thread of their own: one may wait
+            // for the disk's queue, and a writer that waited with it held up the blocks behind
+            // it, and the correction.
             let out: &std::fs::File = out;
-            let (sync_tx, sync_rx) = channel::<()>();
+            let (behind_tx, behind_rx) = channel::<u64>();
             let syncer = scope.spawn(move || -> std::io::Result<()> {
-                while sync_rx.recv().is_ok() {
-                    while sync_rx.try_recv().is_ok() {} // one sync covers every request so far
-                    out.sync_data()?;
+                let mut started = 0u64;
+                while let Ok(mut written) = behind_rx.recv() {
+                    while let Ok(w) = behind_rx.try_recv() {
+                        written = w; // one start covers every request so far
+                    }
+                    start_writeback(out, started..written)?;
+                    started = written;
                 }
                 Ok(())
             });
             let writer = scope.spawn(move || -> Result<(), GsfError> {
-                let (mut written, mut synced) = (0u64, 0u64);
-                let mut sink = StagedWriter::new(out);
+                let (mut written, mut behind) = (0u64, 0u64);
+                let mut sink = out;
                 for p in write_rx {
                     write_block(&mut sink, &p.block, &p.replaced).map_err(|e| self.write_error(e))?;
                     written += p.block.bytes.len() as u64;
-                    // Direct writes leave nothing for writeback to do.
-                    if !sink.is_direct() && written - synced >= SYNC_BYTES {
-                        let _ = sync_tx.send(());
-                        synced = written;
+                    if written - behind >= WRITE_BEHIND_BYTES {
+                        let _ = behind_tx.send(written);
+                        behind = written;
                     }
                     (self.progress)(written.min(total), total);
                     let _ = recycle.send(p.block.bytes);
                 }
-                sink.finish().map_err(|e| self.write_error(e))?;
-                drop(sync_tx);
+                drop(behind_tx);
                 syncer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)).map_err(|e| self.write_error(e))
             });
             let merged = self.merge_blocks(&corrected, &write_tx, widened);
@@ -495,15 +501,45 @@ fn decoded(p: &Ping, s: usize) -> Option<&[f64]> {
     [&p.depth, &p.across_track, &p.along_track][s].as_deref()
 }
 
+/// Starts the disk writing bytes `range` of `out` from the page cache, without waiting for it
+/// (where the platform has no such call, syncs the file).
+fn start_writeback(out: &std::fs::File, range: std::ops::Range<u64>) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let (from, len) = (range.start as libc::off64_t, (range.end - range.start) as libc::off64_t);
+        // SAFETY: a system call on a descriptor the File owns, with integer arguments only.
+        if unsafe { libc::sync_file_range(out.as_raw_fd(), from, len, libc::SYNC_FILE_RANGE_WRITE) } != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        Ok(())
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = range;
+        out.sync_data()
+    }
+}
+
+/// Bytes per `write` call. Measured on Linux 6.18 (ext4, page cache): 515 MB written in
+/// calls of 64 KiB to 512 KiB took 0.17–0.2 s of system time, in calls of 1 MiB or 8 MiB
+/// 0.9–1.2 s.
+const WRITE_BYTES: usize = 256 << 10;
+
+/// `write_all` in calls of [`WRITE_BYTES`].
+fn write_in_pieces(out: &mut impl Write, bytes: &[u8]) -> std::io::Result<()> {
+    bytes.chunks(WRITE_BYTES).try_for_each(|piece| out.write_all(piece))
+}
+
 /// Writes a block's records in order, `replaced` ones (by index in the block) by their new
 /// bytes.
-fn write_block(out: &mut StagedWriter, block: &Block, replaced: &[(usize, Vec<u8>)]) -> std::io::Result<()> {
+fn write_block(out: &mut impl Write, block: &Block, replaced: &[(usize, Vec<u8>)]) -> std::io::Result<()> {
     let mut from = 0usize;
     for (k, bytes) in replaced {
         let rec = &block.records[*k];
-        out.write(&block.bytes[from..rec.start])?;
-        out.write(bytes)?;
+        write_in_pieces(out, &block.bytes[from..rec.start])?;
+        out.write_all(bytes)?;
         from = rec.start + rec.len;
     }
-    out.write(&block.bytes[from..])
+    write_in_pieces(out, &block.bytes[from..])
 }

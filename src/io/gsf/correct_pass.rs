@@ -44,8 +44,8 @@ const BUFFERS: usize = WRITE_QUEUE + 3;
 /// Block buffers each corrector holds: one waiting for it, one it corrects, one corrected.
 const CORRECTOR_BUFFERS: usize = 3;
 
-/// Blocks that may wait for the writer (a sync of 64 MiB took about 40 ms: some 24 MB of
-/// corrected blocks at the correction's speed).
+/// Blocks that may wait for the writer (some 24 MB): room for the writer to wait on the
+/// disk's queue without holding up the correction (a sync of 64 MiB took about 40 ms).
 const WRITE_QUEUE: usize = 12;
 
 /// Bytes written between starts of their writeback (write-behind). The output is synced

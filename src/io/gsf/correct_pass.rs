@@ -502,7 +502,8 @@ fn decoded(p: &Ping, s: usize) -> Option<&[f64]> {
 }
 
 /// Starts the disk writing bytes `range` of `out` from the page cache, without waiting for it
-/// (where the platform has no such call, syncs the file).
+/// (where the platform has no such call, syncs the file). A file system that does not take
+/// the call is no error: the sync before the rename writes the file all the same.
 fn start_writeback(out: &std::fs::File, range: std::ops::Range<u64>) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
@@ -510,7 +511,10 @@ fn start_writeback(out: &std::fs::File, range: std::ops::Range<u64>) -> std::io:
         let (from, len) = (range.start as libc::off64_t, (range.end - range.start) as libc::off64_t);
         // SAFETY: a system call on a descriptor the File owns, with integer arguments only.
         if unsafe { libc::sync_file_range(out.as_raw_fd(), from, len, libc::SYNC_FILE_RANGE_WRITE) } != 0 {
-            return Err(std::io::Error::last_os_error());
+            let e = std::io::Error::last_os_error();
+            if !matches!(e.raw_os_error(), Some(libc::EINVAL | libc::ENOSYS | libc::ESPIPE | libc::EOPNOTSUPP)) {
+                return Err(e);
+            }
         }
         Ok(())
     }

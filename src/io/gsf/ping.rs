@@ -399,8 +399,8 @@ pub(crate) fn decode_ping(
 
 /// The allocations of a ping decoded earlier, for [`decode_ping_reusing`]: a stream that
 /// decodes pings by the thousand and drops them by the span frees and allocates the same
-/// few sizes in bulk, which glibc's per-thread cache does not hold (`correct` on 515 MB:
-/// 7% of its CPU time).
+/// few sizes in bulk, more than glibc's per-thread cache holds. Reusing them took `correct`
+/// on 515 MB from 0.570 to 0.519 s (CPU 0.976 → 0.868 s, medians of nine).
 #[derive(Debug, Default)]
 pub(crate) struct Recycled {
     /// Depth, across-track, along-track.

@@ -140,6 +140,23 @@ fn streamed_correction_of_a_large_simulated_file_is_the_in_memory_one() {
     for c in [Correction::alpha(0.9), Correction { alpha_deg: 0.9, latency_s: 0.01, ..Default::default() }] {
         assert_parity(&input, &out, &c, false);
     }
+    // A processing parameters record after the last ping: the one-pass correction learns
+    // of it blocks after its correctors started, and starts again from a full first pass.
+    let mut late = std::fs::read(&input).unwrap();
+    late.extend(parameters_record(&["APPLIED_MRU_HEADING=+00.40"], false));
+    let late_input = dir.path().join("late.gsf");
+    std::fs::write(&late_input, &late).unwrap();
+    let s = assert_parity(&late_input, &out, &Correction::alpha(0.9), true).unwrap();
+    assert_eq!(s.reads, 2);
+    // A ping broken in the middle of the file: the error of that record, no output.
+    let f = gsf::parse(&late, "late.gsf").unwrap();
+    let rec = &f.records[f.pings[f.pings.len() / 2].record];
+    let mut broken = late.clone();
+    let at = rec.offset as usize + rec.header_len() + 16;
+    broken[at..at + 2].copy_from_slice(&500u16.to_be_bytes());
+    let broken_input = dir.path().join("broken_middle.gsf");
+    std::fs::write(&broken_input, &broken).unwrap();
+    assert!(assert_parity(&broken_input, &out, &Correction::alpha(0.9), true).is_none());
 }
 
 /// The file with the last ping record's data changed after its checksum was made.

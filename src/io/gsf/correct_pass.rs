@@ -45,7 +45,7 @@ const BUFFERS: usize = WRITE_QUEUE + 3;
 const CORRECTOR_BUFFERS: usize = 3;
 
 /// Blocks that may wait for the writer (some 24 MB): room for the writer to wait on the
-/// disk's queue without holding up the correction (a sync of 64 MiB took about 40 ms).
+/// disk's queue without holding up the correction.
 const WRITE_QUEUE: usize = 12;
 
 /// Bytes written between starts of their writeback (write-behind). The output is synced
@@ -194,14 +194,14 @@ impl Job<'_> {
         let total = blocks.file_len();
         // The blocks' buffers go round, reader to writer and back: memory stays bounded
         // whatever the file's size, and the pages of a buffer are touched once.
+        let correctors = rayon::current_num_threads().max(1);
         let (recycle, reusable) = channel::<Vec<u8>>();
-        for _ in 0..BUFFERS + CORRECTOR_BUFFERS * rayon::current_num_threads().max(1) {
+        for _ in 0..BUFFERS + CORRECTOR_BUFFERS * correctors {
             let _ = recycle.send(Vec::new());
         }
         std::thread::scope(|scope| {
             // Block k goes to corrector k mod n and comes back from it in turn: the blocks stay
             // in order with no reordering, and the correctors never wait for each other.
-            let correctors = rayon::current_num_threads().max(1);
             let (to_correct, from_reader): (Vec<_>, Vec<_>) =
                 (0..correctors).map(|_| sync_channel::<Result<Prepared, Halt>>(1)).unzip();
             let (to_merge, corrected): (Vec<_>, Vec<_>) =

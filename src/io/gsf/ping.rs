@@ -407,7 +407,16 @@ pub(crate) struct Recycled {
     positions: [Vec<f64>; 3],
     beam_flags: Vec<u8>,
     subrecords: Vec<Subrecord>,
+    /// Room for the content of a scale factors subrecord (the first kept content of any).
     scale_factors_raw: Vec<u8>,
+}
+
+/// `bytes` in the allocation `room` held (taken from it).
+fn refill(room: &mut Vec<u8>, bytes: &[u8]) -> Vec<u8> {
+    let mut v = std::mem::take(room);
+    v.clear();
+    v.extend_from_slice(bytes);
+    v
 }
 
 impl From<Ping> for Recycled {
@@ -463,10 +472,7 @@ pub(crate) fn decode_ping_reusing(
             bytes_per_value: None,
             scale: None,
             raw: if id == sid::SCALE_FACTORS {
-                let mut raw = std::mem::take(&mut spare.scale_factors_raw);
-                raw.clear();
-                raw.extend_from_slice(content);
-                raw
+                refill(&mut spare.scale_factors_raw, content)
             } else if keep.raw {
                 content.to_vec()
             } else {
@@ -485,10 +491,7 @@ pub(crate) fn decode_ping_reusing(
         } else if id == sid::BEAM_FLAGS {
             let flags = content.get(..n).ok_or_else(|| beam_count_error(ctx, "beam_flags", n, 1, len))?;
             sub.bytes_per_value = Some(1);
-            let mut kept = std::mem::take(&mut spare.beam_flags);
-            kept.clear();
-            kept.extend_from_slice(flags);
-            if ping.beam_flags.replace(kept).is_some() {
+            if ping.beam_flags.replace(refill(&mut spare.beam_flags, flags)).is_some() {
                 warnings.push(format!("{}: a second beam_flags subrecord", ctx.loc()));
             }
         } else if let Some(spec) = spec_for(id) {

@@ -11,8 +11,8 @@
 //! stores: they hold the sums of every candidate.
 
 use super::{
-    candidate_coefficients, measured_sin_cos, CandidateSums, Engine, EngineError, EngineInput, HuberFit, WeightedSums,
-    BASIS, LANES,
+    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineError, EngineInput, HuberFit,
+    WeightedSums, BASIS, LANES,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -83,16 +83,105 @@ impl PingMoments {
 pub fn ping_moments(input: &EngineInput) -> Vec<PingMoments> {
     (0..input.ping_count())
         .into_par_iter()
-        .map(|p| {
-            let mut m = PingMoments::default();
-            for g in &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]] {
-                for l in 0..LANES {
-                    m.add_beam(g.eps0[l], &std::array::from_fn(|k| g.u[k][l]), g.g_pitch[l], g.g_roll[l]);
-                }
-            }
-            m
-        })
+        .map(|p| PingMoments::of_groups(&input.groups[input.group_offsets[p]..input.group_offsets[p + 1]]))
         .collect()
+}
+
+impl PingMoments {
+    /// The moments of a ping's beams in groups (padding lanes zero): lane by lane, a beam of
+    /// a group into its lane's sums, then the lanes added in order. Four beams go in one
+    /// vector operation, so it is several times [`add_beam`](Self::add_beam)'s speed; the
+    /// sums differ from beam-by-beam ones in their last bits only.
+    pub fn of_groups(groups: &[BeamGroup]) -> PingMoments {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the features the function was compiled for.
+            return unsafe { lanes_avx2(groups) }.sum();
+        }
+        lanes(groups).sum()
+    }
+}
+
+/// [`PingMoments`] with a sum per lane.
+#[derive(Clone, Copy)]
+struct LaneMoments {
+    e0: [f64; LANES],
+    e0e0: [f64; LANES],
+    e0gp: [f64; LANES],
+    e0gr: [f64; LANES],
+    u: [[f64; LANES]; BASIS],
+    e0u: [[f64; LANES]; BASIS],
+    ugp: [[f64; LANES]; BASIS],
+    ugr: [[f64; LANES]; BASIS],
+    uu: [[f64; LANES]; UU],
+}
+
+/// Each beam of `groups` into its lane's sums (no fused multiply-adds: every CPU gives the
+/// same bits).
+#[inline(always)]
+fn lanes(groups: &[BeamGroup]) -> LaneMoments {
+    let z = [0.0; LANES];
+    let mut m = LaneMoments {
+        e0: z,
+        e0e0: z,
+        e0gp: z,
+        e0gr: z,
+        u: [z; BASIS],
+        e0u: [z; BASIS],
+        ugp: [z; BASIS],
+        ugr: [z; BASIS],
+        uu: [z; UU],
+    };
+    for g in groups {
+        for l in 0..LANES {
+            let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
+            m.e0[l] += e0;
+            m.e0e0[l] += e0 * e0;
+            m.e0gp[l] += e0 * gp;
+            m.e0gr[l] += e0 * gr;
+        }
+        let mut i = 0;
+        for k in 0..BASIS {
+            let uk = &g.u[k];
+            for l in 0..LANES {
+                m.u[k][l] += uk[l];
+                m.e0u[k][l] += g.eps0[l] * uk[l];
+                m.ugp[k][l] += uk[l] * g.g_pitch[l];
+                m.ugr[k][l] += uk[l] * g.g_roll[l];
+            }
+            for ul in &g.u[k..] {
+                for l in 0..LANES {
+                    m.uu[i][l] += uk[l] * ul[l];
+                }
+                i += 1;
+            }
+        }
+    }
+    m
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lanes_avx2(groups: &[BeamGroup]) -> LaneMoments {
+    lanes(groups)
+}
+
+impl LaneMoments {
+    /// The lanes added in order.
+    fn sum(&self) -> PingMoments {
+        let add = |x: &[f64; LANES]| x.iter().fold(0.0, |s, v| s + v);
+        PingMoments {
+            e0: add(&self.e0),
+            e0e0: add(&self.e0e0),
+            e0gp: add(&self.e0gp),
+            e0gr: add(&self.e0gr),
+            u: std::array::from_fn(|k| add(&self.u[k])),
+            e0u: std::array::from_fn(|k| add(&self.e0u[k])),
+            ugp: std::array::from_fn(|k| add(&self.ugp[k])),
+            ugr: std::array::from_fn(|k| add(&self.ugr[k])),
+            uu: std::array::from_fn(|i| add(&self.uu[i])),
+        }
+    }
 }
 
 /// Sums per candidate per block of pings from moments (the sweep of [`MomentsEngine`]).
@@ -151,6 +240,7 @@ pub fn sweep_moments_direct(
 /// coefficients once; each candidate costs a few hundred operations per block.
 pub mod chebyshev {
     use super::*;
+    use std::ops::Range;
 
     /// Degree of the series: over ±30° its remainder is below 1e-15 of the coefficients.
     pub const DEGREE: usize = 16;
@@ -201,6 +291,7 @@ pub mod chebyshev {
         }
 
         /// One ping with Chebyshev coefficients `c[k][j]` of its coefficient differences.
+        #[inline(always)]
         fn add_ping(&mut self, m: &PingMoments, c: &[[f64; N]; BASIS]) {
             self.e0 += m.e0;
             self.e0e0 += m.e0e0;
@@ -267,6 +358,60 @@ pub mod chebyshev {
         t
     }
 
+    /// What a run of pings is summed from.
+    struct Run<'a> {
+        moments: &'a [PingMoments],
+        measured_sc: &'a [[f64; 4]],
+        base: &'a [[f64; BASIS]],
+        lever_arm_m: [f64; 3],
+        node_sc: &'a [(f64, f64)],
+        t_nodes: &'a [[f64; N]],
+    }
+
+    impl Run<'_> {
+        /// The series of pings `pings`, summed in order.
+        fn series(&self, pings: Range<usize>) -> BlockSeries {
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has the features the function was compiled for.
+                return unsafe { self.series_avx2(pings) };
+            }
+            self.series_of(pings)
+        }
+
+        /// [`series_of`](Self::series_of) in 4-wide vectors (no fused multiply-adds: the
+        /// same bits).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn series_avx2(&self, pings: Range<usize>) -> BlockSeries {
+            self.series_of(pings)
+        }
+
+        #[inline(always)]
+        fn series_of(&self, pings: Range<usize>) -> BlockSeries {
+            let mut acc = BlockSeries::zero();
+            for i in pings {
+                let mut c = [[0.0; N]; BASIS];
+                for (n, &(sa, ca)) in self.node_sc.iter().enumerate() {
+                    let coef = candidate_coefficients(self.measured_sc[i], sa, ca, self.lever_arm_m);
+                    for k in 0..BASIS {
+                        let d = coef[k] - self.base[i][k];
+                        for j in 0..N {
+                            c[k][j] += d * self.t_nodes[n][j];
+                        }
+                    }
+                }
+                for row in c.iter_mut() {
+                    for (j, v) in row.iter_mut().enumerate() {
+                        *v *= if j == 0 { 1.0 } else { 2.0 } / N as f64;
+                    }
+                }
+                acc.add_ping(&self.moments[i], &c);
+            }
+            acc
+        }
+    }
+
     /// Pings a task of the sweep sums, in order (fixed, so that the sums do not depend on
     /// how the work was shared).
     const SWEEP_RUN_PINGS: usize = 256;
@@ -304,26 +449,8 @@ pub mod chebyshev {
                     .collect::<Vec<_>>()
                     .into_par_iter()
                     .map(|r| {
-                        let mut acc = BlockSeries::zero();
-                        for i in r..(r + SWEEP_RUN_PINGS).min(end) {
-                            let mut c = [[0.0; N]; BASIS];
-                            for (n, &(sa, ca)) in node_sc.iter().enumerate() {
-                                let coef = candidate_coefficients(measured_sc[i], sa, ca, lever_arm_m);
-                                for k in 0..BASIS {
-                                    let d = coef[k] - base[i][k];
-                                    for j in 0..N {
-                                        c[k][j] += d * t_nodes[n][j];
-                                    }
-                                }
-                            }
-                            for row in c.iter_mut() {
-                                for (j, v) in row.iter_mut().enumerate() {
-                                    *v *= if j == 0 { 1.0 } else { 2.0 } / N as f64;
-                                }
-                            }
-                            acc.add_ping(&moments[i], &c);
-                        }
-                        acc
+                        let run = Run { moments, measured_sc, base, lever_arm_m, node_sc: &node_sc, t_nodes: &t_nodes };
+                        run.series(r..(r + SWEEP_RUN_PINGS).min(end))
                     })
                     .collect();
                 runs.iter().fold(BlockSeries::zero(), |mut a, r| {
@@ -409,6 +536,38 @@ mod tests {
     use super::*;
     use crate::bench::synthetic_input;
     use crate::engine::cpu::CpuEngine;
+
+    /// The lanes' sums are the beam-by-beam sums to rounding, and the same bits with and
+    /// without the 4-wide instructions.
+    #[test]
+    fn moments_in_lanes_are_the_beam_by_beam_moments() {
+        let input = synthetic_input(40, 13);
+        for p in 0..input.ping_count() {
+            let groups = &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]];
+            let mut by_beam = PingMoments::default();
+            for g in groups {
+                for l in 0..LANES {
+                    by_beam.add_beam(g.eps0[l], &std::array::from_fn(|k| g.u[k][l]), g.g_pitch[l], g.g_roll[l]);
+                }
+            }
+            let lanes_m = PingMoments::of_groups(groups);
+            let flat = |m: &PingMoments| {
+                let mut v = vec![m.e0, m.e0e0, m.e0gp, m.e0gr];
+                for a in [&m.u, &m.e0u, &m.ugp, &m.ugr] {
+                    v.extend_from_slice(a);
+                }
+                v.extend_from_slice(&m.uu);
+                v
+            };
+            let (a, b) = (flat(&lanes_m), flat(&by_beam));
+            let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+            assert!(scale > 0.0);
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-13 * scale, "ping {p}: {x} against {y}");
+            }
+            assert_eq!(lanes(groups).sum(), lanes_m, "ping {p}: the plain build gives other bits");
+        }
+    }
 
     #[test]
     fn the_chebyshev_form_gives_the_direct_sums() {

@@ -139,8 +139,13 @@ fn chunks_of_simulated_files_are_the_in_memory_line() {
 /// `gsf::read` then `line_from_gsf`, and the stream read to its end, on the same bytes: the
 /// same error (message and all) or the same line.
 fn assert_same_outcome(path: &Path) {
+    assert_same_outcome_in_chunks(path, 5)
+}
+
+/// [`assert_same_outcome`] with the stream read `max_pings` at a time.
+fn assert_same_outcome_in_chunks(path: &Path, max_pings: usize) {
     let memory = gsf::read(path).and_then(|f| gsf::line_from_gsf(&f));
-    let streamed = read_all(path, 5);
+    let streamed = read_all(path, max_pings);
     match (memory, streamed) {
         (Ok(m), Ok((s, _))) => {
             let mut l = m.line;
@@ -162,6 +167,36 @@ fn next(state: &mut u64) -> u64 {
     *state ^= *state << 25;
     *state ^= *state >> 27;
     state.wrapping_mul(0x2545_F491_4F6C_DD1D)
+}
+
+/// A file of several blocks read in chunks that span blocks (a piece is decoded while the
+/// one before it is added): a file cut, or a ping broken, in a later block fails as in
+/// memory, with the same error, and an intact one gives the same line.
+#[test]
+fn faults_in_later_blocks_fail_as_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulated(dir.path(), "long.gsf", &SimConfig { pings: 2500, beams: 126, ..Default::default() });
+    let bytes = std::fs::read(&sim).unwrap();
+    assert!(bytes.len() > 3 * (2 << 20), "{} bytes: fewer than four blocks", bytes.len());
+    let path = dir.path().join("broken.gsf");
+    let mut state = 0x0FED_CBA9_8765_4321u64;
+    let mut errors = 0;
+    for k in 0..60 {
+        let mut b = bytes.clone();
+        let pos = bytes.len() / 3 + (next(&mut state) as usize) % (bytes.len() * 2 / 3);
+        if k % 4 == 0 {
+            b.truncate(pos);
+        } else {
+            b[pos] ^= (next(&mut state) as u8) | 1;
+        }
+        std::fs::write(&path, &b).unwrap();
+        errors += usize::from(gsf::read(&path).and_then(|f| gsf::line_from_gsf(&f)).is_err());
+        for max_pings in [usize::MAX, 1000] {
+            assert_same_outcome_in_chunks(&path, max_pings);
+        }
+    }
+    assert!(errors >= 15, "{errors} of 60 faults were errors");
+    assert_same_outcome_in_chunks(&sim, usize::MAX);
 }
 
 #[test]

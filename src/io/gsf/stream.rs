@@ -48,6 +48,16 @@ pub struct LineChunk {
     pub attitude_fill: Vec<bool>,
 }
 
+/// A piece of a block of records: its spans decoded.
+struct Piece {
+    decoded: Vec<Result<Decoded, GsfError>>,
+    /// Where the walk over the scale factors stopped, if it did.
+    walk_error: Option<GsfError>,
+    pings: usize,
+    /// The record after the piece.
+    end: usize,
+}
+
 /// A GSF file read sequentially, chunk by chunk (module comment).
 #[derive(Debug)]
 pub struct GsfLineStream {
@@ -187,61 +197,88 @@ impl GsfLineStream {
         }))
     }
 
-    /// Reads up to `max_pings` pings; None when none is left.
+    /// Reads up to `max_pings` pings; None when none is left. A piece of a block is decoded
+    /// while the one before it is added to the line: the adding is a copy on one thread,
+    /// which would otherwise leave the other core idle for a third of the read.
     fn read_pings(&mut self, max_pings: usize) -> Result<Option<LineBuilder>, GsfError> {
-        let mut out: Option<LineBuilder> = None;
-        let mut got = 0usize;
-        while got < max_pings {
-            if self.cursor == self.block.records.len() {
-                let reuse = std::mem::take(&mut self.block.bytes);
+        let GsfLineStream {
+            name,
+            scan,
+            params,
+            blocks,
+            block,
+            cursor,
+            table,
+            next_ping,
+            fill_depth_correctors,
+            reader_warnings,
+            other_arrays,
+            ..
+        } = self;
+        let c = Conversion {
+            name,
+            major: scan.version_major,
+            alpha: params.applied_alpha_deg.to_radians(),
+            keep_beam_angles: false,
+            keep_pings: false,
+            keep: Keep { other_arrays: *other_arrays, raw: false },
+        };
+        // The next piece after record `from` of the block: its spans decoded, the walk's
+        // error, its pings and the record after it; None at the end of the file.
+        let mut next = |from: usize, got: usize| -> Result<Option<Piece>, GsfError> {
+            let mut from = from;
+            if from == block.records.len() {
+                let reuse = std::mem::take(&mut block.bytes);
                 // The first pass reported the framing.
-                match self.blocks.next_block(&mut Vec::new(), Some(reuse))? {
-                    Some(b) => (self.block, self.cursor) = (b, 0),
-                    None => break,
+                match blocks.next_block(&mut Vec::new(), Some(reuse))? {
+                    Some(b) => (*block, from) = (b, 0),
+                    None => return Ok(None),
                 }
             }
-            let mut end = self.cursor;
+            let mut end = from;
             let mut pings = 0usize;
-            while end < self.block.records.len() && got + pings < max_pings {
-                pings += usize::from(self.block.records[end].is_ping());
+            while end < block.records.len() && got + pings < max_pings {
+                pings += usize::from(block.records[end].is_ping());
                 end += 1;
             }
-            let (found, walk_error) = spans(
-                &self.block,
-                self.cursor..end,
-                &self.name,
-                self.scan.version_major,
-                &mut self.table,
-                &mut self.next_ping,
-                SPAN_PINGS,
-            );
-            let c = Conversion {
-                name: &self.name,
-                major: self.scan.version_major,
-                alpha: self.params.applied_alpha_deg.to_radians(),
-                keep_beam_angles: false,
-                keep_pings: false,
-                keep: Keep { other_arrays: self.other_arrays, raw: false },
-            };
-            let block = &self.block;
-            let decoded: Vec<Result<Decoded, GsfError>> = found
-                .par_iter()
-                .map(|s| decode_span(&block.bytes, 0, &block.records, s, &c, &mut Vec::new()))
-                .collect();
+            let (found, walk_error) = spans(block, from..end, c.name, scan.version_major, table, next_ping, SPAN_PINGS);
+            let b: &Block = block;
+            let decoded =
+                found.par_iter().map(|s| decode_span(&b.bytes, 0, &b.records, s, &c, &mut Vec::new())).collect();
+            Ok(Some(Piece { decoded, walk_error, pings, end }))
+        };
+        let mut absorb = |decoded: Vec<Result<Decoded, GsfError>>, out: &mut Option<LineBuilder>| {
             for d in decoded {
                 let mut d = d?;
-                self.reader_warnings.append(&mut d.warnings);
-                self.fill_depth_correctors += d.fill_depth_correctors;
+                reader_warnings.append(&mut d.warnings);
+                *fill_depth_correctors += d.fill_depth_correctors;
                 match out.as_mut() {
                     Some(o) => o.append(d.line),
-                    None => out = Some(d.line),
+                    None => *out = Some(d.line),
                 }
             }
-            if let Some(e) = walk_error {
+            Ok::<(), GsfError>(())
+        };
+        let mut out: Option<LineBuilder> = None;
+        let mut got = 0usize;
+        let mut pending: Option<Vec<Result<Decoded, GsfError>>> = None;
+        while got < max_pings {
+            let (piece, added) = match pending.take() {
+                Some(p) => rayon::join(|| next(*cursor, got), || absorb(p, &mut out)),
+                None => (next(*cursor, got), Ok(())),
+            };
+            added?;
+            let Some(piece) = piece? else { break };
+            *cursor = piece.end;
+            if let Some(e) = piece.walk_error {
+                absorb(piece.decoded, &mut out)?;
                 return Err(e);
             }
-            got += pings;
-            self.cursor = end;
+            got += piece.pings;
+            pending = Some(piece.decoded);
+        }
+        if let Some(p) = pending {
+            absorb(p, &mut out)?;
         }
         Ok(out.filter(|o| o.tally.pings > 0))
     }

@@ -140,10 +140,9 @@ impl LineGeometry<'_> {
                 for block in rows.chunks(BLOCK_PINGS * columns) {
                     let n = block.len() / columns;
                     for c in 0..group {
-                        for v in &block[(first + c) * n..(first + c + 1) * n] {
-                            for s in 0..SERIES {
-                                series[c * SERIES + s].push(v[s]);
-                            }
+                        let run = &block[(first + c) * n..(first + c + 1) * n];
+                        for s in 0..SERIES {
+                            series[c * SERIES + s].extend(run.iter().map(|v| v[s]));
                         }
                     }
                 }

@@ -41,6 +41,25 @@ pub struct BeamGroup {
 /// Beams per [`BeamGroup`].
 pub const LANES: usize = 4;
 
+impl BeamGroup {
+    /// Adds the `beam`-th beam of a ping (from 0) to the ping's `groups`: a group of
+    /// [`LANES`] beams after another, the last one padded with zeros.
+    #[inline]
+    pub fn push(groups: &mut Vec<BeamGroup>, beam: usize, b: BeamValues) {
+        let lane = beam % LANES;
+        if lane == 0 {
+            groups.push(BeamGroup::default());
+        }
+        let g = groups.last_mut().expect("a group was opened at lane 0");
+        g.eps0[lane] = b.eps0;
+        for k in 0..BASIS {
+            g.u[k][lane] = b.u[k];
+        }
+        g.g_pitch[lane] = b.g_pitch;
+        g.g_roll[lane] = b.g_roll;
+    }
+}
+
 /// One beam's values.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BeamValues {
@@ -85,17 +104,7 @@ impl EngineInput {
     }
 
     pub fn push_beam(&mut self, b: BeamValues) {
-        let lane = self.open_beams % LANES;
-        if lane == 0 {
-            self.groups.push(BeamGroup::default());
-        }
-        let g = self.groups.last_mut().unwrap();
-        g.eps0[lane] = b.eps0;
-        for k in 0..BASIS {
-            g.u[k][lane] = b.u[k];
-        }
-        g.g_pitch[lane] = b.g_pitch;
-        g.g_roll[lane] = b.g_roll;
+        BeamGroup::push(&mut self.groups, self.open_beams, b);
         self.open_beams += 1;
     }
 

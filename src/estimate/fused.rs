@@ -18,7 +18,7 @@
 use super::{beam_terms, diagnosis_side, georeference_beam, LevelBeam, LineGeometry, SideMoments, SwathFrame};
 use crate::detrend::{resample_ping, DetrendConfig};
 use crate::engine::moments::PingMoments;
-use crate::engine::{BeamGroup, RegressorSums, BASIS, LANES as ENGINE_LANES};
+use crate::engine::{BeamGroup, BeamValues, RegressorSums, BASIS};
 use crate::wavelet;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -192,7 +192,7 @@ impl LineGeometry<'_> {
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
                     let (mut r, mut side) = (RegressorSums::default(), SideMoments::default());
                     groups.clear();
-                    let mut lane = 0;
+                    let mut used = 0;
                     for j in self.beam_range(p) {
                         let Some(b) = self.level_beam(base, p, j) else { continue };
                         let Some((k, t)) = grid.bracket(b.across_m, &usable) else { continue };
@@ -206,16 +206,9 @@ impl LineGeometry<'_> {
                         let (eps0, u) = beam_terms(self.vectors[j], b.depth_m, t0, slope);
                         let tan = b.tan_theta();
                         let (gp, gr) = (tan * sp - at(1), tan * sr - at(2));
-                        // EngineInput::push_beam's grouping: the ping's beams in order.
-                        if lane == 0 {
-                            groups.push(BeamGroup::default());
-                        }
-                        let g = groups.last_mut().expect("a group was pushed");
-                        (g.eps0[lane], g.g_pitch[lane], g.g_roll[lane]) = (eps0, gp, gr);
-                        for k in 0..BASIS {
-                            g.u[k][lane] = u[k];
-                        }
-                        lane = (lane + 1) % ENGINE_LANES;
+                        // The grouping of EngineInput::push_beam: the ping's beams in order.
+                        BeamGroup::push(&mut groups, used, BeamValues { eps0, u, g_pitch: gp, g_roll: gr });
+                        used += 1;
                         r.n += 1.0;
                         r.add_regressors(gp, gr);
                         let s = diagnosis_side(b.across_m, tan, tan_lo, tan_hi);

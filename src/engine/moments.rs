@@ -56,6 +56,19 @@ impl PingMoments {
         }
     }
 
+    /// The moments of a ping's beams in groups (padding lanes zero): lane by lane, a beam of
+    /// a group into its lane's sums, then the lanes added in order, four beams in one vector
+    /// operation (measured: the fused pass's moments step over 10⁷ beams, 0.19 → 0.17 s).
+    /// The sums differ from [`add_beam`](Self::add_beam)'s in their last bits only.
+    pub fn of_groups(groups: &[BeamGroup]) -> PingMoments {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the features the function was compiled for.
+            return unsafe { lanes_avx2(groups) }.sum();
+        }
+        lanes(groups).sum()
+    }
+
     /// The sums of this ping under per-ping coefficient differences `d`.
     #[inline]
     pub fn sums(&self, d: &[f64; BASIS]) -> CandidateSums {
@@ -85,21 +98,6 @@ pub fn ping_moments(input: &EngineInput) -> Vec<PingMoments> {
         .into_par_iter()
         .map(|p| PingMoments::of_groups(&input.groups[input.group_offsets[p]..input.group_offsets[p + 1]]))
         .collect()
-}
-
-impl PingMoments {
-    /// The moments of a ping's beams in groups (padding lanes zero): lane by lane, a beam of
-    /// a group into its lane's sums, then the lanes added in order. Four beams go in one
-    /// vector operation, so it is several times [`add_beam`](Self::add_beam)'s speed; the
-    /// sums differ from beam-by-beam ones in their last bits only.
-    pub fn of_groups(groups: &[BeamGroup]) -> PingMoments {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has the features the function was compiled for.
-            return unsafe { lanes_avx2(groups) }.sum();
-        }
-        lanes(groups).sum()
-    }
 }
 
 /// [`PingMoments`] with a sum per lane.

@@ -225,8 +225,7 @@ impl GsfLineStream {
         };
         // The next piece after record `from` of the block: its spans decoded, the walk's
         // error, its pings and the record after it; None at the end of the file.
-        let mut next = |from: usize, got: usize| -> Result<Option<Piece>, GsfError> {
-            let mut from = from;
+        let mut next = |mut from: usize, got: usize| -> Result<Option<Piece>, GsfError> {
             if from == block.records.len() {
                 let reuse = std::mem::take(&mut block.bytes);
                 // The first pass reported the framing.

@@ -54,6 +54,40 @@ pub struct WindowMoments {
     pub side: Vec<SideMoments>,
 }
 
+impl WindowMoments {
+    /// Zero sums for `pings` pings.
+    pub fn zeroed(pings: usize) -> WindowMoments {
+        WindowMoments {
+            moments: vec![PingMoments::default(); pings],
+            regressors: vec![RegressorSums::default(); pings],
+            side: vec![SideMoments::default(); pings],
+        }
+    }
+
+    /// All of it, to be written.
+    pub fn slices(&mut self) -> PingSumsMut<'_> {
+        PingSumsMut { moments: &mut self.moments, regressors: &mut self.regressors, side: &mut self.side }
+    }
+}
+
+/// Per-ping sums to be written, one entry per ping of a run of pings.
+pub struct PingSumsMut<'a> {
+    pub moments: &'a mut [PingMoments],
+    pub regressors: &'a mut [RegressorSums],
+    pub side: &'a mut [SideMoments],
+}
+
+impl PingSumsMut<'_> {
+    /// Entries `r` of each.
+    pub fn range(&mut self, r: Range<usize>) -> PingSumsMut<'_> {
+        PingSumsMut {
+            moments: &mut self.moments[r.clone()],
+            regressors: &mut self.regressors[r.clone()],
+            side: &mut self.side[r],
+        }
+    }
+}
+
 /// `v` holding exactly `n` entries, its old ones kept (every one is written before it is read).
 fn resize(v: &mut Vec<[f64; SERIES]>, n: usize) {
     if v.len() < n {
@@ -65,22 +99,25 @@ fn resize(v: &mut Vec<[f64; SERIES]>, n: usize) {
 
 impl LineGeometry<'_> {
     /// The moments of pings `interior` under base coefficients `base` (one per ping of the
-    /// geometry), detrended over every ping of the geometry in `frame`.
-    pub fn window_moments(
+    /// geometry), detrended over every ping of the geometry in `frame`, written into `out`,
+    /// one entry per ping of `interior`: a pass over a line writes every window into its
+    /// per-ping arrays, which it keeps from one pass to the next (no fresh pages, no copies).
+    pub fn window_moments_into(
         &self,
         base: &[[f64; BASIS]],
         cfg: &DetrendConfig,
         frame: Option<&SwathFrame>,
         interior: Range<usize>,
         ws: &mut Workspace,
-    ) -> WindowMoments {
+        out: PingSumsMut,
+    ) {
+        assert_eq!(out.moments.len(), interior.len(), "one entry per ping of the interior");
+        assert!(out.regressors.len() == out.moments.len() && out.side.len() == out.moments.len());
         let Some(frame) = frame.filter(|_| self.ping_count() > 0) else {
-            let n = interior.len();
-            return WindowMoments {
-                moments: vec![PingMoments::default(); n],
-                regressors: vec![RegressorSums::default(); n],
-                side: vec![SideMoments::default(); n],
-            };
+            out.moments.fill(PingMoments::default());
+            out.regressors.fill(RegressorSums::default());
+            out.side.fill(SideMoments::default());
+            return;
         };
         let pings = self.ping_count();
         let grid = frame.columns.grid;
@@ -179,18 +216,14 @@ impl LineGeometry<'_> {
         // 3. Moments.
         let trend = &ws.trend;
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
-        let blocks: Vec<WindowMoments> = interior
-            .clone()
-            .step_by(BLOCK_PINGS)
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|p0| {
-                let block = p0..(p0 + BLOCK_PINGS).min(interior.end);
-                let mut out = WindowMoments::default();
-                let mut groups: Vec<BeamGroup> = Vec::new();
-                for p in block {
+        let chunks = out.moments.par_chunks_mut(BLOCK_PINGS).zip(out.regressors.par_chunks_mut(BLOCK_PINGS));
+        chunks.zip(out.side.par_chunks_mut(BLOCK_PINGS)).enumerate().for_each_init(
+            Vec::<BeamGroup>::new,
+            |groups, (blk, ((moments, regressors), side))| {
+                let p0 = interior.start + blk * BLOCK_PINGS;
+                for (i, p) in (p0..p0 + moments.len()).enumerate() {
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
-                    let (mut r, mut side) = (RegressorSums::default(), SideMoments::default());
+                    let (mut r, mut s) = (RegressorSums::default(), SideMoments::default());
                     groups.clear();
                     let mut used = 0;
                     for j in self.beam_range(p) {
@@ -207,29 +240,21 @@ impl LineGeometry<'_> {
                         let tan = b.tan_theta();
                         let (gp, gr) = (tan * sp - at(1), tan * sr - at(2));
                         // The grouping of EngineInput::push_beam: the ping's beams in order.
-                        BeamGroup::push(&mut groups, used, BeamValues { eps0, u, g_pitch: gp, g_roll: gr });
+                        BeamGroup::push(groups, used, BeamValues { eps0, u, g_pitch: gp, g_roll: gr });
                         used += 1;
                         r.n += 1.0;
                         r.add_regressors(gp, gr);
-                        let s = diagnosis_side(b.across_m, tan, tan_lo, tan_hi);
-                        if s != 0.0 {
-                            side.add_beam(s, eps0, &u);
+                        let side = diagnosis_side(b.across_m, tan, tan_lo, tan_hi);
+                        if side != 0.0 {
+                            s.add_beam(side, eps0, &u);
                         }
                     }
-                    out.moments.push(PingMoments::of_groups(&groups));
-                    out.regressors.push(r);
-                    out.side.push(side);
+                    moments[i] = PingMoments::of_groups(groups);
+                    regressors[i] = r;
+                    side[i] = s;
                 }
-                out
-            })
-            .collect();
-        let mut out = WindowMoments::default();
-        for b in blocks {
-            out.moments.extend(b.moments);
-            out.regressors.extend(b.regressors);
-            out.side.extend(b.side);
-        }
-        out
+            },
+        );
     }
 
     /// Beam `j` of ping `p` re-georeferenced under coefficients `coefs`; None for a beam not used.
@@ -297,7 +322,8 @@ mod tests {
         for (pings, interior) in [(0..2400, 0..2400), (700..1900, 200..1000), (100..600, 0..500)] {
             let w = g.window(pings.clone());
             let base = alpha_base(&w, 0.8f64.to_radians());
-            let fused = w.window_moments(&base, &cfg, Some(&frame), interior.clone(), &mut ws);
+            let mut fused = WindowMoments::zeroed(interior.len());
+            w.window_moments_into(&base, &cfg, Some(&frame), interior.clone(), &mut ws, fused.slices());
             let expected = per_beam(&w, &base, &cfg, &frame, interior.clone());
             assert_eq!(fused.moments.len(), interior.len());
             assert!(fused.regressors.iter().map(|r| r.n).sum::<f64>() > 10_000.0);

@@ -1061,9 +1061,14 @@ pub fn line_partial_from(
     let mut workspace = fused::Workspace::default();
     let mut base_deg: f64 = 0.0;
     let mut history = Vec::new();
-    let (base, pass) = loop {
+    // Every pass writes every ping's sums (the windows' interiors tile the line), into the
+    // arrays of the pass before.
+    let fused::WindowMoments { moments, regressors, side } = fused::WindowMoments::zeroed(pings);
+    let mut pass = LinePass { moments, regressors, side, ..Default::default() };
+    let base = loop {
         let base = alpha_coefficients(&scan.measured, base_deg.to_radians(), scan.lever_arm_m);
-        let mut pass = LinePass { sums: vec![CandidateSums::default(); alphas.len()], ..Default::default() };
+        pass.sums = vec![CandidateSums::default(); alphas.len()];
+        let mut written = 0;
         let mut done = 0;
         window::for_each_window(source, &plan, &mut |line: &Line, w, interior, first_ping| {
             progress("detrending and sweeping", history.len() * windows + done, cfg.max_iterations * windows);
@@ -1073,11 +1078,22 @@ pub fn line_partial_from(
             };
             let wbase = &base[first_ping..first_ping + w.len()];
             let own = interior.start - w.start..interior.end - w.start;
+            // The line's pings of the interior.
+            let at = first_ping + own.start..first_ping + own.end;
+            if at.start != written {
+                return Err(EstimateError::BadLine {
+                    line: name.clone(),
+                    message: format!("window interiors out of order: pings {at:?} after {written}"),
+                });
+            }
+            written = at.end;
+            let mut out = fused::PingSumsMut {
+                moments: &mut pass.moments[at.clone()],
+                regressors: &mut pass.regressors[at.clone()],
+                side: &mut pass.side[at],
+            };
             if from_moments {
-                let m = g.window_moments(wbase, &d.config, frame.as_ref(), own, &mut workspace);
-                pass.moments.extend(m.moments);
-                pass.regressors.extend(m.regressors);
-                pass.side.extend(m.side);
+                g.window_moments_into(wbase, &d.config, frame.as_ref(), own, &mut workspace, out);
             } else {
                 // Per block of pings, while it is in cache: its moments, regressor and side
                 // sums, and its beams for the engine to sweep.
@@ -1086,10 +1102,13 @@ pub fn line_partial_from(
                     (sums, p.input)
                 });
                 let mut input = EngineInput::new(g.lever_arm_m);
+                let mut i = 0;
                 for ((moments, regressors, side), block_input) in blocks {
-                    pass.moments.extend(moments);
-                    pass.regressors.extend(regressors);
-                    pass.side.extend(side);
+                    let o = out.range(i..i + moments.len());
+                    o.moments.copy_from_slice(&moments);
+                    o.regressors.copy_from_slice(&regressors);
+                    o.side.copy_from_slice(&side);
+                    i += moments.len();
                     input.append(&block_input);
                 }
                 for (t, s) in pass.sums.iter_mut().zip(engine.sweep(&input, &alphas, usize::MAX)?) {
@@ -1099,6 +1118,12 @@ pub fn line_partial_from(
             done += 1;
             Ok(())
         })?;
+        if written != pings {
+            return Err(EstimateError::BadLine {
+                line: name.clone(),
+                message: format!("the windows reached {written} of the line's {pings} pings"),
+            });
+        }
         pass.beams_used = pass.regressors.iter().map(|r| r.n as usize).sum();
         if pass.beams_used < 10 {
             return Err(EstimateError::NoBeams(format!(
@@ -1115,11 +1140,11 @@ pub fn line_partial_from(
         }
         let slopes: Vec<f64> = pass.sums.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
         // A line too short to cross zero on its own keeps its base; the pooled sweep decides.
-        let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break (base, pass) };
+        let Some(alpha_hat) = zero_crossing(&alphas_deg, &slopes) else { break base };
         history.push(alpha_hat);
         let moved = (alpha_hat - base_deg).abs();
         if moved < cfg.tolerance_deg || history.len() >= cfg.max_iterations {
-            break (base, pass);
+            break base;
         }
         base_deg = alpha_hat;
     };

@@ -115,7 +115,10 @@ struct LaneMoments {
 }
 
 /// Each beam of `groups` into its lane's sums (no fused multiply-adds: every CPU gives the
-/// same bits).
+/// same bits). The 49 sums of four lanes do not fit in the registers, so the groups (a
+/// ping's, a few kB, in L1) are read in five sweeps of at most a dozen sums each, which stay
+/// in registers: one sweep over all of them spilled every sum to the stack and back for
+/// every group. Each sum still adds its beams in group order, so the bits are the same.
 #[inline(always)]
 fn lanes(groups: &[BeamGroup]) -> LaneMoments {
     let z = [0.0; LANES];
@@ -130,32 +133,76 @@ fn lanes(groups: &[BeamGroup]) -> LaneMoments {
         ugr: [z; BASIS],
         uu: [z; UU],
     };
+    // Σε0, Σε0², Σε0·g, Σu.
+    let (mut e0, mut e0e0, mut e0gp, mut e0gr, mut u) = (z, z, z, z, [z; BASIS]);
     for g in groups {
         for l in 0..LANES {
-            let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
-            m.e0[l] += e0;
-            m.e0e0[l] += e0 * e0;
-            m.e0gp[l] += e0 * gp;
-            m.e0gr[l] += e0 * gr;
+            let (x, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
+            e0[l] += x;
+            e0e0[l] += x * x;
+            e0gp[l] += x * gp;
+            e0gr[l] += x * gr;
         }
-        let mut i = 0;
         for k in 0..BASIS {
-            let uk = &g.u[k];
             for l in 0..LANES {
-                m.u[k][l] += uk[l];
-                m.e0u[k][l] += g.eps0[l] * uk[l];
-                m.ugp[k][l] += uk[l] * g.g_pitch[l];
-                m.ugr[k][l] += uk[l] * g.g_roll[l];
+                u[k][l] += g.u[k][l];
             }
+        }
+    }
+    (m.e0, m.e0e0, m.e0gp, m.e0gr, m.u) = (e0, e0e0, e0gp, e0gr, u);
+    // Σε0·u, Σu·g_p.
+    let (mut e0u, mut ugp) = ([z; BASIS], [z; BASIS]);
+    for g in groups {
+        for k in 0..BASIS {
+            for l in 0..LANES {
+                e0u[k][l] += g.eps0[l] * g.u[k][l];
+                ugp[k][l] += g.u[k][l] * g.g_pitch[l];
+            }
+        }
+    }
+    (m.e0u, m.ugp) = (e0u, ugp);
+    // Σu·g_r and the first row of Σuuᵀ.
+    let (mut ugr, mut row0) = ([z; BASIS], [z; BASIS]);
+    for g in groups {
+        for k in 0..BASIS {
+            for l in 0..LANES {
+                ugr[k][l] += g.u[k][l] * g.g_roll[l];
+                row0[k][l] += g.u[0][l] * g.u[k][l];
+            }
+        }
+    }
+    m.ugr = ugr;
+    m.uu[..BASIS].copy_from_slice(&row0);
+    // The other rows, in two sweeps.
+    uu_rows::<1, 3>(groups, &mut m.uu);
+    uu_rows::<3, BASIS>(groups, &mut m.uu);
+    m
+}
+
+/// Index in [`PingMoments::uu`] of the first entry of row `k` (k ≤ l, row by row).
+const fn uu_row_start(k: usize) -> usize {
+    k * BASIS - k * (k.saturating_sub(1)) / 2
+}
+
+/// Rows `FIRST..END` of Σuuᵀ (at most a dozen entries) over `groups`, in one sweep.
+#[inline(always)]
+fn uu_rows<const FIRST: usize, const END: usize>(groups: &[BeamGroup], uu: &mut [[f64; LANES]; UU]) {
+    const MAX: usize = 12;
+    let (start, end) = (uu_row_start(FIRST), uu_row_start(END));
+    debug_assert!(end - start <= MAX);
+    let mut acc = [[0.0; LANES]; MAX];
+    for g in groups {
+        let mut i = 0;
+        for k in FIRST..END {
             for ul in &g.u[k..] {
                 for l in 0..LANES {
-                    m.uu[i][l] += uk[l] * ul[l];
+                    acc[i][l] += g.u[k][l] * ul[l];
                 }
                 i += 1;
             }
         }
     }
-    m
+    uu[start..end].copy_from_slice(&acc[..end - start]);
 }
 
 #[cfg(target_arch = "x86_64")]

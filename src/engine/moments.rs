@@ -287,12 +287,18 @@ pub mod chebyshev {
     use super::*;
     use std::ops::Range;
 
-    /// Degree of the series: over ±30° its remainder is below 1e-15 of the coefficients.
-    pub const DEGREE: usize = 16;
-    const N: usize = DEGREE + 1;
+    /// Terms of the series over candidates spanning up to ±[`NARROW_HALF_RAD`] (degree 8)
+    /// and wider (degree 16). A candidate's coefficients are linear in sin α and cos α, whose
+    /// Chebyshev coefficients over a half-width h are Bessel values |J_j(h)| ≤ (h/2)ʲ/j!: the
+    /// first left out is below 6e-18 for degree 8 and h ≤ 0.1 rad, and below 1e-24 for
+    /// degree 16 and h ≤ 0.55 rad (the widest span taken). The sweep costs ~N² a ping.
+    pub(super) const NARROW_TERMS: usize = 9;
+    pub(super) const WIDE_TERMS: usize = 17;
+    /// Half-width of the widest span summed with [`NARROW_TERMS`] terms, radians (5.7°).
+    pub const NARROW_HALF_RAD: f64 = 0.1;
 
     /// A block's sums as Chebyshev series in the normalised candidate x ∈ [−1, 1].
-    struct BlockSeries {
+    struct BlockSeries<const N: usize> {
         e0: f64,
         e0e0: f64,
         e0gp: f64,
@@ -304,7 +310,7 @@ pub mod chebyshev {
         eps2_quad: [[f64; N]; N],
     }
 
-    impl BlockSeries {
+    impl<const N: usize> BlockSeries<N> {
         fn zero() -> Self {
             Self {
                 e0: 0.0,
@@ -391,7 +397,7 @@ pub mod chebyshev {
         }
     }
 
-    fn chebyshev_t(x: f64) -> [f64; N] {
+    fn chebyshev_t<const N: usize>(x: f64) -> [f64; N] {
         let mut t = [0.0; N];
         t[0] = 1.0;
         if N > 1 {
@@ -404,7 +410,7 @@ pub mod chebyshev {
     }
 
     /// What a run of pings is summed from.
-    struct Run<'a> {
+    struct Run<'a, const N: usize> {
         moments: &'a [PingMoments],
         measured_sc: &'a [[f64; 4]],
         base: &'a [[f64; BASIS]],
@@ -413,9 +419,9 @@ pub mod chebyshev {
         t_nodes: &'a [[f64; N]],
     }
 
-    impl Run<'_> {
+    impl<const N: usize> Run<'_, N> {
         /// The series of pings `pings`, summed in order.
-        fn series(&self, pings: Range<usize>) -> BlockSeries {
+        fn series(&self, pings: Range<usize>) -> BlockSeries<N> {
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has the features the function was compiled for.
@@ -428,12 +434,12 @@ pub mod chebyshev {
         /// same bits).
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2")]
-        unsafe fn series_avx2(&self, pings: Range<usize>) -> BlockSeries {
+        unsafe fn series_avx2(&self, pings: Range<usize>) -> BlockSeries<N> {
             self.series_of(pings)
         }
 
         #[inline(always)]
-        fn series_of(&self, pings: Range<usize>) -> BlockSeries {
+        fn series_of(&self, pings: Range<usize>) -> BlockSeries<N> {
             let mut acc = BlockSeries::zero();
             for i in pings {
                 let mut c = [[0.0; N]; BASIS];
@@ -476,6 +482,23 @@ pub mod chebyshev {
             return None;
         }
         let (mid, half) = ((hi + lo) / 2.0, (hi - lo) / 2.0);
+        Some(if half <= NARROW_HALF_RAD {
+            sweep_in::<NARROW_TERMS>(moments, measured_sc, base, lever_arm_m, alphas, block_pings, (mid, half))
+        } else {
+            sweep_in::<WIDE_TERMS>(moments, measured_sc, base, lever_arm_m, alphas, block_pings, (mid, half))
+        })
+    }
+
+    /// [`sweep`] with `N` terms, over candidates centred on `mid` ± `half` (radians).
+    pub(super) fn sweep_in<const N: usize>(
+        moments: &[PingMoments],
+        measured_sc: &[[f64; 4]],
+        base: &[[f64; BASIS]],
+        lever_arm_m: [f64; 3],
+        alphas: &[f64],
+        block_pings: usize,
+        (mid, half): (f64, f64),
+    ) -> Vec<CandidateSums> {
         // Chebyshev nodes of the first kind and the values of T_j there.
         let nodes: Vec<f64> = (0..N).map(|i| (std::f64::consts::PI * (i as f64 + 0.5) / N as f64).cos()).collect();
         let t_nodes: Vec<[f64; N]> = nodes.iter().map(|&x| chebyshev_t(x)).collect();
@@ -483,13 +506,13 @@ pub mod chebyshev {
         let p = moments.len();
         let block_pings = block_pings.max(1);
         let blocks = p.div_ceil(block_pings);
-        let series: Vec<BlockSeries> = (0..blocks)
+        let series: Vec<BlockSeries<N>> = (0..blocks)
             .into_par_iter()
             .map(|b| {
                 // Pings in runs of a fixed length, summed in order: the same bits whatever
                 // the threads (a fold split where work was stolen summed in another order).
                 let (start, end) = (b * block_pings, ((b + 1) * block_pings).min(p));
-                let runs: Vec<BlockSeries> = (start..end)
+                let runs: Vec<BlockSeries<N>> = (start..end)
                     .step_by(SWEEP_RUN_PINGS)
                     .collect::<Vec<_>>()
                     .into_par_iter()
@@ -511,7 +534,7 @@ pub mod chebyshev {
                 out.push(s.at(&t));
             }
         }
-        Some(out)
+        out
     }
 }
 
@@ -635,6 +658,36 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Degree 8 is enough over ±5.7°: it gives degree 16's sums to rounding.
+    #[test]
+    fn the_narrow_series_gives_the_wide_series_sums() {
+        use chebyshev::{sweep_in, NARROW_HALF_RAD, NARROW_TERMS, WIDE_TERMS};
+        let input = synthetic_input(300, 13);
+        let m = ping_moments(&input);
+        let sc = measured_sin_cos(&input.measured);
+        for (mid, half) in [(0.0, NARROW_HALF_RAD), (0.02, 0.01), (-0.03, 0.087)] {
+            let alphas: Vec<f64> = (0..201).map(|i| mid + half * (i as f64 / 100.0 - 1.0)).collect();
+            let sweep = |narrow: bool| {
+                let (base, arm) = (&input.base, input.lever_arm_m);
+                if narrow {
+                    sweep_in::<NARROW_TERMS>(&m, &sc, base, arm, &alphas, 40, (mid, half))
+                } else {
+                    sweep_in::<WIDE_TERMS>(&m, &sc, base, arm, &alphas, 40, (mid, half))
+                }
+            };
+            let (narrow, wide) = (sweep(true), sweep(false));
+            assert_eq!(narrow.len(), wide.len());
+            let mut worst = 0.0f64;
+            for (x, y) in narrow.iter().zip(&wide) {
+                let scale = y.eps2.sqrt();
+                for (u, v) in [(x.eps, y.eps), (x.eps2, y.eps2), (x.eps_gp, y.eps_gp), (x.eps_gr, y.eps_gr)] {
+                    worst = worst.max((u - v).abs() / scale.max(v.abs()));
+                }
+            }
+            assert!(worst <= 1e-13, "±{half} rad: {worst:e}");
         }
     }
 

@@ -157,6 +157,27 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<Self, EstimateError> {
+        Ok(Self::build(line, pings, lever_arm_m, ping_rate_hz, false)?.0)
+    }
+
+    /// [`with_rate`](Self::with_rate) and the [`extents`](Self::extents), in one pass over
+    /// the beams (each beam's vector georeferenced as it is made, not read back).
+    pub fn with_extents(
+        line: &'a Line,
+        lever_arm_m: Option<[f64; 3]>,
+        ping_rate_hz: f64,
+    ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
+        Self::build(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true)
+    }
+
+    fn build(
+        line: &'a Line,
+        pings: std::ops::Range<usize>,
+        lever_arm_m: Option<[f64; 3]>,
+        ping_rate_hz: f64,
+        with_extents: bool,
+    ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
+        let lever_arm_m = lever_arm_m.unwrap_or(line.lever_arm_m);
         line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         let first_beam = line.ping_offsets[pings.start];
         let ping_offsets: Vec<usize> =
@@ -173,8 +194,10 @@ impl<'a> LineGeometry<'a> {
             .zip(split_beams(&mut valid, &ping_offsets, &blocks))
             .zip(blocks.iter().cloned())
             .collect();
-        pieces.into_par_iter().for_each(|((v, ok), block)| {
+        let extents = pieces.into_par_iter().map(|((v, ok), block)| {
             let b0 = ping_offsets[block.start];
+            let mut extents = Vec::with_capacity(if with_extents { block.len() } else { 0 });
+            let (mut across, mut vertical) = (Vec::new(), Vec::new());
             for p in block {
                 let heave = line.pings.heave_m[pings.start + p];
                 let back = geometry::PingFrame::new(measured[p], heave, line.lever_arm_m);
@@ -197,18 +220,26 @@ impl<'a> LineGeometry<'a> {
                         ok[j - b0] = true;
                     }
                 }
+                if with_extents {
+                    let beams = ping_offsets[p] - b0..ping_offsets[p + 1] - b0;
+                    let coefs = ping_alpha_coefficients(measured[p], 0.0, lever_arm_m);
+                    extents.push(ping_extent(&coefs, &v[beams.clone()], &ok[beams], heave, &mut across, &mut vertical));
+                }
             }
+            extents
         });
-        Ok(Self {
+        let extents: Vec<Vec<PingExtent>> = extents.collect();
+        let geometry = Self {
             line,
             first_ping: pings.start,
             ping_offsets,
             measured,
             vectors: Cow::Owned(vectors),
             valid: Cow::Owned(valid),
-            lever_arm_m: lever_arm_m.unwrap_or(line.lever_arm_m),
+            lever_arm_m,
             ping_rate_hz,
-        })
+        };
+        Ok((geometry, extents.concat()))
     }
 
     /// The geometry of pings `pings` of this one, its beams borrowed.
@@ -279,14 +310,8 @@ impl<'a> LineGeometry<'a> {
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |(across, vertical), p| {
-                    across.clear();
-                    vertical.clear();
-                    for j in self.beam_range(p) {
-                        let b = georeference_beam(&coefs[p], self.vectors[j], self.heave_m(p));
-                        across.push(if self.valid[j] { b.across_m } else { f64::NAN });
-                        vertical.push(if self.valid[j] { b.vertical_m } else { f64::NAN });
-                    }
-                    PingExtent::of(across, vertical, &self.valid[self.beam_range(p)])
+                    let r = self.beam_range(p);
+                    ping_extent(&coefs[p], &self.vectors[r.clone()], &self.valid[r], self.heave_m(p), across, vertical)
                 },
             )
             .collect()
@@ -500,10 +525,32 @@ impl SwathFrame {
 
 /// The base coefficients of candidate α (radians) for pings of measured attitude `measured`.
 pub fn alpha_coefficients(measured: &[RollPitch], alpha: f64, lever_arm_m: [f64; 3]) -> Vec<[f64; BASIS]> {
-    measured
-        .iter()
-        .map(|m| PingCoefficients::new(geometry::vessel_from_mru(*m, alpha), lever_arm_m).flatten())
-        .collect()
+    measured.iter().map(|&m| ping_alpha_coefficients(m, alpha, lever_arm_m)).collect()
+}
+
+/// One ping's entry of [`alpha_coefficients`].
+fn ping_alpha_coefficients(measured: RollPitch, alpha: f64, lever_arm_m: [f64; 3]) -> [f64; BASIS] {
+    PingCoefficients::new(geometry::vessel_from_mru(measured, alpha), lever_arm_m).flatten()
+}
+
+/// The extent of a ping's beams of transducer-frame vectors `vectors` under coefficients
+/// `coefs` and applied heave `heave_m` (`across`, `vertical`: buffers).
+fn ping_extent(
+    coefs: &[f64; BASIS],
+    vectors: &[[f64; 3]],
+    valid: &[bool],
+    heave_m: f64,
+    across: &mut Vec<f64>,
+    vertical: &mut Vec<f64>,
+) -> PingExtent {
+    across.clear();
+    vertical.clear();
+    for (&v, &ok) in vectors.iter().zip(valid) {
+        let b = georeference_beam(coefs, v, heave_m);
+        across.push(if ok { b.across_m } else { f64::NAN });
+        vertical.push(if ok { b.vertical_m } else { f64::NAN });
+    }
+    PingExtent::of(across, vertical, valid)
 }
 
 /// One beam re-georeferenced (eq. 5–7 with the per-ping coefficients).
@@ -1020,23 +1067,25 @@ pub fn line_partial_from(
     let mut scan = LineScan::default();
     // A line in memory is back-computed once for every pass; one read from a file, for
     // every pass, window by window.
-    let mut whole = match source.in_memory() {
-        Some(line) => Some(LineGeometry::with_rate(line, cfg.lever_arm_m, f64::NAN)?),
-        None => None,
-    };
-    let mut add = |g: &LineGeometry, times: &[f64]| {
+    let mut whole = None;
+    let mut add = |g: &LineGeometry, extents: Vec<PingExtent>, times: &[f64]| {
         if scan.time_s.is_empty() {
             scan.lever_arm_m = g.lever_arm_m;
         }
         scan.time_s.extend_from_slice(times);
         scan.measured.extend_from_slice(&g.measured);
-        scan.extents.extend(g.extents());
+        scan.extents.extend(extents);
         scan.beams += g.vectors.len();
     };
-    match &whole {
-        Some(g) => add(g, &g.line.pings.time_s),
+    match source.in_memory() {
+        Some(line) => {
+            let (g, extents) = LineGeometry::with_extents(line, cfg.lever_arm_m, f64::NAN)?;
+            add(&g, extents, &line.pings.time_s);
+            whole = Some(g);
+        }
         None => source.visit(window::SCAN_PINGS, &mut |piece: Line| {
-            add(&LineGeometry::with_rate(&piece, cfg.lever_arm_m, f64::NAN)?, &piece.pings.time_s);
+            let (g, extents) = LineGeometry::with_extents(&piece, cfg.lever_arm_m, f64::NAN)?;
+            add(&g, extents, &piece.pings.time_s);
             Ok(())
         })?,
     }
@@ -1651,6 +1700,30 @@ pub fn side_series(p: &PreparedLine, alpha: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The first pass's extents, made with the vectors, are those read back from them.
+    #[test]
+    fn extents_made_with_the_geometry_are_its_extents() {
+        use crate::sim::{simulate, SimConfig, Terrain};
+        let mut line =
+            simulate(&SimConfig { pings: 700, beams: 31, terrain: Terrain::Sandwaves, ..Default::default() }).recorded;
+        for j in (0..line.beams.valid.len()).filter(|j| j % 17 == 0 || (310..341).contains(j)) {
+            line.beams.valid[j] = false;
+        }
+        let rate = line.ping_rate_hz().unwrap();
+        let (g, extents) = LineGeometry::with_extents(&line, Some([0.4, -0.2, 1.1]), rate).unwrap();
+        let read_back = g.extents();
+        assert_eq!(extents.len(), 700);
+        assert_eq!(extents[20].beams, 31 - (20 * 31..21 * 31).filter(|j| j % 17 == 0).count());
+        assert!(extents[20].outer_theta_rad > 0.5);
+        // Ping 10 has no beams, and a NaN angle: compare the bits.
+        assert_eq!(extents[10].beams, 0);
+        assert!(extents[10].outer_theta_rad.is_nan());
+        let bits = |e: &[PingExtent]| -> Vec<([u64; 3], usize)> {
+            e.iter().map(|x| ([x.lo_m.to_bits(), x.hi_m.to_bits(), x.outer_theta_rad.to_bits()], x.beams)).collect()
+        };
+        assert_eq!(bits(&extents), bits(&read_back));
+    }
 
     #[test]
     fn zero_crossing_interpolates_the_falling_crossing() {

@@ -15,10 +15,10 @@
 //! two grids are kept in a [`Workspace`] from one window to the next, so a pass over a line
 //! maps no fresh memory after its first window.
 
-use super::{beam_terms, diagnosis_side, georeference_beam, LevelBeam, LineGeometry, SideMoments, SwathFrame};
+use super::{beam_terms, diagnosis_side, georeference_beam, LineGeometry, SideMoments, SwathFrame};
 use crate::detrend::{resample_ping, DetrendConfig};
 use crate::engine::moments::PingMoments;
-use crate::engine::{BeamGroup, BeamValues, RegressorSums, BASIS};
+use crate::engine::{BeamGroup, RegressorSums, BASIS, LANES as GROUP_LANES};
 use crate::wavelet;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -34,6 +34,85 @@ const LANES: usize = 4;
 
 /// Pings per task of the resampling and of the moments.
 const BLOCK_PINGS: usize = 256;
+
+/// One ping's beams in the moments step: their re-georeferenced positions, one array per
+/// quantity, and the beams that have a trend. Which beams those are is decided one beam at a
+/// time (the trend's lookups); the arithmetic before and after runs over whole arrays, in
+/// vectors.
+#[derive(Default)]
+struct PingColumns {
+    vertical: Vec<f64>,
+    depth: Vec<f64>,
+    across: Vec<f64>,
+    used: Vec<UsedBeam>,
+    groups: Vec<BeamGroup>,
+}
+
+/// A beam that has a trend: its vector, position, and the trend of depth, g_p and g_r there
+/// with the depth trend's across-track slope.
+#[derive(Clone, Copy)]
+struct UsedBeam {
+    v: [f64; 3],
+    depth_m: f64,
+    across_m: f64,
+    vertical_m: f64,
+    trend: [f64; SERIES],
+    slope: f64,
+}
+
+impl PingColumns {
+    /// Every beam of a ping under coefficients `c` (beams not used come out NaN).
+    fn georeference(&mut self, c: &[f64; BASIS], vectors: &[[f64; 3]], heave_m: f64) {
+        let n = vectors.len();
+        for a in [&mut self.vertical, &mut self.depth, &mut self.across] {
+            a.clear();
+            a.resize(n, 0.0);
+        }
+        let out = self.vertical.iter_mut().zip(self.depth.iter_mut()).zip(self.across.iter_mut());
+        for (v, ((z, d), y)) in vectors.iter().zip(out) {
+            let b = georeference_beam(c, *v, heave_m);
+            (*z, *d, *y) = (b.vertical_m, b.depth_m, b.across_m);
+        }
+    }
+
+    /// The used beams' values in groups of [`GROUP_LANES`] (the grouping of
+    /// `EngineInput::push_beam`: in order, the last group padded with zeros), from the sines
+    /// of the ping's measured roll and pitch.
+    fn group(&mut self, sin_rp: (f64, f64)) {
+        self.groups.clear();
+        self.groups.resize(self.used.len().div_ceil(GROUP_LANES), BeamGroup::default());
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the features the function was compiled for.
+            return unsafe { group_avx2(&self.used, &mut self.groups, sin_rp) };
+        }
+        group_beams(&self.used, &mut self.groups, sin_rp);
+    }
+}
+
+/// [`group_beams`] in 4-wide vectors (no fused multiply-adds: the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn group_avx2(used: &[UsedBeam], groups: &mut [BeamGroup], sin_rp: (f64, f64)) {
+    group_beams(used, groups, sin_rp)
+}
+
+/// Each used beam's residual, basis values and detrended regressors into its group's lane.
+#[inline(always)]
+fn group_beams(used: &[UsedBeam], groups: &mut [BeamGroup], (sr, sp): (f64, f64)) {
+    for (g, beams) in groups.iter_mut().zip(used.chunks(GROUP_LANES)) {
+        for (l, b) in beams.iter().enumerate() {
+            let (eps0, u) = beam_terms(b.v, b.depth_m, b.trend[0], b.slope);
+            let tan = b.across_m / b.vertical_m;
+            g.eps0[l] = eps0;
+            for k in 0..BASIS {
+                g.u[k][l] = u[k];
+            }
+            g.g_pitch[l] = tan * sp - b.trend[1];
+            g.g_roll[l] = tan * sr - b.trend[2];
+        }
+    }
+}
 
 /// The grids of a window, kept for the next.
 #[derive(Default)]
@@ -128,28 +207,26 @@ impl LineGeometry<'_> {
 
         // 1. Resample.
         ws.grid.par_chunks_mut(BLOCK_PINGS * columns).enumerate().for_each_init(
-            || (Vec::new(), Vec::new(), Vec::new(), Vec::new()),
-            |(across, ok, values, order), (blk, rows)| {
+            || (PingColumns::default(), Vec::new(), Vec::new()),
+            |(cols, values, order), (blk, rows)| {
                 let n = rows.len() / columns;
                 for i in 0..n {
                     let p = blk * BLOCK_PINGS + i;
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
-                    across.clear();
-                    ok.clear();
+                    let beams = self.beam_range(p);
+                    let valid = &self.valid[beams.clone()];
+                    cols.georeference(&base[p], &self.vectors[beams], self.heave_m(p));
+                    // Depth, g_p and g_r of every beam (those of beams not used are not read).
                     values.clear();
-                    for j in self.beam_range(p) {
-                        let b = self.level_beam(base, p, j);
-                        across.push(b.map_or(f64::NAN, |b| b.across_m));
-                        ok.push(b.is_some());
-                        values.push(b.map_or([0.0; SERIES], |b| {
-                            let tan = b.tan_theta();
-                            [b.depth_m, tan * sp, tan * sr]
-                        }));
-                    }
+                    let level = cols.depth.iter().zip(&cols.across).zip(&cols.vertical);
+                    values.extend(level.map(|((&depth, &across), &vertical)| {
+                        let tan = across / vertical;
+                        [depth, tan * sp, tan * sr]
+                    }));
                     // The columns the ping reaches are a run (the grid ascends across track):
                     // the usable ones outside it are gaps, NaN. Unusable columns are never read.
                     let (mut first, mut end) = (columns, 0);
-                    resample_ping(&grid, across, ok, order, |k, a, b, w| {
+                    resample_ping(&grid, &cols.across, valid, order, |k, a, b, w| {
                         if usable[k] {
                             let (va, vb) = (values[a], values[b]);
                             rows[k * n + i] = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
@@ -218,17 +295,20 @@ impl LineGeometry<'_> {
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
         let chunks = out.moments.par_chunks_mut(BLOCK_PINGS).zip(out.regressors.par_chunks_mut(BLOCK_PINGS));
         chunks.zip(out.side.par_chunks_mut(BLOCK_PINGS)).enumerate().for_each_init(
-            Vec::<BeamGroup>::new,
-            |groups, (blk, ((moments, regressors), side))| {
+            PingColumns::default,
+            |cols, (blk, ((moments, regressors), side))| {
                 let p0 = interior.start + blk * BLOCK_PINGS;
                 for (i, p) in (p0..p0 + moments.len()).enumerate() {
-                    let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
-                    let (mut r, mut s) = (RegressorSums::default(), SideMoments::default());
-                    groups.clear();
-                    let mut used = 0;
-                    for j in self.beam_range(p) {
-                        let Some(b) = self.level_beam(base, p, j) else { continue };
-                        let Some((k, t)) = grid.bracket(b.across_m, &usable) else { continue };
+                    let beams = self.beam_range(p);
+                    let (vectors, valid) = (&self.vectors[beams.clone()], &self.valid[beams]);
+                    cols.georeference(&base[p], vectors, self.heave_m(p));
+                    // The beams that have a trend, in order.
+                    cols.used.clear();
+                    for j in 0..vectors.len() {
+                        if !valid[j] {
+                            continue;
+                        }
+                        let Some((k, t)) = grid.bracket(cols.across[j], &usable) else { continue };
                         let (lo, hi) = (trend[k * pings + p], trend[(k + 1) * pings + p]);
                         let at = |s: usize| lo[s] + t * (hi[s] - lo[s]);
                         let t0 = at(0);
@@ -236,31 +316,35 @@ impl LineGeometry<'_> {
                             continue;
                         }
                         let slope = (hi[0] - lo[0]) / grid.spacing_m;
-                        let (eps0, u) = beam_terms(self.vectors[j], b.depth_m, t0, slope);
-                        let tan = b.tan_theta();
-                        let (gp, gr) = (tan * sp - at(1), tan * sr - at(2));
-                        // The grouping of EngineInput::push_beam: the ping's beams in order.
-                        BeamGroup::push(groups, used, BeamValues { eps0, u, g_pitch: gp, g_roll: gr });
-                        used += 1;
+                        cols.used.push(UsedBeam {
+                            v: vectors[j],
+                            depth_m: cols.depth[j],
+                            across_m: cols.across[j],
+                            vertical_m: cols.vertical[j],
+                            trend: [t0, at(1), at(2)],
+                            slope,
+                        });
+                    }
+                    let sin_rp = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                    cols.group(sin_rp);
+                    let (mut r, mut s) = (RegressorSums::default(), SideMoments::default());
+                    for (b, used) in cols.used.iter().enumerate() {
+                        let g = &cols.groups[b / GROUP_LANES];
+                        let l = b % GROUP_LANES;
+                        let (eps0, u) = (g.eps0[l], std::array::from_fn(|k| g.u[k][l]));
                         r.n += 1.0;
-                        r.add_regressors(gp, gr);
-                        let side = diagnosis_side(b.across_m, tan, tan_lo, tan_hi);
+                        r.add_regressors(g.g_pitch[l], g.g_roll[l]);
+                        let side = diagnosis_side(used.across_m, used.across_m / used.vertical_m, tan_lo, tan_hi);
                         if side != 0.0 {
                             s.add_beam(side, eps0, &u);
                         }
                     }
-                    moments[i] = PingMoments::of_groups(groups);
+                    moments[i] = PingMoments::of_groups(&cols.groups);
                     regressors[i] = r;
                     side[i] = s;
                 }
             },
         );
-    }
-
-    /// Beam `j` of ping `p` re-georeferenced under coefficients `coefs`; None for a beam not used.
-    #[inline]
-    fn level_beam(&self, coefs: &[[f64; BASIS]], p: usize, j: usize) -> Option<LevelBeam> {
-        self.valid[j].then(|| georeference_beam(&coefs[p], self.vectors[j], self.heave_m(p)))
     }
 }
 

@@ -117,10 +117,10 @@ fn group_beams(used: &[UsedBeam], groups: &mut [BeamGroup], (sr, sp): (f64, f64)
 /// The grids of a window, kept for the next.
 #[derive(Default)]
 pub struct Workspace {
-    /// Resampled series by blocks of [`BLOCK_PINGS`] pings, in a block by column then ping:
-    /// `grid[b * BLOCK_PINGS * columns + column * n + i]` for ping i of block b of n pings (a
-    /// block is resampled in one task and a column read in runs of pings).
-    grid: Vec<[f64; SERIES]>,
+    /// Resampled series, each column's three one after the other along track:
+    /// `grid[(column * SERIES + series) * pings + ping]`. The resampling writes it a block
+    /// of pings per task; the transforms then bridge and read each series in place.
+    grid: Vec<f64>,
     /// Their trends, `trend[column * pings + ping]` (NaN in columns not used).
     trend: Vec<[f64; SERIES]>,
 }
@@ -168,11 +168,36 @@ impl PingSumsMut<'_> {
 }
 
 /// `v` holding exactly `n` entries, its old ones kept (every one is written before it is read).
-fn resize(v: &mut Vec<[f64; SERIES]>, n: usize) {
+fn resize<T: Copy>(v: &mut Vec<T>, n: usize, fill: T) {
     if v.len() < n {
-        v.resize(n, [f64::NAN; SERIES]);
+        v.resize(n, fill);
     } else {
         v.truncate(n);
+    }
+}
+
+/// The grid as the resampling's tasks write it, each the entries of its own pings.
+#[derive(Clone, Copy)]
+struct GridWriter {
+    grid: *mut f64,
+    pings: usize,
+}
+
+// SAFETY: the tasks that share it write disjoint entries (those of their own pings).
+unsafe impl Send for GridWriter {}
+unsafe impl Sync for GridWriter {}
+
+impl GridWriter {
+    /// Writes series `values` of `column` at `ping`.
+    ///
+    /// # Safety
+    /// `column` and `ping` are within the grid's, and no other task writes this ping.
+    #[inline]
+    unsafe fn put(self, column: usize, ping: usize, values: [f64; SERIES]) {
+        for (s, v) in values.into_iter().enumerate() {
+            // SAFETY: within the grid, as the caller promises.
+            unsafe { *self.grid.add((column * SERIES + s) * self.pings + ping) = v };
+        }
     }
 }
 
@@ -202,16 +227,17 @@ impl LineGeometry<'_> {
         let grid = frame.columns.grid;
         let columns = grid.columns;
         let usable: Vec<bool> = frame.columns.usable.iter().map(|&u| u && pings > 0).collect();
-        resize(&mut ws.grid, pings * columns);
-        resize(&mut ws.trend, pings * columns);
+        resize(&mut ws.grid, pings * columns * SERIES, f64::NAN);
+        resize(&mut ws.trend, pings * columns, [f64::NAN; SERIES]);
 
         // 1. Resample.
-        ws.grid.par_chunks_mut(BLOCK_PINGS * columns).enumerate().for_each_init(
+        let rows = GridWriter { grid: ws.grid.as_mut_ptr(), pings };
+        (0..pings.div_ceil(BLOCK_PINGS)).into_par_iter().for_each_init(
             || (PingColumns::default(), Vec::new(), Vec::new()),
-            |(cols, values, order), (blk, rows)| {
-                let n = rows.len() / columns;
-                for i in 0..n {
-                    let p = blk * BLOCK_PINGS + i;
+            |(cols, values, order), blk| {
+                for p in blk * BLOCK_PINGS..((blk + 1) * BLOCK_PINGS).min(pings) {
+                    // SAFETY (the writes below): k < columns, p < pings, and ping p is this
+                    // task's alone.
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
                     let beams = self.beam_range(p);
                     let valid = &self.valid[beams.clone()];
@@ -229,37 +255,26 @@ impl LineGeometry<'_> {
                     resample_ping(&grid, &cols.across, valid, order, |k, a, b, w| {
                         if usable[k] {
                             let (va, vb) = (values[a], values[b]);
-                            rows[k * n + i] = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
+                            let v = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
+                            unsafe { rows.put(k, p, v) };
                             (first, end) = (first.min(k), k + 1);
                         }
                     });
                     for k in (0..columns).filter(|&k| usable[k] && !(first..end).contains(&k)) {
-                        rows[k * n + i] = [f64::NAN; SERIES];
+                        unsafe { rows.put(k, p, [f64::NAN; SERIES]) };
                     }
                 }
             },
         );
 
-        // 2. Detrend along track, a group of columns at a time (one read of the rows).
-        let rows = &ws.grid;
-        ws.trend.par_chunks_mut(COLUMN_GROUP * pings).enumerate().for_each_init(
-            || (vec![Vec::new(); COLUMN_GROUP * SERIES], Vec::new(), Vec::<[f64; LANES]>::new()),
-            |(series, known, packed), (g, out)| {
+        // 2. Detrend along track, a group of columns at a time.
+        let group_len = COLUMN_GROUP * SERIES * pings;
+        let groups = ws.grid.par_chunks_mut(group_len).zip(ws.trend.par_chunks_mut(COLUMN_GROUP * pings));
+        groups.enumerate().for_each_init(
+            || (Vec::new(), Vec::<[f64; LANES]>::new()),
+            |(known, packed), (g, (series, out))| {
                 let first = g * COLUMN_GROUP;
-                let group = out.len() / pings.max(1);
-                for s in series.iter_mut() {
-                    s.clear();
-                    s.reserve(pings); // once: rayon starts a task's buffers empty
-                }
-                for block in rows.chunks(BLOCK_PINGS * columns) {
-                    let n = block.len() / columns;
-                    for c in 0..group {
-                        let run = &block[(first + c) * n..(first + c + 1) * n];
-                        for s in 0..SERIES {
-                            series[c * SERIES + s].extend(run.iter().map(|v| v[s]));
-                        }
-                    }
-                }
+                let group = out.len() / pings;
                 // Bridge every used series, then transform them LANES at a time.
                 let mut used: Vec<(usize, usize)> = Vec::with_capacity(group * SERIES);
                 for c in 0..group {
@@ -268,18 +283,20 @@ impl LineGeometry<'_> {
                         continue;
                     }
                     for s in 0..SERIES {
-                        let x = &mut series[c * SERIES + s];
+                        let x = &mut series[(c * SERIES + s) * pings..(c * SERIES + s + 1) * pings];
                         known.clear();
                         known.extend(x.iter().map(|v: &f64| v.is_finite()));
                         wavelet::bridge_gaps(x, known);
                         used.push((c, s));
                     }
                 }
+                let series = &*series;
+                let of = |(c, s): (usize, usize)| &series[(c * SERIES + s) * pings..(c * SERIES + s + 1) * pings];
+                let zeros = vec![0.0; pings];
                 for lanes in used.chunks(LANES) {
+                    let x: [&[f64]; LANES] = std::array::from_fn(|l| lanes.get(l).map_or(&zeros[..], |&cs| of(cs)));
                     packed.clear();
-                    packed.extend((0..pings).map(|p| {
-                        std::array::from_fn(|l| lanes.get(l).map_or(0.0, |&(c, s)| series[c * SERIES + s][p]))
-                    }));
+                    packed.extend((0..pings).map(|p| std::array::from_fn(|l| x[l][p])));
                     let approx = wavelet::approximation_of(packed, cfg.wavelet, cfg.level);
                     for (l, &(c, s)) in lanes.iter().enumerate() {
                         for (t, a) in out[c * pings..(c + 1) * pings].iter_mut().zip(&approx) {

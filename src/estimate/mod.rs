@@ -185,7 +185,9 @@ impl<'a> LineGeometry<'a> {
         let measured: Vec<RollPitch> =
             pings.clone().map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
         let beams = ping_offsets[ping_offsets.len() - 1];
-        let mut vectors = vec![[f64::NAN; 3]; beams];
+        // Zeroed, so that the tasks below fault their own pages in, and every entry is
+        // written there: a vector for the beams used, NaN for the others.
+        let mut vectors = vec![[0.0f64; 3]; beams];
         let mut valid = vec![false; beams];
         let b = &line.beams;
         let blocks = ping_blocks(&ping_offsets);
@@ -203,6 +205,7 @@ impl<'a> LineGeometry<'a> {
                 let back = geometry::PingFrame::new(measured[p], heave, line.lever_arm_m);
                 for j in ping_offsets[p]..ping_offsets[p + 1] {
                     let g = j + first_beam;
+                    v[j - b0] = [f64::NAN; 3];
                     if !(b.valid[g]
                         && b.depth_m[g].is_finite()
                         && b.across_m[g].is_finite()

@@ -122,17 +122,6 @@ struct LaneMoments {
 #[inline(always)]
 fn lanes(groups: &[BeamGroup]) -> LaneMoments {
     let z = [0.0; LANES];
-    let mut m = LaneMoments {
-        e0: z,
-        e0e0: z,
-        e0gp: z,
-        e0gr: z,
-        u: [z; BASIS],
-        e0u: [z; BASIS],
-        ugp: [z; BASIS],
-        ugr: [z; BASIS],
-        uu: [z; UU],
-    };
     // Σε0, Σε0², Σε0·g, Σu.
     let (mut e0, mut e0e0, mut e0gp, mut e0gr, mut u) = (z, z, z, z, [z; BASIS]);
     for g in groups {
@@ -149,7 +138,6 @@ fn lanes(groups: &[BeamGroup]) -> LaneMoments {
             }
         }
     }
-    (m.e0, m.e0e0, m.e0gp, m.e0gr, m.u) = (e0, e0e0, e0gp, e0gr, u);
     // Σε0·u, Σu·g_p.
     let (mut e0u, mut ugp) = ([z; BASIS], [z; BASIS]);
     for g in groups {
@@ -160,7 +148,6 @@ fn lanes(groups: &[BeamGroup]) -> LaneMoments {
             }
         }
     }
-    (m.e0u, m.ugp) = (e0u, ugp);
     // Σu·g_r and the first row of Σuuᵀ.
     let (mut ugr, mut row0) = ([z; BASIS], [z; BASIS]);
     for g in groups {
@@ -171,12 +158,12 @@ fn lanes(groups: &[BeamGroup]) -> LaneMoments {
             }
         }
     }
-    m.ugr = ugr;
-    m.uu[..BASIS].copy_from_slice(&row0);
+    let mut uu = [z; UU];
+    uu[..BASIS].copy_from_slice(&row0);
     // The other rows, in two sweeps.
-    uu_rows::<1, 3>(groups, &mut m.uu);
-    uu_rows::<3, BASIS>(groups, &mut m.uu);
-    m
+    uu_rows::<1, 3>(groups, &mut uu);
+    uu_rows::<3, BASIS>(groups, &mut uu);
+    LaneMoments { e0, e0e0, e0gp, e0gr, u, e0u, ugp, ugr, uu }
 }
 
 /// Index in [`PingMoments::uu`] of the first entry of row `k` (k ≤ l, row by row).

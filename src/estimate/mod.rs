@@ -1030,9 +1030,8 @@ struct LineScan {
 /// What one pass over a line's windows gathers, per ping of the line.
 #[derive(Default)]
 struct LinePass {
-    moments: Vec<PingMoments>,
-    regressors: Vec<RegressorSums>,
-    side: Vec<SideMoments>,
+    /// Written in place by every pass.
+    per_ping: fused::WindowMoments,
     beams_used: usize,
     /// Per candidate, summed over the windows (engines that do not sweep from the moments).
     sums: Vec<CandidateSums>,
@@ -1115,8 +1114,7 @@ pub fn line_partial_from(
     let mut history = Vec::new();
     // Every pass writes every ping's sums (the windows' interiors tile the line), into the
     // arrays of the pass before.
-    let fused::WindowMoments { moments, regressors, side } = fused::WindowMoments::zeroed(pings);
-    let mut pass = LinePass { moments, regressors, side, ..Default::default() };
+    let mut pass = LinePass { per_ping: fused::WindowMoments::zeroed(pings), ..Default::default() };
     let base = loop {
         let base = alpha_coefficients(&scan.measured, base_deg.to_radians(), scan.lever_arm_m);
         pass.sums = vec![CandidateSums::default(); alphas.len()];
@@ -1139,11 +1137,8 @@ pub fn line_partial_from(
                 });
             }
             written = at.end;
-            let mut out = fused::PingSumsMut {
-                moments: &mut pass.moments[at.clone()],
-                regressors: &mut pass.regressors[at.clone()],
-                side: &mut pass.side[at],
-            };
+            let mut line_sums = pass.per_ping.slices();
+            let mut out = line_sums.range(at);
             if from_moments {
                 g.window_moments_into(wbase, &d.config, frame.as_ref(), own, &mut workspace, out);
             } else {
@@ -1176,7 +1171,7 @@ pub fn line_partial_from(
                 message: format!("the windows reached {written} of the line's {pings} pings"),
             });
         }
-        pass.beams_used = pass.regressors.iter().map(|r| r.n as usize).sum();
+        pass.beams_used = pass.per_ping.regressors.iter().map(|r| r.n as usize).sum();
         if pass.beams_used < 10 {
             return Err(EstimateError::NoBeams(format!(
                 "{name}: {} beams have a trend (is the swath too narrow or the line too short?)",
@@ -1184,10 +1179,10 @@ pub fn line_partial_from(
             )));
         }
         if from_moments {
-            pass.sums = sweep_moments(&pass.moments, &sc, &base, scan.lever_arm_m, &alphas, usize::MAX);
+            pass.sums = sweep_moments(&pass.per_ping.moments, &sc, &base, scan.lever_arm_m, &alphas, usize::MAX);
         }
         let mut reg = RegressorSums::default();
-        for r in &pass.regressors {
+        for r in &pass.per_ping.regressors {
             reg += *r;
         }
         let slopes: Vec<f64> = pass.sums.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
@@ -1215,9 +1210,9 @@ pub fn line_partial_from(
         measured: scan.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
         base,
         swept: from_moments.then(|| (alphas, pass.sums)),
-        moments: pass.moments,
-        regressors: pass.regressors,
-        side: pass.side,
+        moments: pass.per_ping.moments,
+        regressors: pass.per_ping.regressors,
+        side: pass.per_ping.side,
     })
 }
 

@@ -118,8 +118,9 @@ fn group_beams(used: &[UsedBeam], groups: &mut [BeamGroup], (sr, sp): (f64, f64)
 #[derive(Default)]
 pub struct Workspace {
     /// Resampled series, each column's three one after the other along track:
-    /// `grid[(column * SERIES + series) * pings + ping]`. The resampling writes it a block
-    /// of pings per task; the transforms then bridge and read each series in place.
+    /// `grid[(column * SERIES + series) * pings + ping]`, `column` counted from the first
+    /// usable one. The resampling writes it a block of pings per task; the transforms then
+    /// bridge and read each series in place.
     grid: Vec<f64>,
     /// Their trends, `trend[column * pings + ping]` (NaN in columns not used).
     trend: Vec<[f64; SERIES]>,
@@ -164,6 +165,14 @@ impl PingSumsMut<'_> {
             regressors: &mut self.regressors[r.clone()],
             side: &mut self.side[r],
         }
+    }
+}
+
+/// The columns from the first usable one to the last (empty where none is).
+fn usable_span(usable: &[bool]) -> Range<usize> {
+    match (usable.iter().position(|&u| u), usable.iter().rposition(|&u| u)) {
+        (Some(a), Some(b)) => a..b + 1,
+        _ => 0..0,
     }
 }
 
@@ -225,8 +234,12 @@ impl LineGeometry<'_> {
         };
         let pings = self.ping_count();
         let grid = frame.columns.grid;
-        let columns = grid.columns;
         let usable: Vec<bool> = frame.columns.usable.iter().map(|&u| u && pings > 0).collect();
+        // The grids hold the run of columns from the first usable one to the last: a line
+        // whose swath widens in deep water spans many more columns than most of its pings
+        // reach (big.gsf: 16 usable of 126), and no other column is written or read.
+        let span = usable_span(&usable);
+        let columns = span.len();
         resize(&mut ws.grid, pings * columns * SERIES, f64::NAN);
         resize(&mut ws.trend, pings * columns, [f64::NAN; SERIES]);
 
@@ -251,17 +264,17 @@ impl LineGeometry<'_> {
                     }));
                     // The columns the ping reaches are a run (the grid ascends across track):
                     // the usable ones outside it are gaps, NaN. Unusable columns are never read.
-                    let (mut first, mut end) = (columns, 0);
+                    let (mut first, mut end) = (span.end, 0);
                     resample_ping(&grid, &cols.across, valid, order, |k, a, b, w| {
                         if usable[k] {
                             let (va, vb) = (values[a], values[b]);
                             let v = std::array::from_fn(|s| va[s] * (1.0 - w) + vb[s] * w);
-                            unsafe { rows.put(k, p, v) };
+                            unsafe { rows.put(k - span.start, p, v) };
                             (first, end) = (first.min(k), k + 1);
                         }
                     });
-                    for k in (0..columns).filter(|&k| usable[k] && !(first..end).contains(&k)) {
-                        unsafe { rows.put(k, p, [f64::NAN; SERIES]) };
+                    for k in span.clone().filter(|&k| usable[k] && !(first..end).contains(&k)) {
+                        unsafe { rows.put(k - span.start, p, [f64::NAN; SERIES]) };
                     }
                 }
             },
@@ -273,7 +286,7 @@ impl LineGeometry<'_> {
         groups.enumerate().for_each_init(
             || (Vec::new(), Vec::<[f64; LANES]>::new()),
             |(known, packed), (g, (series, out))| {
-                let first = g * COLUMN_GROUP;
+                let first = span.start + g * COLUMN_GROUP;
                 let group = out.len() / pings;
                 // Bridge every used series, then transform them LANES at a time.
                 let mut used: Vec<(usize, usize)> = Vec::with_capacity(group * SERIES);
@@ -326,7 +339,9 @@ impl LineGeometry<'_> {
                             continue;
                         }
                         let Some((k, t)) = grid.bracket(cols.across[j], &usable) else { continue };
-                        let (lo, hi) = (trend[k * pings + p], trend[(k + 1) * pings + p]);
+                        // Both columns usable, so both within the span.
+                        let at_column = (k - span.start) * pings + p;
+                        let (lo, hi) = (trend[at_column], trend[at_column + pings]);
                         let at = |s: usize| lo[s] + t * (hi[s] - lo[s]);
                         let t0 = at(0);
                         if !(t0 > 0.0) {
@@ -393,9 +408,10 @@ mod tests {
         out
     }
 
-    /// Bit for bit the per-beam path's moments, over sand waves with flagged beams and a
-    /// stretch of pings without their outer beams, with one workspace for windows of
-    /// different sizes in turn.
+    /// Bit for bit the per-beam path's moments, over sand waves with flagged beams, a
+    /// stretch of pings without their outer beams and one whose swath is three times as
+    /// wide (so that the outer columns of the grid are not usable), with one workspace for
+    /// windows of different sizes in turn.
     #[test]
     fn the_fused_pass_gives_the_per_beam_moments_bit_for_bit() {
         let mut line = simulate(&SimConfig {
@@ -413,12 +429,17 @@ mod tests {
                 if ((900..1000).contains(&p) && k < 4) || (p * 41 + k) % 89 == 0 {
                     line.beams.valid[j] = false;
                 }
+                if (1500..1560).contains(&p) {
+                    line.beams.across_m[j] *= 3.0;
+                }
             }
         }
         let g = LineGeometry::new(&line, None).unwrap();
         let cfg =
             DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: EstimateConfig::default().min_coverage };
         let frame = SwathFrame::from_extents(&g.extents(), cfg.min_coverage).unwrap();
+        let usable = &frame.columns.usable;
+        assert!(!usable[0] && usable[usable.len() / 2] && !usable[usable.len() - 1]);
         let mut ws = Workspace::default();
         for (pings, interior) in [(0..2400, 0..2400), (700..1900, 200..1000), (100..600, 0..500)] {
             let w = g.window(pings.clone());

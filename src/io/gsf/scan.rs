@@ -5,7 +5,7 @@
 //! checksums not summed here: the streaming pass does that. Memory: the parameters and, on
 //! request, four numbers a ping.
 
-use super::blocks::{RecordBlocks, Verify};
+use super::blocks::{RecordBlocks, RecordRef, Verify};
 use super::convert::{attitude_is_fill, vessel_attitude, ParameterSource};
 use super::ping::decode_ping_header;
 use super::records::{decode_attitude, decode_processing_parameters};
@@ -86,78 +86,113 @@ pub(crate) enum Extent {
     UntilFirstPing,
 }
 
+/// What a first pass gathers record by record: [`scan`] over a file, or a stream that reads
+/// the records after those [`Extent::UntilFirstPing`] read (`stream.rs`, speculative).
+#[derive(Debug)]
+pub(crate) struct Scanner {
+    s: Scan,
+    /// None before the first record; Some(None) after a first record that is no header.
+    major: Option<Option<u32>>,
+    first_error: Option<GsfError>,
+    warnings: Vec<String>,
+}
+
+impl Scanner {
+    pub fn new(name: &str, keep_attitudes: bool) -> Scanner {
+        Scanner {
+            s: Scan {
+                name: name.to_string(),
+                version_major: 0,
+                ping_count: 0,
+                parameter_records: Vec::new(),
+                attitudes: keep_attitudes.then(HeaderAttitudes::default),
+                warnings: Vec::new(),
+            },
+            major: None,
+            first_error: None,
+            warnings: Vec::new(),
+        }
+    }
+
+    /// The framing's findings of a block, before those of its records.
+    pub fn framing(&mut self, framing: &mut Vec<String>) {
+        self.warnings.append(framing);
+    }
+
+    /// One record of a block whose bytes are `bytes`.
+    pub fn record(&mut self, rec: &RecordRef, bytes: &[u8]) {
+        let Scanner { s, major, first_error, warnings } = self;
+        let name = s.name.as_str();
+        let ctx = rec.ctx(name);
+        let body = rec.body(bytes);
+        let major = *major.get_or_insert_with(|| {
+            let header = header_record(rec.record_id(), body, name);
+            header.map(|(_, m, _)| m).map_err(|e| first_error.get_or_insert(e)).ok()
+        });
+        let Some(major) = major else {
+            return; // framing only, after an error in the header
+        };
+        match rec.record_id() {
+            record_id::HEADER if rec.index > 0 => warnings.push(format!("{}: a second header record", ctx.loc())),
+            record_id::SWATH_BATHYMETRY_PING => {
+                s.ping_count += 1;
+                if let Some(a) = s.attitudes.as_mut() {
+                    keep(
+                        first_error,
+                        decode_ping_header(body, &ctx, major).map(|h| {
+                            a.time_s.push(h.time);
+                            a.roll_deg.push(h.roll);
+                            a.pitch_deg.push(h.pitch);
+                            a.fill.push(attitude_is_fill(h.roll, h.pitch, h.heave));
+                        }),
+                    );
+                }
+            }
+            record_id::PROCESSING_PARAMETERS => keep(
+                first_error,
+                decode_processing_parameters(body, &ctx, warnings).map(|p| s.parameter_records.push((p, rec.offset))),
+            ),
+            record_id::ATTITUDE => keep(first_error, decode_attitude(body, &ctx, warnings).map(drop)),
+            _ => {}
+        }
+    }
+
+    /// Errors of the framing come first (the caller's), then the first error in the records.
+    pub fn finish(self) -> Result<Scan, GsfError> {
+        let Scanner { mut s, major, first_error, warnings } = self;
+        let Some(major) = major else {
+            return Err(no_records(&s.name));
+        };
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        s.version_major = major.unwrap_or(0);
+        s.warnings = warnings;
+        Ok(s)
+    }
+}
+
 /// Reads `path` (named `name` in messages) once. Errors of the framing come first, as in
 /// [`super::read`]; then the first error in the records read (header, processing
 /// parameters, attitude, ping headers).
 pub(crate) fn scan(path: &Path, name: &str, keep_attitudes: bool, extent: Extent) -> Result<Scan, GsfError> {
     let mut blocks = RecordBlocks::open(path, name, SCAN_BLOCK_BYTES, Verify::AllButPings)?;
-    let mut warnings = Vec::new();
-    let mut first_error: Option<GsfError> = None;
-    // None before the first record; Some(None) after a first record that is no header.
-    let mut major: Option<Option<u32>> = None;
-    let mut s = Scan {
-        name: name.to_string(),
-        version_major: 0,
-        ping_count: 0,
-        parameter_records: Vec::new(),
-        attitudes: keep_attitudes.then(HeaderAttitudes::default),
-        warnings: Vec::new(),
-    };
+    let mut scanner = Scanner::new(name, keep_attitudes);
     let mut reuse = None;
     let mut framing = Vec::new();
     'blocks: while let Some(block) = blocks.next_block(&mut framing, reuse.take())? {
         // Up to the first ping the framing is left to the pass that follows, which reads on.
         if extent == Extent::WholeFile {
-            warnings.append(&mut framing);
+            scanner.framing(&mut framing);
         }
         framing.clear();
         for rec in &block.records {
             if extent == Extent::UntilFirstPing && rec.is_ping() {
                 break 'blocks;
             }
-            let ctx = rec.ctx(name);
-            let body = rec.body(&block.bytes);
-            let major = *major.get_or_insert_with(|| {
-                let header = header_record(rec.record_id(), body, name);
-                header.map(|(_, m, _)| m).map_err(|e| first_error.get_or_insert(e)).ok()
-            });
-            let Some(major) = major else {
-                continue; // framing only, after an error in the header
-            };
-            match rec.record_id() {
-                record_id::HEADER if rec.index > 0 => warnings.push(format!("{}: a second header record", ctx.loc())),
-                record_id::SWATH_BATHYMETRY_PING => {
-                    s.ping_count += 1;
-                    if let Some(a) = s.attitudes.as_mut() {
-                        keep(
-                            &mut first_error,
-                            decode_ping_header(body, &ctx, major).map(|h| {
-                                a.time_s.push(h.time);
-                                a.roll_deg.push(h.roll);
-                                a.pitch_deg.push(h.pitch);
-                                a.fill.push(attitude_is_fill(h.roll, h.pitch, h.heave));
-                            }),
-                        );
-                    }
-                }
-                record_id::PROCESSING_PARAMETERS => keep(
-                    &mut first_error,
-                    decode_processing_parameters(body, &ctx, &mut warnings)
-                        .map(|p| s.parameter_records.push((p, rec.offset))),
-                ),
-                record_id::ATTITUDE => keep(&mut first_error, decode_attitude(body, &ctx, &mut warnings).map(drop)),
-                _ => {}
-            }
+            scanner.record(rec, &block.bytes);
         }
         reuse = Some(block.bytes);
     }
-    let Some(major) = major else {
-        return Err(no_records(name));
-    };
-    if let Some(e) = first_error {
-        return Err(e);
-    }
-    s.version_major = major.unwrap_or(0);
-    s.warnings = warnings;
-    Ok(s)
+    scanner.finish()
 }

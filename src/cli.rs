@@ -809,22 +809,14 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     report_estimate(&e, a.json.as_deref())
 }
 
-/// A line for estimation: a GSF file through the streaming reader (the line, not the file's
-/// records, in memory; beam angles are not read), text as usual.
+/// A line for estimation: a GSF file through the streaming reader, in one pass where it can
+/// be (the line, not the file's records, in memory; beam angles are not read), text as usual.
 fn read_line_for_estimate(path: &Path) -> Result<Line> {
     if format_or_bail(path)? != Format::Gsf {
         return read_line(path);
     }
-    let mut stream = gsf::GsfLineStream::open(path)?.positions_only();
-    let mut line: Option<Line> = None;
-    while let Some(chunk) = stream.next_chunk(usize::MAX)? {
-        match line.as_mut() {
-            Some(l) => l.append(&chunk.line),
-            None => line = Some(chunk.line),
-        }
-    }
-    warn_all(stream.warnings());
-    warn_all(stream.reader_warnings());
+    let (line, warnings) = gsf::read_whole(path, true)?;
+    warn_all(&warnings);
     line.with_context(|| format!("{}: no pings", path.display()))
 }
 

@@ -1,6 +1,8 @@
 //! The streaming GSF reader against the in-memory one: chunks of any size concatenated are
 //! `line_from_gsf`'s line (beam angles aside, see `io/gsf/stream.rs`), on real and simulated
-//! files, and broken files fail with the error `gsf::read` gives.
+//! files, and broken files fail with the error `gsf::read` gives. The one-pass read
+//! (`gsf::read_whole`) gives what a stream after a full first pass gives: the same line, the
+//! same findings in the same order, the same error.
 
 mod gsf_common;
 
@@ -146,9 +148,10 @@ fn assert_same_outcome(path: &Path) {
 fn assert_same_outcome_in_chunks(path: &Path, max_pings: usize) {
     let memory = gsf::read(path).and_then(|f| gsf::line_from_gsf(&f));
     let streamed = read_all(path, max_pings);
-    match (memory, streamed) {
+    let whole = gsf::read_whole(path, false);
+    match (&memory, streamed) {
         (Ok(m), Ok((s, _))) => {
-            let mut l = m.line;
+            let mut l = m.line.clone();
             l.beams.beam_angle_deg = None;
             if l.ping_count() > 0 {
                 assert!(s.line == l, "{}", path.display());
@@ -158,7 +161,112 @@ fn assert_same_outcome_in_chunks(path: &Path, max_pings: usize) {
             assert_eq!(a.to_string(), b.to_string());
             assert_eq!(a.record(), b.record());
         }
-        (a, b) => panic!("{}: in memory {:?}, streamed {:?}", path.display(), a.err(), b.err().map(|e| e.to_string())),
+        (a, b) => panic!(
+            "{}: in memory {:?}, streamed {:?}",
+            path.display(),
+            a.as_ref().err(),
+            b.err().map(|e| e.to_string())
+        ),
+    }
+    match (memory, whole) {
+        (Ok(m), Ok((w, _))) => {
+            let mut l = m.line;
+            l.beams.beam_angle_deg = None;
+            if l.ping_count() > 0 {
+                assert!(w == Some(l), "{}: read whole", path.display());
+            }
+        }
+        (Err(a), Err(b)) => {
+            assert_eq!(a.to_string(), b.to_string(), "read whole");
+            assert_eq!(a.record(), b.record());
+        }
+        (a, b) => {
+            panic!("{}: in memory {:?}, read whole {:?}", path.display(), a.err(), b.err().map(|e| e.to_string()))
+        }
+    }
+}
+
+/// A stream after a full first pass read to its end in one chunk: its line and its
+/// findings (`warnings`, then `reader_warnings`), in order.
+fn full_read(path: &Path) -> (Option<Line>, Vec<String>) {
+    let mut s = GsfLineStream::open(path).unwrap();
+    let line = s.next_chunk(usize::MAX).unwrap().map(|c| c.line);
+    assert!(s.next_chunk(usize::MAX).unwrap().is_none());
+    (line, s.warnings().iter().chain(s.reader_warnings()).cloned().collect())
+}
+
+/// A speculative stream read to its end, `max_pings` at a time, as `read_whole` reads it:
+/// its line, its findings in order, and whether it asked to be read again.
+fn speculative_read(path: &Path, max_pings: usize) -> (Option<Line>, Vec<String>, bool) {
+    let mut s = GsfLineStream::open_speculative(path).unwrap();
+    let mut line: Option<Line> = None;
+    while let Some(c) = s.next_chunk(max_pings).unwrap() {
+        match line.as_mut() {
+            Some(l) => append(l, &c.line),
+            None => line = Some(c.line),
+        }
+    }
+    let warnings = s.warnings().iter().chain(s.reader_warnings()).cloned().collect();
+    (line, warnings, s.restart_needed())
+}
+
+/// Files laid out in the ways that change what a read in one pass must do: findings of the
+/// framing and of other records before and after the first ping, checksums, and processing
+/// parameters after the first ping (which must send the read back to a full first pass).
+#[test]
+fn a_read_in_one_pass_is_the_read_after_a_full_first_pass() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(&SimConfig { pings: 3000, beams: 126, alpha_deg: 1.2, ..Default::default() });
+    let base = gsf::file_from_line(&sim.recorded, "sim.gsf").unwrap();
+    assert!(base.len() > 2 * (2 << 20), "{} bytes: fewer than three blocks", base.len());
+    let f = gsf::parse(&base, "sim.gsf").unwrap();
+    let records: Vec<&[u8]> = f.records.iter().map(|r| &r.bytes[..]).collect();
+    assert_eq!(f.records[1].record_id(), 4, "the simulated file's parameters follow the header");
+    let (header, params, rest) = (records[0], records[1], &records[2..]);
+    let checksummed: Vec<u8> = f.records.iter().flat_map(|r| gsf::frame_record(r.id_word, r.body(), true)).collect();
+    let lever = parameters_record(&["APPLIED_TRANSDUCER_OFFSET=+01.00,+00.50,+02.00"], false);
+    // A comment record whose data size is no multiple of four: a finding, not an error.
+    let odd: &[u8] = &[0, 0, 0, 5, 0, 0, 0, 6, b'h', b'e', b'l', b'l', b'o'];
+    let (near, far) = (10, rest.len() * 3 / 4);
+    let layouts: Vec<(&str, Vec<u8>, bool)> = vec![
+        ("plain.gsf", base.clone(), false),
+        ("checksummed.gsf", checksummed, false),
+        (
+            "findings.gsf",
+            [&[header, odd, params][..], &rest[..near], &[odd, header], &rest[near..far], &[odd], &rest[far..]]
+                .concat()
+                .concat(),
+            false,
+        ),
+        ("late_lever.gsf", [&[header, params][..], &rest[..far], &[&lever[..]], &rest[far..]].concat().concat(), true),
+        ("late_same.gsf", [&[header, params][..], &rest[..near], &[params], &rest[near..]].concat().concat(), true),
+        ("no_parameters.gsf", [&[header][..], rest].concat().concat(), false),
+    ];
+    for (name, bytes, restarts) in layouts {
+        let path = dir.path().join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        let (line, warnings) = full_read(&path);
+        assert!(line.as_ref().is_some_and(|l| l.ping_count() == 3000), "{name}");
+        if name == "findings.gsf" {
+            let found = |what: &str| warnings.iter().filter(|w| w.contains(what)).count();
+            assert_eq!((found("not a multiple of four"), found("a second header")), (3, 1), "{name}: {warnings:?}");
+        }
+        for max_pings in [usize::MAX, 1000] {
+            let (l, w, restart) = speculative_read(&path, max_pings);
+            assert_eq!(restart, restarts, "{name}");
+            if !restarts {
+                assert!(l == line, "{name}: the line read in one pass differs");
+                assert_eq!(w, warnings, "{name}: the findings read in one pass");
+            }
+        }
+        let (l, w) = gsf::read_whole(&path, false).unwrap();
+        assert!(l == line, "{name}: read_whole's line differs");
+        assert_eq!(w, warnings, "{name}: read_whole's findings");
+    }
+    // The real files, whatever their layout.
+    for path in gsf_files() {
+        let (line, warnings) = full_read(&path);
+        assert_eq!(gsf::read_whole(&path, false).unwrap(), (line, warnings), "{}", path.display());
     }
 }
 

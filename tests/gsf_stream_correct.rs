@@ -12,20 +12,6 @@ use mrualign::io::gsf::{self, GsfError, StreamedCorrection};
 use mrualign::sim::{simulate, SimConfig};
 use std::path::{Path, PathBuf};
 
-/// A processing parameters record holding `texts`.
-fn parameters_record(texts: &[&str], with_checksum: bool) -> Vec<u8> {
-    let mut b = Vec::new();
-    b.extend(0u32.to_be_bytes());
-    b.extend(0u32.to_be_bytes());
-    b.extend((texts.len() as u16).to_be_bytes());
-    for t in texts {
-        let s = format!("{t}\0");
-        b.extend((s.len() as u16).to_be_bytes());
-        b.extend(s.as_bytes());
-    }
-    gsf::frame_record(4, &b, with_checksum)
-}
-
 /// A simulated line as GSF, and variants of its layout: (name, bytes).
 fn layouts(pings: usize) -> Vec<(&'static str, Vec<u8>)> {
     let s = simulate(&SimConfig { pings, beams: 40, alpha_deg: 1.2, ..Default::default() });

@@ -118,3 +118,17 @@ pub fn assert_records_unchanged_except(
     }
     unchanged
 }
+
+/// A processing parameters record holding `texts`.
+pub fn parameters_record(texts: &[&str], with_checksum: bool) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend(0u32.to_be_bytes());
+    b.extend(0u32.to_be_bytes());
+    b.extend((texts.len() as u16).to_be_bytes());
+    for t in texts {
+        let s = format!("{t}\0");
+        b.extend((s.len() as u16).to_be_bytes());
+        b.extend(s.as_bytes());
+    }
+    mrualign::io::gsf::frame_record(4, &b, with_checksum)
+}

@@ -96,7 +96,7 @@ pub use line::{
     attitude_series, correct, inject, line_edits, line_from_gsf, parse_offset_triplet, CorrectedFile, GsfLine,
 };
 pub use records::{checksum, frame_record};
-pub use stream::{GsfLineStream, LineChunk};
+pub use stream::{read_whole, GsfLineStream, LineChunk};
 pub use stream_correct::{correct_file, StreamedCorrection};
 pub use write::{
     encode, encode_with_edits, format_angle_param, write_with_edits, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit,

@@ -7,6 +7,14 @@
 //! pings with the code [`super::line_from_gsf`] uses (`convert.rs`), decoding spans of pings
 //! in parallel (`batch.rs`). Memory holds one block of records (2 MiB) and one chunk.
 //!
+//! [`GsfLineStream::open_speculative`] reads the file once: its first pass stops at the first
+//! ping, and the rest of that pass's work (framing findings, the other records' checks, the
+//! ping count) is done on the blocks as the stream reads them. That holds while every
+//! processing parameters record precedes the first ping, as writers put them; a later one
+//! stops the stream, and [`read_whole`] then reads the file again after a full first pass, as
+//! it does after any error, so that errors come in `open`'s order. An estimate of a 204 MB
+//! file: 1.088 → 1.026 s (medians of 9 interleaved rounds, 2 cores).
+//!
 //! Chunks concatenated are `line_from_gsf`'s line, with one difference: a chunk's
 //! `beam_angle_deg` is None. `line_from_gsf` makes beam angles positive to starboard by
 //! comparing their sign with the across-track distances over the whole file, which a stream
@@ -24,8 +32,8 @@ use super::blocks::{Block, RecordBlocks, Verify};
 use super::convert::{LineBuilder, LineParams, Tally};
 use super::line::line_name;
 use super::ping::Keep;
-use super::scan::{scan, Extent, Scan};
-use super::{fill_corrector_warning, GsfError, ScaleFactors};
+use super::scan::{scan, Extent, Scan, Scanner};
+use super::{fill_corrector_warning, record_id, GsfError, ScaleFactors};
 use crate::survey::Line;
 use rayon::prelude::*;
 use std::path::Path;
@@ -78,6 +86,19 @@ pub struct GsfLineStream {
     state: State,
     /// Whether the lines keep the beam arrays other than the positions (travel times).
     other_arrays: bool,
+    /// Where the first pass read only what precedes the first ping: the first pass's work
+    /// on the records, done as the stream reads them ([`GsfLineStream::open_speculative`]).
+    speculation: Option<Speculation>,
+}
+
+/// The first pass of a speculative stream, made along the way.
+#[derive(Debug)]
+struct Speculation {
+    scanner: Scanner,
+    seen_ping: bool,
+    /// A processing parameters record after the first ping: the stream stopped, and the
+    /// file is to be read again after a first pass over all of it.
+    late_parameters: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,8 +111,32 @@ enum State {
 impl GsfLineStream {
     /// Opens a file: the first pass (module comment), then positions at its start.
     pub fn open(path: &Path) -> Result<GsfLineStream, GsfError> {
+        Self::open_after(path, Extent::WholeFile)
+    }
+
+    /// Opens a file after a first pass over what precedes its first ping only, where the
+    /// processing parameters usually all are: the rest of the first pass's work (framing,
+    /// ping count, the other records' checks) is done as the stream reads on, so the file
+    /// is read once instead of twice. The stream stops at a processing parameters record
+    /// after the first ping (`restart_needed`), and its errors may come in another order
+    /// than [`open`](Self::open)'s: [`read_whole`] reads such a file again the usual way.
+    pub fn open_speculative(path: &Path) -> Result<GsfLineStream, GsfError> {
+        let mut stream = Self::open_after(path, Extent::UntilFirstPing)?;
+        stream.speculation =
+            Some(Speculation { scanner: Scanner::new(&stream.name, false), seen_ping: false, late_parameters: false });
+        stream.reader_warnings.clear(); // the scanner finds them all again, in file order
+        Ok(stream)
+    }
+
+    /// Whether a speculative stream stopped at a processing parameters record after the
+    /// first ping: what it gave is to be thrown away.
+    pub fn restart_needed(&self) -> bool {
+        self.speculation.as_ref().is_some_and(|s| s.late_parameters)
+    }
+
+    fn open_after(path: &Path, extent: Extent) -> Result<GsfLineStream, GsfError> {
         let name = path.display().to_string();
-        let scan = scan(path, &name, false, Extent::WholeFile)?;
+        let scan = scan(path, &name, false, extent)?;
         let params = LineParams::read(&scan)?;
         let blocks = RecordBlocks::open(path, &name, BLOCK_BYTES, Verify::All)?;
         Ok(GsfLineStream {
@@ -110,6 +155,7 @@ impl GsfLineStream {
             fill_depth_correctors: 0,
             state: State::Reading,
             other_arrays: true,
+            speculation: None,
         })
     }
 
@@ -174,6 +220,23 @@ impl GsfLineStream {
             }
         };
         let Some(mut built) = built else {
+            if self.restart_needed() {
+                self.state = State::Failed;
+                return Ok(None);
+            }
+            if let Some(sp) = self.speculation.take() {
+                let scan = match sp.scanner.finish() {
+                    Ok(scan) => scan,
+                    Err(e) => {
+                        self.state = State::Failed;
+                        return Err(e);
+                    }
+                };
+                // The first pass's findings come first, as after `open`.
+                let decoded = std::mem::replace(&mut self.reader_warnings, scan.warnings.clone());
+                self.reader_warnings.extend(decoded);
+                self.scan.ping_count = scan.ping_count;
+            }
             self.state = State::Done;
             self.tally.warnings(&self.name, &mut self.warnings);
             let fills = fill_corrector_warning(&self.name, self.fill_depth_correctors, self.scan.ping_count);
@@ -213,6 +276,7 @@ impl GsfLineStream {
             fill_depth_correctors,
             reader_warnings,
             other_arrays,
+            speculation,
             ..
         } = self;
         let c = Conversion {
@@ -226,12 +290,27 @@ impl GsfLineStream {
         // The next piece after record `from` of the block: its spans decoded, the walk's
         // error, its pings and the record after it; None at the end of the file.
         let mut next = |mut from: usize, got: usize| -> Result<Option<Piece>, GsfError> {
+            if speculation.as_ref().is_some_and(|sp| sp.late_parameters) {
+                return Ok(None);
+            }
             if from == block.records.len() {
                 let reuse = std::mem::take(&mut block.bytes);
-                // The first pass reported the framing.
-                match blocks.next_block(&mut Vec::new(), Some(reuse))? {
+                let mut framing = Vec::new();
+                match blocks.next_block(&mut framing, Some(reuse))? {
                     Some(b) => (*block, from) = (b, 0),
                     None => return Ok(None),
+                }
+                // A full first pass reported the framing; a speculative one is made here.
+                if let Some(sp) = speculation.as_mut() {
+                    sp.scanner.framing(&mut framing);
+                    for rec in &block.records {
+                        if sp.seen_ping && rec.record_id() == record_id::PROCESSING_PARAMETERS {
+                            sp.late_parameters = true;
+                            return Ok(None);
+                        }
+                        sp.scanner.record(rec, &block.bytes);
+                        sp.seen_ping |= rec.is_ping();
+                    }
                 }
             }
             let mut end = from;
@@ -281,4 +360,37 @@ impl GsfLineStream {
         }
         Ok(out.filter(|o| o.tally.pings > 0))
     }
+}
+
+/// What [`read_whole`] gives: the line (None without pings) and the findings.
+pub type WholeLine = (Option<Line>, Vec<String>);
+
+/// A whole file as one line (its chunks joined; None without pings) and the stream's
+/// findings (`warnings`, then `reader_warnings`): read once where the processing parameters
+/// all precede the first ping ([`GsfLineStream::open_speculative`]), else, and where the
+/// speculative read fails (so that errors come in [`GsfLineStream::open`]'s order), after a
+/// full first pass.
+pub fn read_whole(path: &Path, positions_only: bool) -> Result<WholeLine, GsfError> {
+    // None where the stream asked to be read again.
+    let read = |stream: GsfLineStream| -> Result<Option<WholeLine>, GsfError> {
+        let mut stream = if positions_only { stream.positions_only() } else { stream };
+        let mut line: Option<Line> = None;
+        while let Some(chunk) = stream.next_chunk(usize::MAX)? {
+            match line.as_mut() {
+                Some(l) => l.append(&chunk.line),
+                None => line = Some(chunk.line),
+            }
+        }
+        if stream.restart_needed() {
+            return Ok(None);
+        }
+        Ok(Some((line, stream.warnings().iter().chain(stream.reader_warnings()).cloned().collect())))
+    };
+    if let Ok(Some(whole)) = GsfLineStream::open_speculative(path).and_then(read) {
+        return Ok(whole);
+    }
+    read(GsfLineStream::open(path)?)?.ok_or_else(|| GsfError::Edit {
+        file: path.display().to_string(),
+        detail: "a read after a full first pass asked to start again".into(),
+    })
 }

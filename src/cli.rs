@@ -795,7 +795,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         } else {
             let mut line = read_line_for_estimate(f)?;
             line.name = name;
-            estimate::line_partial(&line, &cfg, engine, &|_, _, _| {})?
+            estimate::line_partial_in_place(&mut line, &cfg, engine, &|_, _, _| {})?
         };
         spill.push(partial)?;
         pb.inc(1);

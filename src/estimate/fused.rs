@@ -15,7 +15,7 @@
 //! two grids are kept in a [`Workspace`] from one window to the next, so a pass over a line
 //! maps no fresh memory after its first window.
 
-use super::{beam_terms, diagnosis_side, georeference_beam, LineGeometry, SideMoments, SwathFrame};
+use super::{beam_terms, diagnosis_side, georeference_beam, LineGeometry, SideMoments, SwathFrame, Vectors};
 use crate::detrend::{resample_ping, DetrendConfig};
 use crate::engine::moments::PingMoments;
 use crate::engine::{BeamGroup, RegressorSums, BASIS, LANES as GROUP_LANES};
@@ -62,15 +62,15 @@ struct UsedBeam {
 
 impl PingColumns {
     /// Every beam of a ping under coefficients `c` (beams not used come out NaN).
-    fn georeference(&mut self, c: &[f64; BASIS], vectors: &[[f64; 3]], heave_m: f64) {
+    fn georeference(&mut self, c: &[f64; BASIS], vectors: Vectors, heave_m: f64) {
         let n = vectors.len();
         for a in [&mut self.vertical, &mut self.depth, &mut self.across] {
             a.clear();
             a.resize(n, 0.0);
         }
         let out = self.vertical.iter_mut().zip(self.depth.iter_mut()).zip(self.across.iter_mut());
-        for (v, ((z, d), y)) in vectors.iter().zip(out) {
-            let b = georeference_beam(c, *v, heave_m);
+        for (j, ((z, d), y)) in out.enumerate() {
+            let b = georeference_beam(c, vectors.at(j), heave_m);
             (*z, *d, *y) = (b.vertical_m, b.depth_m, b.across_m);
         }
     }
@@ -254,7 +254,7 @@ impl LineGeometry<'_> {
                     let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
                     let beams = self.beam_range(p);
                     let valid = &self.valid[beams.clone()];
-                    cols.georeference(&base[p], &self.vectors[beams], self.heave_m(p));
+                    cols.georeference(&base[p], self.vectors().range(beams), self.heave_m(p));
                     // Depth, g_p and g_r of every beam (those of beams not used are not read).
                     values.clear();
                     let level = cols.depth.iter().zip(&cols.across).zip(&cols.vertical);
@@ -330,7 +330,7 @@ impl LineGeometry<'_> {
                 let p0 = interior.start + blk * BLOCK_PINGS;
                 for (i, p) in (p0..p0 + moments.len()).enumerate() {
                     let beams = self.beam_range(p);
-                    let (vectors, valid) = (&self.vectors[beams.clone()], &self.valid[beams]);
+                    let (vectors, valid) = (self.vectors().range(beams.clone()), &self.valid[beams]);
                     cols.georeference(&base[p], vectors, self.heave_m(p));
                     // The beams that have a trend, in order.
                     cols.used.clear();
@@ -349,7 +349,7 @@ impl LineGeometry<'_> {
                         }
                         let slope = (hi[0] - lo[0]) / grid.spacing_m;
                         cols.used.push(UsedBeam {
-                            v: vectors[j],
+                            v: vectors.at(j),
                             depth_m: cols.depth[j],
                             across_m: cols.across[j],
                             vertical_m: cols.vertical[j],

@@ -129,8 +129,9 @@ pub struct LineGeometry<'a> {
     /// Beams of ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`, from 0.
     pub ping_offsets: Vec<usize>,
     pub measured: Vec<RollPitch>,
-    /// Transducer-frame vectors of the valid beams (NaN for the others).
-    pub vectors: Cow<'a, [[f64; 3]]>,
+    /// Transducer-frame vectors of the valid beams (NaN for the others), one array per
+    /// component ([`vectors`](Self::vectors)).
+    xyz: [Cow<'a, [f64]>; 3],
     pub valid: Cow<'a, [bool]>,
     pub lever_arm_m: [f64; 3],
     pub ping_rate_hz: f64,
@@ -157,7 +158,7 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<Self, EstimateError> {
-        Ok(Self::build(line, pings, lever_arm_m, ping_rate_hz, false)?.0)
+        Ok(Self::build_from(line, pings, lever_arm_m, ping_rate_hz, false, None)?.0)
     }
 
     /// [`with_rate`](Self::with_rate) and the [`extents`](Self::extents), in one pass over
@@ -167,66 +168,94 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
-        Self::build(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true)
+        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, None)
     }
 
-    fn build(
+    /// [`with_extents`](Self::with_extents) of a line given up to its geometry: the
+    /// vectors are made in the line's own along-track, across-track and depth arrays and the
+    /// beams used in its flags, which are taken from it (its beam arrays are left empty; the
+    /// geometry keeps its pings). No array of the size of the line is allocated: an estimate
+    /// of a 9.5 M-beam line maps 228 MB fewer pages.
+    pub fn with_extents_in_place(
+        line: &'a mut Line,
+        lever_arm_m: Option<[f64; 3]>,
+        ping_rate_hz: f64,
+    ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
+        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
+        let b = &mut line.beams;
+        let arrays = [std::mem::take(&mut b.along_m), std::mem::take(&mut b.across_m), std::mem::take(&mut b.depth_m)];
+        let valid = std::mem::take(&mut b.valid);
+        (b.beam_angle_deg, b.travel_time_s) = (None, None);
+        let line: &'a Line = line;
+        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, Some((arrays, valid)))
+    }
+
+    /// The geometry of pings `pings`: from the line's beams, or, where `in_place` holds the
+    /// line's along-track, across-track and depth arrays and flags (all its pings), in them.
+    fn build_from(
         line: &'a Line,
         pings: std::ops::Range<usize>,
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
         with_extents: bool,
+        in_place: Option<([Vec<f64>; 3], Vec<bool>)>,
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
+        if in_place.is_none() {
+            line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
+        }
         let lever_arm_m = lever_arm_m.unwrap_or(line.lever_arm_m);
-        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         let first_beam = line.ping_offsets[pings.start];
         let ping_offsets: Vec<usize> =
             line.ping_offsets[pings.start..=pings.end].iter().map(|o| o - first_beam).collect();
         let measured: Vec<RollPitch> =
             pings.clone().map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
         let beams = ping_offsets[ping_offsets.len() - 1];
-        // Zeroed, so that the tasks below fault their own pages in, and every entry is
-        // written there: a vector for the beams used, NaN for the others.
-        let mut vectors = vec![[0.0f64; 3]; beams];
-        let mut valid = vec![false; beams];
+        let from_line = in_place.is_none();
+        // New arrays are zeroed, so that the tasks below fault their own pages in; every
+        // entry is written there: a vector for the beams used, NaN for the others.
+        let ([mut x, mut y, mut z], mut valid) =
+            in_place.unwrap_or_else(|| ([vec![0.0; beams], vec![0.0; beams], vec![0.0; beams]], vec![false; beams]));
         let b = &line.beams;
         let blocks = ping_blocks(&ping_offsets);
-        let pieces: Vec<_> = split_beams(&mut vectors, &ping_offsets, &blocks)
+        let pieces: Vec<_> = split_beams(&mut x, &ping_offsets, &blocks)
             .into_iter()
+            .zip(split_beams(&mut y, &ping_offsets, &blocks))
+            .zip(split_beams(&mut z, &ping_offsets, &blocks))
             .zip(split_beams(&mut valid, &ping_offsets, &blocks))
             .zip(blocks.iter().cloned())
             .collect();
-        let extents = pieces.into_par_iter().map(|((v, ok), block)| {
+        let extents = pieces.into_par_iter().map(|((((x, y), z), ok), block)| {
             let b0 = ping_offsets[block.start];
             let mut extents = Vec::with_capacity(if with_extents { block.len() } else { 0 });
             let (mut across, mut vertical) = (Vec::new(), Vec::new());
             for p in block {
                 let heave = line.pings.heave_m[pings.start + p];
                 let back = geometry::PingFrame::new(measured[p], heave, line.lever_arm_m);
-                for j in ping_offsets[p]..ping_offsets[p + 1] {
-                    let g = j + first_beam;
-                    v[j - b0] = [f64::NAN; 3];
-                    if !(b.valid[g]
-                        && b.depth_m[g].is_finite()
-                        && b.across_m[g].is_finite()
-                        && b.along_m[g].is_finite())
-                    {
+                for j in ping_offsets[p] - b0..ping_offsets[p + 1] - b0 {
+                    // The recorded beam: from the line, or where its vector goes.
+                    let (beam, flag) = if from_line {
+                        let g = j + b0 + first_beam;
+                        (
+                            BeamPosition { along_m: b.along_m[g], across_m: b.across_m[g], depth_m: b.depth_m[g] },
+                            b.valid[g],
+                        )
+                    } else {
+                        (BeamPosition { along_m: x[j], across_m: y[j], depth_m: z[j] }, ok[j])
+                    };
+                    (x[j], y[j], z[j], ok[j]) = (f64::NAN, f64::NAN, f64::NAN, false);
+                    if !(flag && beam.depth_m.is_finite() && beam.across_m.is_finite() && beam.along_m.is_finite()) {
                         continue;
                     }
-                    let t = back.back_compute(BeamPosition {
-                        along_m: b.along_m[g],
-                        across_m: b.across_m[g],
-                        depth_m: b.depth_m[g],
-                    });
+                    let t = back.back_compute(beam);
                     if t.z > 0.0 {
-                        v[j - b0] = [t.x, t.y, t.z];
-                        ok[j - b0] = true;
+                        (x[j], y[j], z[j], ok[j]) = (t.x, t.y, t.z, true);
                     }
                 }
                 if with_extents {
                     let beams = ping_offsets[p] - b0..ping_offsets[p + 1] - b0;
                     let coefs = ping_alpha_coefficients(measured[p], 0.0, lever_arm_m);
-                    extents.push(ping_extent(&coefs, &v[beams.clone()], &ok[beams], heave, &mut across, &mut vertical));
+                    let v = Vectors { x: &x[beams.clone()], y: &y[beams.clone()], z: &z[beams.clone()] };
+                    extents.push(ping_extent(&coefs, v, &ok[beams], heave, &mut across, &mut vertical));
                 }
             }
             extents
@@ -237,12 +266,18 @@ impl<'a> LineGeometry<'a> {
             first_ping: pings.start,
             ping_offsets,
             measured,
-            vectors: Cow::Owned(vectors),
+            xyz: [Cow::Owned(x), Cow::Owned(y), Cow::Owned(z)],
             valid: Cow::Owned(valid),
             lever_arm_m,
             ping_rate_hz,
         };
         Ok((geometry, extents.concat()))
+    }
+
+    /// The transducer-frame vectors of the beams.
+    pub fn vectors(&self) -> Vectors<'_> {
+        let [x, y, z] = &self.xyz;
+        Vectors { x, y, z }
     }
 
     /// The geometry of pings `pings` of this one, its beams borrowed.
@@ -253,7 +288,7 @@ impl<'a> LineGeometry<'a> {
             first_ping: self.first_ping + pings.start,
             ping_offsets: self.ping_offsets[pings.start..=pings.end].iter().map(|o| o - b0).collect(),
             measured: self.measured[pings].to_vec(),
-            vectors: Cow::Borrowed(&self.vectors[b0..b1]),
+            xyz: std::array::from_fn(|k| Cow::Borrowed(&self.xyz[k][b0..b1])),
             valid: Cow::Borrowed(&self.valid[b0..b1]),
             lever_arm_m: self.lever_arm_m,
             ping_rate_hz: self.ping_rate_hz,
@@ -277,7 +312,7 @@ impl<'a> LineGeometry<'a> {
     /// Every valid beam re-georeferenced with per-ping coefficients `coefs`
     /// ([`geometry::PingCoefficients`] flattened: depth row, across row, induced heave).
     pub fn georeference_all(&self, coefs: &[[f64; BASIS]]) -> Georeferenced {
-        let n = self.vectors.len();
+        let (n, vectors) = (self.valid.len(), self.vectors());
         let mut g = Georeferenced { depth: vec![f64::NAN; n], across: vec![f64::NAN; n], vertical: vec![f64::NAN; n] };
         let blocks = ping_blocks(&self.ping_offsets);
         let pieces = split_beams(&mut g.depth, &self.ping_offsets, &blocks)
@@ -294,7 +329,7 @@ impl<'a> LineGeometry<'a> {
                     if !self.valid[j] {
                         continue;
                     }
-                    let b = georeference_beam(c, self.vectors[j], heave);
+                    let b = georeference_beam(c, vectors.at(j), heave);
                     vertical[j - b0] = b.vertical_m;
                     depth[j - b0] = b.depth_m;
                     across[j - b0] = b.across_m;
@@ -314,7 +349,8 @@ impl<'a> LineGeometry<'a> {
                 || (Vec::new(), Vec::new()),
                 |(across, vertical), p| {
                     let r = self.beam_range(p);
-                    ping_extent(&coefs[p], &self.vectors[r.clone()], &self.valid[r], self.heave_m(p), across, vertical)
+                    let v = self.vectors().range(r.clone());
+                    ping_extent(&coefs[p], v, &self.valid[r], self.heave_m(p), across, vertical)
                 },
             )
             .collect()
@@ -389,7 +425,7 @@ impl<'a> LineGeometry<'a> {
                             let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
                             detrended[k] = raw[k][j] - tk;
                         }
-                        let (eps0, u) = beam_terms(self.vectors[j], geo.depth[j], t0, slope);
+                        let (eps0, u) = beam_terms(self.vectors().at(j), geo.depth[j], t0, slope);
                         out.beam.push(j);
                         out.eps0.push(eps0);
                         out.u.push(u);
@@ -540,7 +576,7 @@ fn ping_alpha_coefficients(measured: RollPitch, alpha: f64, lever_arm_m: [f64; 3
 /// `coefs` and applied heave `heave_m` (`across`, `vertical`: buffers).
 fn ping_extent(
     coefs: &[f64; BASIS],
-    vectors: &[[f64; 3]],
+    vectors: Vectors,
     valid: &[bool],
     heave_m: f64,
     across: &mut Vec<f64>,
@@ -548,12 +584,41 @@ fn ping_extent(
 ) -> PingExtent {
     across.clear();
     vertical.clear();
-    for (&v, &ok) in vectors.iter().zip(valid) {
-        let b = georeference_beam(coefs, v, heave_m);
+    for (j, &ok) in valid.iter().enumerate() {
+        let b = georeference_beam(coefs, vectors.at(j), heave_m);
         across.push(if ok { b.across_m } else { f64::NAN });
         vertical.push(if ok { b.vertical_m } else { f64::NAN });
     }
     PingExtent::of(across, vertical, valid)
+}
+
+/// Transducer-frame vectors of beams, one slice per component.
+#[derive(Debug, Clone, Copy)]
+pub struct Vectors<'s> {
+    pub x: &'s [f64],
+    pub y: &'s [f64],
+    pub z: &'s [f64],
+}
+
+impl<'s> Vectors<'s> {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Beam `j`'s vector.
+    #[inline]
+    pub fn at(&self, j: usize) -> [f64; 3] {
+        [self.x[j], self.y[j], self.z[j]]
+    }
+
+    /// Beams `r`.
+    pub fn range(&self, r: std::ops::Range<usize>) -> Vectors<'s> {
+        Vectors { x: &self.x[r.clone()], y: &self.y[r.clone()], z: &self.z[r] }
+    }
 }
 
 /// One beam re-georeferenced (eq. 5–7 with the per-ping coefficients).
@@ -1027,6 +1092,19 @@ struct LineScan {
     beams: usize,
 }
 
+impl LineScan {
+    /// The next pings, of geometry `g`, their `extents` and times.
+    fn add(&mut self, g: &LineGeometry, extents: Vec<PingExtent>, times: &[f64]) {
+        if self.time_s.is_empty() {
+            self.lever_arm_m = g.lever_arm_m;
+        }
+        self.time_s.extend_from_slice(times);
+        self.measured.extend_from_slice(&g.measured);
+        self.extents.extend(extents);
+        self.beams += g.valid.len();
+    }
+}
+
 /// What one pass over a line's windows gathers, per ping of the line.
 #[derive(Default)]
 struct LinePass {
@@ -1065,32 +1143,55 @@ pub fn line_partial_from(
     progress: Progress,
 ) -> Result<LinePartial, EstimateError> {
     check_range(cfg)?;
-    let name = source.name();
     let mut scan = LineScan::default();
     // A line in memory is back-computed once for every pass; one read from a file, for
     // every pass, window by window.
-    let mut whole = None;
-    let mut add = |g: &LineGeometry, extents: Vec<PingExtent>, times: &[f64]| {
-        if scan.time_s.is_empty() {
-            scan.lever_arm_m = g.lever_arm_m;
-        }
-        scan.time_s.extend_from_slice(times);
-        scan.measured.extend_from_slice(&g.measured);
-        scan.extents.extend(extents);
-        scan.beams += g.vectors.len();
-    };
-    match source.in_memory() {
+    let whole = match source.in_memory() {
         Some(line) => {
             let (g, extents) = LineGeometry::with_extents(line, cfg.lever_arm_m, f64::NAN)?;
-            add(&g, extents, &line.pings.time_s);
-            whole = Some(g);
+            scan.add(&g, extents, &line.pings.time_s);
+            Some(g)
         }
-        None => source.visit(window::SCAN_PINGS, &mut |piece: Line| {
-            let (g, extents) = LineGeometry::with_extents(&piece, cfg.lever_arm_m, f64::NAN)?;
-            add(&g, extents, &piece.pings.time_s);
-            Ok(())
-        })?,
-    }
+        None => {
+            source.visit(window::SCAN_PINGS, &mut |piece: Line| {
+                let (g, extents) = LineGeometry::with_extents(&piece, cfg.lever_arm_m, f64::NAN)?;
+                scan.add(&g, extents, &piece.pings.time_s);
+                Ok(())
+            })?;
+            None
+        }
+    };
+    partial_after_first_pass(source, whole, scan, cfg, engine, progress)
+}
+
+/// [`line_partial`] of a line given up to it: its geometry is made in its own beam arrays
+/// ([`LineGeometry::with_extents_in_place`]), which are left empty.
+pub fn line_partial_in_place(
+    line: &mut Line,
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<LinePartial, EstimateError> {
+    check_range(cfg)?;
+    let (g, extents) = LineGeometry::with_extents_in_place(line, cfg.lever_arm_m, f64::NAN)?;
+    let mut scan = LineScan::default();
+    let line = g.line;
+    scan.add(&g, extents, &line.pings.time_s);
+    // The windows are read from the geometry, so the line's empty beam arrays are not.
+    partial_after_first_pass(line, Some(g), scan, cfg, engine, progress)
+}
+
+/// The passes over a line's windows after the first pass (`whole`: the line's geometry, where
+/// it is kept; else each window's is made again from `source`).
+fn partial_after_first_pass(
+    source: &dyn LineSource,
+    mut whole: Option<LineGeometry>,
+    scan: LineScan,
+    cfg: &EstimateConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<LinePartial, EstimateError> {
+    let name = source.name();
     let ping_rate_hz = crate::survey::ping_rate_hz(&scan.time_s).ok_or_else(|| EstimateError::BadLine {
         line: name.clone(),
         message: "fewer than two pings with increasing times".into(),
@@ -1721,6 +1822,61 @@ mod tests {
             e.iter().map(|x| ([x.lo_m.to_bits(), x.hi_m.to_bits(), x.outer_theta_rad.to_bits()], x.beams)).collect()
         };
         assert_eq!(bits(&extents), bits(&read_back));
+    }
+
+    /// A line given up to its geometry gives what the line lent to it gives: the same
+    /// vectors, flags and extents bit for bit, and the same partial.
+    #[test]
+    fn the_geometry_made_in_the_line_is_the_one_made_from_it() {
+        use crate::sim::{simulate, SimConfig, Terrain};
+        let mut line = simulate(&SimConfig {
+            pings: 1500,
+            beams: 31,
+            alpha_deg: 1.1,
+            terrain: Terrain::Sandwaves,
+            ..Default::default()
+        })
+        .recorded;
+        for j in (0..line.beams.valid.len()).filter(|j| j % 17 == 0 || (310..341).contains(j)) {
+            line.beams.valid[j] = false;
+        }
+        // Valid beams without a finite position, and one above the transducer.
+        (line.beams.depth_m[400], line.beams.across_m[401], line.beams.along_m[402]) =
+            (f64::NAN, f64::INFINITY, f64::NAN);
+        line.beams.depth_m[403] = -50.0;
+        let rate = line.ping_rate_hz().unwrap();
+        let lever = Some([0.4, -0.2, 1.1]);
+        let (g, extents) = LineGeometry::with_extents(&line, lever, rate).unwrap();
+        let mut given = line.clone();
+        let (h, in_place) = LineGeometry::with_extents_in_place(&mut given, lever, rate).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (a, b) = (g.vectors(), h.vectors());
+        for (u, w) in [(a.x, b.x), (a.y, b.y), (a.z, b.z)] {
+            assert!(bits(u) == bits(w), "the vectors differ");
+        }
+        assert!(a.x[400].is_nan() && a.x[403].is_nan() && !g.valid[401] && g.valid[404]);
+        assert!(g.valid == h.valid, "the flags differ");
+        assert!((&g.ping_offsets, &g.measured) == (&h.ping_offsets, &h.measured), "the pings differ");
+        let ext = |e: &[PingExtent]| {
+            e.iter().map(|x| (bits(&[x.lo_m, x.hi_m, x.outer_theta_rad]), x.beams)).collect::<Vec<_>>()
+        };
+        assert!(ext(&extents) == ext(&in_place), "the extents differ");
+        drop(h);
+        assert!(
+            given.beams.depth_m.is_empty() && given.beams.valid.is_empty(),
+            "the line's beams went to the geometry"
+        );
+        let cfg = EstimateConfig::default();
+        let engine = crate::engine::moments::MomentsEngine;
+        let lent = line_partial(&line, &cfg, &engine, &|_, _, _| {}).unwrap();
+        let mut given = line.clone();
+        let own = line_partial_in_place(&mut given, &cfg, &engine, &|_, _, _| {}).unwrap();
+        assert!(lent.beams_used > 30_000 && lent.alpha_history_deg.len() >= 2);
+        assert_eq!(lent.alpha_history_deg, own.alpha_history_deg);
+        assert!(
+            (lent.moments, lent.regressors, lent.side) == (own.moments, own.regressors, own.side),
+            "the sums differ"
+        );
     }
 
     #[test]

@@ -207,6 +207,9 @@ fn speculative_read(path: &Path, max_pings: usize) -> (Option<Line>, Vec<String>
         }
     }
     let warnings = s.warnings().iter().chain(s.reader_warnings()).cloned().collect();
+    if !s.restart_needed() {
+        assert_eq!(s.ping_count(), line.as_ref().map_or(0, |l| l.ping_count()), "the pings counted along the way");
+    }
     (line, warnings, s.restart_needed())
 }
 

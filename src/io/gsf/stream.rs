@@ -166,6 +166,8 @@ impl GsfLineStream {
         self
     }
 
+    /// The pings of the file: from `open` on, or, for a speculative stream, once
+    /// `next_chunk` has returned None (0 before).
     pub fn ping_count(&self) -> usize {
         self.scan.ping_count
     }

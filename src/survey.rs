@@ -203,6 +203,33 @@ impl Line {
         }
     }
 
+    /// Removes the first `n` pings (and their beams) in place: the line then holds pings
+    /// `n..`, in the allocations it had, which later appends fill again (a buffer that is
+    /// read from the front and filled at the back maps no fresh memory).
+    pub fn drop_first_pings(&mut self, n: usize) {
+        let n = n.min(self.ping_count());
+        let b0 = self.ping_offsets.get(n).copied().unwrap_or(0);
+        let p = &mut self.pings;
+        for v in [&mut p.time_s, &mut p.roll, &mut p.pitch, &mut p.heave_m, &mut p.heading] {
+            v.drain(..n);
+        }
+        for v in [p.latitude_deg.as_mut(), p.longitude_deg.as_mut()].into_iter().flatten() {
+            v.drain(..n);
+        }
+        if !self.ping_offsets.is_empty() {
+            self.ping_offsets.drain(..n);
+            self.ping_offsets.iter_mut().for_each(|o| *o -= b0);
+        }
+        let b = &mut self.beams;
+        for v in [&mut b.along_m, &mut b.across_m, &mut b.depth_m] {
+            v.drain(..b0);
+        }
+        b.valid.drain(..b0);
+        for v in [b.beam_angle_deg.as_mut(), b.travel_time_s.as_mut()].into_iter().flatten() {
+            v.drain(..b0);
+        }
+    }
+
     /// Ping rate in Hz from the median interval between pings.
     pub fn ping_rate_hz(&self) -> Option<f64> {
         ping_rate_hz(&self.pings.time_s)
@@ -225,6 +252,33 @@ pub fn ping_rate_hz(t: &[f64]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use crate::sim::{simulate, SimConfig};
+
+    /// A buffer read from the front and filled at the back holds the line's pings after
+    /// those dropped, with every per-ping and per-beam array, the optional ones included.
+    #[test]
+    fn pings_dropped_from_the_front_leave_the_rest_of_the_line() {
+        let mut line = simulate(&SimConfig { pings: 40, beams: 7, ..Default::default() }).recorded;
+        line.beams.travel_time_s = Some((0..line.beam_count()).map(|j| j as f64 * 1e-3).collect());
+        line.beams.beam_angle_deg = Some((0..line.beam_count()).map(|j| j as f64).collect());
+        line.pings.latitude_deg = Some((0..40).map(|p| 50.0 + p as f64 * 1e-4).collect());
+        line.pings.longitude_deg = Some((0..40).map(|p| -4.0 - p as f64 * 1e-4).collect());
+        let mut buffer = line.clone();
+        buffer.drop_first_pings(0);
+        assert_eq!(buffer, line);
+        let mut dropped = 0;
+        for n in [1, 6, 20] {
+            buffer.drop_first_pings(n);
+            dropped += n;
+            assert_eq!(buffer, line.ping_slice(dropped..40), "after dropping {dropped} pings");
+            buffer.check_shape().unwrap();
+        }
+        buffer.append(&line.ping_slice(0..3));
+        let mut expected = line.ping_slice(dropped..40);
+        expected.append(&line.ping_slice(0..3));
+        assert_eq!(buffer, expected, "an append after the drops");
+        buffer.drop_first_pings(100);
+        assert_eq!((buffer.ping_count(), buffer.beam_count()), (0, 0));
+    }
 
     #[test]
     fn slices_appended_in_order_are_the_line() {

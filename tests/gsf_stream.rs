@@ -250,6 +250,7 @@ fn a_read_in_one_pass_is_the_read_after_a_full_first_pass() {
         std::fs::write(&path, &bytes).unwrap();
         let (line, warnings) = full_read(&path);
         assert!(line.as_ref().is_some_and(|l| l.ping_count() == 3000), "{name}");
+        assert_eq!(GsfLineStream::open(&path).unwrap().parameters_precede_pings(), !restarts, "{name}");
         if name == "findings.gsf" {
             let found = |what: &str| warnings.iter().filter(|w| w.contains(what)).count();
             assert_eq!((found("not a multiple of four"), found("a second header")), (3, 1), "{name}: {warnings:?}");

@@ -1,11 +1,16 @@
 //! A long line estimated window by window (estimate/window.rs) gives what the line in one
 //! piece gives: the same per-ping moments to rounding and the same α to 1e-9°, on every
-//! engine, with flagged beams and a swath that narrows.
+//! engine, with flagged beams and a swath that narrows; and a GSF file read again for every
+//! pass gives what the line read from it into memory gives.
+
+mod gsf_common;
 
 use mrualign::engine::cpu::CpuEngine;
 use mrualign::engine::moments::MomentsEngine;
 use mrualign::engine::Engine;
-use mrualign::estimate::{line_partial, EstimateConfig, LinePartial};
+use mrualign::estimate::window::GsfSource;
+use mrualign::estimate::{line_partial, line_partial_from, EstimateConfig, LinePartial};
+use mrualign::io::gsf;
 use mrualign::sim::{simulate, SimConfig, Terrain};
 use mrualign::survey::Line;
 
@@ -92,5 +97,35 @@ fn windows_give_the_line_in_one_piece() {
             }
         }
         assert!((whole.alpha_history_deg.last().unwrap() - 1.3).abs() < 0.05);
+    }
+}
+
+/// A GSF file read for every pass (`GsfSource`: a full first pass on the first read, and
+/// speculative streams after it where the processing parameters all precede the first
+/// ping) gives the moments and α of the line read from it into memory and cut into the
+/// same windows; so does a file with a processing parameters record after its first ping,
+/// which every read must then make a full first pass over.
+#[test]
+fn a_gsf_file_read_for_every_pass_gives_the_line_read_into_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = gsf::file_from_line(&long_line(), "long.gsf").unwrap();
+    let f = gsf::parse(&bytes, "long.gsf").unwrap();
+    let records: Vec<&[u8]> = f.records.iter().map(|r| &r.bytes[..]).collect();
+    assert_eq!(f.records[1].record_id(), 4, "the simulated file's parameters follow the header");
+    let late = [&records[..12], &[records[1]], &records[12..]].concat().concat();
+    let cfg = EstimateConfig { window_beams: 41 * 500, ..Default::default() };
+    for (name, bytes, precede) in [("long.gsf", bytes.clone(), true), ("late.gsf", late, false)] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(gsf::GsfLineStream::open(&path).unwrap().parameters_precede_pings(), precede, "{name}");
+        let line = gsf::read_whole(&path, true).unwrap().0.unwrap();
+        let memory = line_partial(&line, &cfg, &MomentsEngine, &|_, _, _| {}).unwrap();
+        let source = GsfSource::new(path.clone());
+        let read = line_partial_from(&source, &cfg, &MomentsEngine, &|_, _, _| {}).unwrap();
+        assert!(memory.alpha_history_deg.len() >= 2, "{name}: {:?}", memory.alpha_history_deg);
+        assert_eq!(memory.alpha_history_deg, read.alpha_history_deg, "{name}");
+        assert_eq!(memory.beams_used, read.beams_used, "{name}");
+        let rel = max_relative_difference(&memory, &read);
+        assert!(rel == 0.0, "{name}: moments differ by {rel:e}");
     }
 }

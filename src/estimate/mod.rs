@@ -158,7 +158,34 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<Self, EstimateError> {
-        Ok(Self::build_from(line, pings, lever_arm_m, ping_rate_hz, false, None)?.0)
+        Ok(Self::build_from(line, pings, lever_arm_m, ping_rate_hz, false, Arrays::New)?.0)
+    }
+
+    /// [`of_pings`](Self::of_pings) in the arrays of a geometry done with
+    /// ([`into_arrays`](Self::into_arrays)): the windows of a streamed line, one after the
+    /// other, then map no fresh memory.
+    pub fn of_pings_reusing(
+        line: &'a Line,
+        pings: std::ops::Range<usize>,
+        lever_arm_m: Option<[f64; 3]>,
+        ping_rate_hz: f64,
+        spare: GeometryArrays,
+    ) -> Result<Self, EstimateError> {
+        Ok(Self::build_from(line, pings, lever_arm_m, ping_rate_hz, false, Arrays::Reused(spare))?.0)
+    }
+
+    /// The arrays this geometry owns, for another ([`of_pings_reusing`](Self::of_pings_reusing));
+    /// empty ones where it borrows them.
+    pub fn into_arrays(self) -> GeometryArrays {
+        let [x, y, z] = self.xyz.map(|a| match a {
+            Cow::Owned(v) => v,
+            Cow::Borrowed(_) => Vec::new(),
+        });
+        let valid = match self.valid {
+            Cow::Owned(v) => v,
+            Cow::Borrowed(_) => Vec::new(),
+        };
+        GeometryArrays { xyz: [x, y, z], valid }
     }
 
     /// [`with_rate`](Self::with_rate) and the [`extents`](Self::extents), in one pass over
@@ -168,7 +195,7 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
-        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, None)
+        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, Arrays::New)
     }
 
     /// [`with_extents`](Self::with_extents) of a line given up to its geometry: the
@@ -187,20 +214,22 @@ impl<'a> LineGeometry<'a> {
         let valid = std::mem::take(&mut b.valid);
         (b.beam_angle_deg, b.travel_time_s) = (None, None);
         let line: &'a Line = line;
-        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, Some((arrays, valid)))
+        let arrays = Arrays::InPlace(GeometryArrays { xyz: arrays, valid });
+        Self::build_from(line, 0..line.ping_count(), lever_arm_m, ping_rate_hz, true, arrays)
     }
 
-    /// The geometry of pings `pings`: from the line's beams, or, where `in_place` holds the
-    /// line's along-track, across-track and depth arrays and flags (all its pings), in them.
+    /// The geometry of pings `pings`, in `arrays`: from the line's beams, or, in place, in
+    /// the line's own arrays.
     fn build_from(
         line: &'a Line,
         pings: std::ops::Range<usize>,
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
         with_extents: bool,
-        in_place: Option<([Vec<f64>; 3], Vec<bool>)>,
+        arrays: Arrays,
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
-        if in_place.is_none() {
+        let from_line = !matches!(arrays, Arrays::InPlace(_));
+        if from_line {
             line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
         }
         let lever_arm_m = lever_arm_m.unwrap_or(line.lever_arm_m);
@@ -210,11 +239,20 @@ impl<'a> LineGeometry<'a> {
         let measured: Vec<RollPitch> =
             pings.clone().map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
         let beams = ping_offsets[ping_offsets.len() - 1];
-        let from_line = in_place.is_none();
         // New arrays are zeroed, so that the tasks below fault their own pages in; every
         // entry is written there: a vector for the beams used, NaN for the others.
-        let ([mut x, mut y, mut z], mut valid) =
-            in_place.unwrap_or_else(|| ([vec![0.0; beams], vec![0.0; beams], vec![0.0; beams]], vec![false; beams]));
+        let GeometryArrays { xyz: [mut x, mut y, mut z], mut valid } = match arrays {
+            Arrays::New => GeometryArrays {
+                xyz: [vec![0.0; beams], vec![0.0; beams], vec![0.0; beams]],
+                valid: vec![false; beams],
+            },
+            Arrays::Reused(mut a) => {
+                a.xyz.iter_mut().for_each(|v| v.resize(beams, 0.0));
+                a.valid.resize(beams, false);
+                a
+            }
+            Arrays::InPlace(a) => a,
+        };
         let b = &line.beams;
         let blocks = ping_blocks(&ping_offsets);
         let pieces: Vec<_> = split_beams(&mut x, &ping_offsets, &blocks)
@@ -590,6 +628,23 @@ fn ping_extent(
         vertical.push(if ok { b.vertical_m } else { f64::NAN });
     }
     PingExtent::of(across, vertical, valid)
+}
+
+/// A geometry's arrays: its vectors' components and its beams used.
+#[derive(Debug, Default)]
+pub struct GeometryArrays {
+    xyz: [Vec<f64>; 3],
+    valid: Vec<bool>,
+}
+
+/// Where a geometry's arrays come from.
+enum Arrays {
+    New,
+    /// Those of a geometry done with, whatever they hold.
+    Reused(GeometryArrays),
+    /// The line's own along-track, across-track and depth arrays and flags (all its pings),
+    /// which hold its recorded beams.
+    InPlace(GeometryArrays),
 }
 
 /// Transducer-frame vectors of beams, one slice per component.
@@ -1153,9 +1208,13 @@ pub fn line_partial_from(
             Some(g)
         }
         None => {
+            let mut spare = GeometryArrays::default();
             source.visit(window::SCAN_PINGS, &mut |piece: Line| {
-                let (g, extents) = LineGeometry::with_extents(&piece, cfg.lever_arm_m, f64::NAN)?;
+                let arrays = Arrays::Reused(std::mem::take(&mut spare));
+                let (g, extents) =
+                    LineGeometry::build_from(&piece, 0..piece.ping_count(), cfg.lever_arm_m, f64::NAN, true, arrays)?;
                 scan.add(&g, extents, &piece.pings.time_s);
+                spare = g.into_arrays();
                 Ok(())
             })?;
             None
@@ -1211,6 +1270,8 @@ fn partial_after_first_pass(
     let windows = plan.windows().len();
 
     let mut workspace = fused::Workspace::default();
+    // A streamed line's windows are made one after the other in the same arrays.
+    let mut spare = GeometryArrays::default();
     let mut base_deg: f64 = 0.0;
     let mut history = Vec::new();
     // Every pass writes every ping's sums (the windows' interiors tile the line), into the
@@ -1225,7 +1286,10 @@ fn partial_after_first_pass(
             progress("detrending and sweeping", history.len() * windows + done, cfg.max_iterations * windows);
             let g = match &whole {
                 Some(g) => g.window(w.clone()),
-                None => LineGeometry::of_pings(line, w.clone(), cfg.lever_arm_m, ping_rate_hz)?,
+                None => {
+                    let spare = std::mem::take(&mut spare);
+                    LineGeometry::of_pings_reusing(line, w.clone(), cfg.lever_arm_m, ping_rate_hz, spare)?
+                }
             };
             let wbase = &base[first_ping..first_ping + w.len()];
             let own = interior.start - w.start..interior.end - w.start;
@@ -1264,6 +1328,9 @@ fn partial_after_first_pass(
                 }
             }
             done += 1;
+            if whole.is_none() {
+                spare = g.into_arrays();
+            }
             Ok(())
         })?;
         if written != pings {

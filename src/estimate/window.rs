@@ -19,10 +19,11 @@ use crate::survey::Line;
 use crate::wavelet::Wavelet;
 use std::ops::Range;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
-/// Pings per piece of the first pass over a line.
-pub const SCAN_PINGS: usize = 4096;
+/// Pings per piece of the first pass over a line (small enough that a piece's arrays come
+/// from the heap and are used again).
+pub const SCAN_PINGS: usize = 512;
 
 /// A line's pings in order, piece by piece, as often as asked.
 pub trait LineSource: Sync {
@@ -68,16 +69,21 @@ impl LineSource for Line {
 }
 
 /// A GSF file read again, piece by piece, for every pass (io/gsf/stream.rs): memory holds a
-/// piece, never the file.
+/// piece, never the file. The first read makes a full first pass over the file; where that
+/// found every processing parameters record before the first ping, the later reads are
+/// speculative streams, which read the file once instead of twice (an estimate of a 515 MB
+/// line: 5.0–5.2 → 4.6–4.7 s).
 pub struct GsfSource {
     pub path: PathBuf,
     /// The reader's findings of the first pass, until taken.
     warnings: Mutex<Option<Vec<String>>>,
+    /// Whether the first read found the processing parameters all before the first ping.
+    parameters_first: OnceLock<bool>,
 }
 
 impl GsfSource {
     pub fn new(path: PathBuf) -> GsfSource {
-        GsfSource { path, warnings: Mutex::new(None) }
+        GsfSource { path, warnings: Mutex::new(None), parameters_first: OnceLock::new() }
     }
 
     /// The findings of the first pass over the file (each once).
@@ -97,11 +103,23 @@ impl LineSource for GsfSource {
         f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
     ) -> Result<(), EstimateError> {
         let read = |e: crate::io::gsf::GsfError| EstimateError::Source(e.to_string());
-        let mut stream = GsfLineStream::open(&self.path).map_err(read)?.positions_only();
+        let speculative = self.parameters_first.get().copied().unwrap_or(false);
+        let stream = match speculative {
+            true => GsfLineStream::open_speculative(&self.path),
+            false => GsfLineStream::open(&self.path),
+        };
+        let mut stream = stream.map_err(read)?.positions_only();
+        let _ = self.parameters_first.set(stream.parameters_precede_pings());
         while let Some(chunk) = stream.next_chunk(max_pings.max(1)).map_err(read)? {
             let mut line = chunk.line;
             line.name = self.name();
             f(line)?;
+        }
+        if stream.restart_needed() {
+            return Err(EstimateError::Source(format!(
+                "{}: the file changed between two reads (a processing parameters record after the first ping)",
+                self.name()
+            )));
         }
         if let Ok(mut w) = self.warnings.lock() {
             if w.is_none() {
@@ -168,7 +186,11 @@ pub fn for_each_window(source: &dyn LineSource, plan: &WindowPlan, f: WindowVisi
     // The buffer holds pings [start, start + buffer.ping_count()) of the line.
     let mut buffer: Option<Line> = None;
     let mut start = 0usize;
-    let piece_pings = plan.interior_pings.div_ceil(2).max(1);
+    // Pieces small enough that their arrays come from the heap and are used again (at most
+    // 512 pings: 516 KB an array for 126 beams), and a buffer that drops pings from its
+    // front in place: a pass mapped 550 k fresh pages of a 515 MB line when pieces were half
+    // a window and the buffer was copied after each window.
+    let piece_pings = plan.interior_pings.div_ceil(2).clamp(1, 512);
     let mut emit = |buffer: &mut Option<Line>, start: &mut usize, next: &mut usize, at_end: bool| {
         while *next < windows.len() {
             let Some(buf) = buffer.as_mut() else { return Ok(()) };
@@ -193,7 +215,7 @@ pub fn for_each_window(source: &dyn LineSource, plan: &WindowPlan, f: WindowVisi
             if let Some((nw, _)) = windows.get(*next) {
                 if nw.start > *start {
                     let drop = (nw.start - *start).min(buf.ping_count());
-                    *buf = buf.ping_slice(drop..buf.ping_count());
+                    buf.drop_first_pings(drop);
                     *start += drop;
                 }
             }

@@ -49,6 +49,8 @@ pub(crate) struct Scan {
     pub ping_count: usize,
     /// Every processing parameters record, with its byte offset.
     pub parameter_records: Vec<(ProcessingParameterRecord, u64)>,
+    /// The byte offset of the first ping record, where the pass reached one.
+    pub first_ping_offset: Option<u64>,
     /// Present when asked for.
     pub attitudes: Option<HeaderAttitudes>,
     /// The reader's findings about the records read (as [`super::GsfFile::warnings`]).
@@ -105,6 +107,7 @@ impl Scanner {
                 version_major: 0,
                 ping_count: 0,
                 parameter_records: Vec::new(),
+                first_ping_offset: None,
                 attitudes: keep_attitudes.then(HeaderAttitudes::default),
                 warnings: Vec::new(),
             },
@@ -136,6 +139,7 @@ impl Scanner {
             record_id::HEADER if rec.index > 0 => warnings.push(format!("{}: a second header record", ctx.loc())),
             record_id::SWATH_BATHYMETRY_PING => {
                 s.ping_count += 1;
+                s.first_ping_offset.get_or_insert(rec.offset);
                 if let Some(a) = s.attitudes.as_mut() {
                     keep(
                         first_error,

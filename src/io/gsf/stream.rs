@@ -128,6 +128,14 @@ impl GsfLineStream {
         Ok(stream)
     }
 
+    /// Whether every processing parameters record precedes the first ping, as a full first
+    /// pass found (`open`): then a speculative stream of the same file reads it as this
+    /// one does.
+    pub fn parameters_precede_pings(&self) -> bool {
+        let first_ping = self.scan.first_ping_offset.unwrap_or(u64::MAX);
+        self.speculation.is_none() && self.scan.parameter_records.iter().all(|(_, offset)| *offset < first_ping)
+    }
+
     /// Whether a speculative stream stopped at a processing parameters record after the
     /// first ping: what it gave is to be thrown away.
     pub fn restart_needed(&self) -> bool {

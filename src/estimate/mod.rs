@@ -444,6 +444,7 @@ impl<'a> LineGeometry<'a> {
         let mut trends = resampler.trends(&series, detrend_cfg, usable);
         let trend = trends.remove(0);
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
+        let vectors = self.vectors();
         let out = blocks_of(interior)
             .into_par_iter()
             .map(|pings| {
@@ -463,7 +464,7 @@ impl<'a> LineGeometry<'a> {
                             let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
                             detrended[k] = raw[k][j] - tk;
                         }
-                        let (eps0, u) = beam_terms(self.vectors().at(j), geo.depth[j], t0, slope);
+                        let (eps0, u) = beam_terms(vectors.at(j), geo.depth[j], t0, slope);
                         out.beam.push(j);
                         out.eps0.push(eps0);
                         out.u.push(u);

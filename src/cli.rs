@@ -59,6 +59,15 @@ pub enum Command {
 }
 
 /// Parses "a,b,c" into three numbers.
+/// A finite number above zero.
+fn positive_finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{v} is not a finite number above zero"));
+    }
+    Ok(v)
+}
+
 fn parse_triplet(s: &str) -> Result<[f64; 3], String> {
     let v: Vec<f64> =
         s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("`{s}`: {e}"))?;
@@ -172,6 +181,18 @@ pub struct EstimateArgs {
         default_value = "alpha_deg,roll_scale,latency_s,lever_dx_m,lever_dy_m,lever_dz_m"
     )]
     pub free: Vec<String>,
+    /// With --joint: the largest |α| the fit may reach, degrees.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_finite)]
+    pub max_alpha_deg: f64,
+    /// With --joint: the largest |roll scale error| the fit may reach.
+    #[arg(long, default_value_t = 0.2, value_parser = positive_finite)]
+    pub max_roll_scale: f64,
+    /// With --joint: the largest |latency| the fit may reach, seconds.
+    #[arg(long, default_value_t = 1.0, value_parser = positive_finite)]
+    pub max_latency_s: f64,
+    /// With --joint: the largest correction of each lever arm component, metres.
+    #[arg(long, default_value_t = 5.0, value_parser = positive_finite)]
+    pub max_lever_m: f64,
     /// Write the estimate as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -392,6 +413,7 @@ impl CorrectArgs {
             let v: serde_json::Value =
                 serde_json::from_str(&text).with_context(|| format!("{}: not an estimate JSON", path.display()))?;
             let num = |key: &str| v.get(key).and_then(|x| x.as_f64());
+            refuse_unusable_estimate(&v, path)?;
             c.alpha_deg = num("alpha_deg").with_context(|| format!("{}: no `alpha_deg`", path.display()))?;
             have_alpha = true;
             c.roll_scale = num("roll_scale").unwrap_or(0.0);
@@ -421,6 +443,35 @@ impl CorrectArgs {
         }
         Ok(c)
     }
+}
+
+/// An estimate `correct --from` must not apply: one that says the lines cannot tell α, a
+/// joint fit that did not converge, or values beyond the bounds it was fitted within.
+fn refuse_unusable_estimate(v: &serde_json::Value, path: &Path) -> Result<()> {
+    let why = |key: &str| {
+        v.get(key)
+            .and_then(|w| w.as_array())
+            .map(|w| w.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; "))
+            .unwrap_or_default()
+    };
+    if v.get("converged").and_then(|x| x.as_bool()) == Some(false) {
+        let because = v.get("not_converged_because").and_then(|x| x.as_str()).unwrap_or("");
+        bail!("{}: the fit did not converge ({because}): it is not an estimate to correct with", path.display());
+    }
+    if v.get("within_bounds").and_then(|x| x.as_bool()) == Some(false) {
+        bail!("{}: the estimate's values lie beyond the bounds it was fitted within: not applied", path.display());
+    }
+    if v.get("identifiable").and_then(|x| x.as_bool()) == Some(false) {
+        bail!(
+            "{}: the estimate says these lines cannot tell α ({}); give --alpha-deg to apply a value of your own",
+            path.display(),
+            why("why")
+        );
+    }
+    if !v.get("alpha_deg").and_then(|x| x.as_f64()).is_some_and(f64::is_finite) {
+        bail!("{}: no finite `alpha_deg` (is it the output of estimate --json?)", path.display());
+    }
+    Ok(())
 }
 
 /// The α of the group an estimate put `file` in, where it grouped the lines.
@@ -648,7 +699,13 @@ fn run_estimate(lines: &[Line], cfg: &EstimateConfig, engine: &dyn Engine) -> Re
 }
 
 fn print_estimate(e: &Estimate) -> Result<()> {
-    say!("α = {:.4}° ± {:.4}° (1σ, block bootstrap), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, e.alpha_z);
+    warn_all(&e.warnings);
+    if e.alpha_deg.is_finite() {
+        say!("α = {:.4}° ± {:.4}° (1σ: {}), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, stderr_source(e), e.alpha_z);
+    }
+    if !e.identifiable {
+        say!("α cannot be told from these lines: {}.", e.why.join("; "));
+    }
     say!(
         "misalignment {}; diagnosis: {}",
         if e.misalignment_significant { "significant" } else { "not significant" },
@@ -684,16 +741,59 @@ fn print_estimate(e: &Estimate) -> Result<()> {
     if e.lines.len() > 1 {
         for l in &e.lines {
             let f = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.4}"));
-            say!("  {}: α = {}° ± {}°", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
+            let tell = if l.identifiability.identifiable { String::new() } else { format!(" (cannot tell: {})", l.identifiability.sentence()) };
+            say!("  {}: α = {}° ± {}°{tell}", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
+        }
+        if let Some(b) = &e.between_lines {
+            say!(
+                "lines' agreement: χ² = {:.2} on {} degrees of freedom (p = {:.3}), Birge ratio {:.2}{}",
+                b.chi2,
+                b.dof,
+                b.p_value,
+                b.birge_ratio,
+                if b.birge_ratio > 1.0 { ": the pooled error is scaled by it" } else { "" }
+            );
         }
     }
     Ok(())
 }
 
+/// Which of the error estimates set the standard error.
+fn stderr_source(e: &Estimate) -> &'static str {
+    let boot = e.alpha_stderr_bootstrap_deg.unwrap_or(0.0);
+    let seg = e.alpha_stderr_segments_deg.unwrap_or(0.0);
+    let scaled = e.between_lines.as_ref().is_some_and(|b| b.birge_ratio > 1.0);
+    match (seg > boot, scaled) {
+        (false, false) => "block bootstrap",
+        (true, false) => "segments' jackknife",
+        (false, true) => "block bootstrap × Birge ratio",
+        (true, true) => "segments' jackknife × Birge ratio",
+    }
+}
+
 fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
+    warn_all(&e.warnings);
+    if let Some(f) = &e.fallback {
+        say!("{f}.");
+    }
+    if !e.converged {
+        say!(
+            "the fit did not converge ({}): these values are not an estimate, and `correct --from` refuses them",
+            e.not_converged_because.as_deref().unwrap_or("")
+        );
+    }
     say!("{:<12} {:>12} {:>12} {:>8} {:>10}  present", "parameter", "value", "stderr", "z", "effect %");
     for p in &e.parameters {
-        let present = if p.present { "yes" } else { "no" };
+        let held = p.why.first().is_some_and(|w| w.starts_with("not estimated"));
+        let present = if p.present {
+            "yes".to_string()
+        } else if held {
+            "no: held at 0".to_string()
+        } else if !p.identifiable {
+            format!("no: cannot tell ({})", p.why.join("; "))
+        } else {
+            "no".to_string()
+        };
         say!(
             "{:<12} {:>12.5} {:>12.5} {:>8.1} {:>10.4}  {present}",
             p.name,
@@ -703,7 +803,9 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
             p.effect_pct_depth
         );
     }
-    say!("lever arm to apply: {:.3}, {:.3}, {:.3} m", e.lever_arm_m[0], e.lever_arm_m[1], e.lever_arm_m[2]);
+    if e.converged {
+        say!("lever arm to apply: {:.3}, {:.3}, {:.3} m", e.lever_arm_m[0], e.lever_arm_m[1], e.lever_arm_m[2]);
+    }
     say!("{:<24} {:>10} {:>8} {:>10} {:>8}", "signature slope", "before", "t", "after", "t");
     for s in &e.slopes {
         say!("{:<24} {:>10.5} {:>8.1} {:>10.5} {:>8.1}", s.regressor, s.before, s.before_t, s.after, s.after_t);
@@ -753,7 +855,13 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             })?;
             free[k] = true;
         }
-        let jcfg = crate::joint::JointConfig { estimate: cfg, free, ..Default::default() };
+        let bounds = crate::joint::fit::Bounds {
+            alpha_deg: a.max_alpha_deg,
+            roll_scale: a.max_roll_scale,
+            latency_s: a.max_latency_s,
+            lever_m: a.max_lever_m,
+        };
+        let jcfg = crate::joint::JointConfig { estimate: cfg, free, bounds, ..Default::default() };
         let pb = progress_bar(jcfg.max_iterations as u64, "joint fit");
         let progress = |what: &str, done: usize, _total: usize| {
             pb.set_message(what.to_string());

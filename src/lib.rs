@@ -14,6 +14,7 @@ pub mod joint;
 pub mod partial;
 pub mod report;
 pub mod robust;
+pub mod screen;
 pub mod sim;
 pub mod spectrum;
 pub mod survey;

@@ -9,7 +9,10 @@
 //! peaks at the roll period. A peak is "present" when the mean power in a ±15% band around the
 //! period exceeds [`PEAK_TO_FLOOR`] times the median power of the wave band, and is at least
 //! [`SECONDARY_SHARE`] of the stronger of the two bands (roll–pitch coupling of a real sea
-//! leaks a little of each into the other).
+//! leaks a little of each into the other), and the depth error it carries reaches
+//! [`MIN_EFFECT_PCT_DEPTH`]: after a correction to within 0.005° the pitch peak of the demo
+//! line is 4700 times lower and still ten times the median power, a thousandth of a percent
+//! of depth.
 
 use rustfft::{num_complex::Complex, FftPlanner};
 use serde::Serialize;
@@ -157,13 +160,30 @@ pub struct SpectralEvidence {
     /// Band power at the pitch and roll periods over the wave band's median.
     pub pitch_band_to_floor: f64,
     pub roll_band_to_floor: f64,
+    /// The depth error the band carries above the floor, RMS, % of depth, on one side of the
+    /// swath (half the starboard-minus-port series): a peak counts only where this reaches
+    /// [`MIN_EFFECT_PCT_DEPTH`].
+    pub pitch_band_effect_pct_depth: f64,
+    pub roll_band_effect_pct_depth: f64,
 }
+
+/// The smallest depth effect that counts, % of depth: a hundredth of a percent (7.5 mm in
+/// 75 m, an eightieth of IHO S-44 Special order there). A peak ten times the floor after a
+/// correction to 0.005° is real and matters to nobody; the joint model's `present` uses the
+/// same rule.
+pub const MIN_EFFECT_PCT_DEPTH: f64 = 0.01;
 
 /// Shortest and longest periods taken as wave motion (paper §2.1: a few seconds to a few tens).
 pub const WAVE_PERIOD_RANGE_S: (f64, f64) = (2.0, 60.0);
 
-/// The paper's §2.2 diagnosis from the spectra of the residual, roll and pitch series.
-pub fn diagnose(residual: &Spectrum, roll: &Spectrum, pitch: &Spectrum) -> (Diagnosis, SpectralEvidence) {
+/// The paper's §2.2 diagnosis from the spectra of the residual, roll and pitch series; the
+/// residual series' unit is `pct_per_unit` % of depth (100 for a fraction of depth).
+pub fn diagnose(
+    residual: &Spectrum,
+    roll: &Spectrum,
+    pitch: &Spectrum,
+    pct_per_unit: f64,
+) -> (Diagnosis, SpectralEvidence) {
     let (pmin, pmax) = WAVE_PERIOD_RANGE_S;
     let roll_period_s = roll.peak_period_s(pmin, pmax);
     let pitch_period_s = pitch.peak_period_s(pmin, pmax);
@@ -175,11 +195,22 @@ pub fn diagnose(residual: &Spectrum, roll: &Spectrum, pitch: &Spectrum) -> (Diag
         _ => 0.0,
     };
     let (pr, rr) = (ratio(pitch_period_s), ratio(roll_period_s));
+    // The RMS of the band above the floor: (mean power − floor) × the band's width, its
+    // square root; half of it on one side of the swath; in % of depth.
+    let effect = |period: Option<f64>| match period {
+        Some(t) => {
+            let width_hz = 2.0 * BAND_HALF_WIDTH / t;
+            pct_per_unit * 0.5 * ((residual.band_power(1.0 / t) - floor).max(0.0) * width_hz).sqrt()
+        }
+        None => 0.0,
+    };
+    let (pe, re) = (effect(pitch_period_s), effect(roll_period_s));
     let strongest = pr.max(rr);
-    let present = |x: f64| x > PEAK_TO_FLOOR && x >= SECONDARY_SHARE * strongest;
+    let present =
+        |x: f64, e: f64| x > PEAK_TO_FLOOR && x >= SECONDARY_SHARE * strongest && e >= MIN_EFFECT_PCT_DEPTH;
     // Where the roll and pitch periods are too close to tell apart, the bands overlap: the
     // stronger regression signature (decided by the caller) must settle it.
-    let d = match (present(pr), present(rr)) {
+    let d = match (present(pr, pe), present(rr, re)) {
         (true, true) => Diagnosis::Both,
         (true, false) => Diagnosis::Misalignment,
         (false, true) => Diagnosis::RollScaleOrLatency,
@@ -193,6 +224,8 @@ pub fn diagnose(residual: &Spectrum, roll: &Spectrum, pitch: &Spectrum) -> (Diag
             pitch_period_s,
             pitch_band_to_floor: pr,
             roll_band_to_floor: rr,
+            pitch_band_effect_pct_depth: pe,
+            roll_band_effect_pct_depth: re,
         },
     )
 }
@@ -284,9 +317,20 @@ mod tests {
             (mix(&sine(20.0, 1.0), &sine(10.0, 0.8)), Diagnosis::Both),
             (mix(&zero, &zero), Diagnosis::None),
         ];
-        for (series, want) in cases {
-            let (d, ev) = diagnose(&periodogram(&series, fs), &roll, &pitch);
-            assert_eq!(d, want, "{ev:?}");
+        for (series, want) in &cases {
+            // The series as fractions of depth: a sine of amplitude 1 is 100% of depth.
+            let (d, ev) = diagnose(&periodogram(series, fs), &roll, &pitch, 100.0);
+            assert_eq!(d, *want, "{ev:?}");
         }
+        // The same peaks, a millionth of the size: ten times the floor still, and a depth
+        // error of 0.0000035% that matters to nobody.
+        let tiny: Vec<f64> = cases[0].0.iter().map(|v| v * 1e-6).collect();
+        let (d, ev) = diagnose(&periodogram(&tiny, fs), &roll, &pitch, 100.0);
+        assert!(ev.pitch_band_to_floor > PEAK_TO_FLOOR, "{ev:?}");
+        assert_eq!(d, Diagnosis::None, "{ev:?}");
+        // The band's RMS: a sine of amplitude 1e-6 (of depth), half of it a side, is
+        // 1e-4 · 0.5 / √2 % of depth; the band holds most of it.
+        let want = 1e-4 * 0.5 / 2f64.sqrt();
+        assert!((ev.pitch_band_effect_pct_depth / want - 1.0).abs() < 0.2, "{} against {want}", ev.pitch_band_effect_pct_depth);
     }
 }

@@ -25,6 +25,14 @@ fn several_simulated_gsf_lines_give_one_pooled_alpha() {
     println!("pooled α̂ = {pooled:.4}° ± {pooled_se:.4}° (true {alpha}°)");
     assert!((pooled - alpha).abs() <= 0.02, "{pooled}");
     assert_eq!(e["pings"], 3600);
+    // Before the lines' disagreement is counted, the survey's error is the larger of its
+    // bootstrap's and its segments'; the Birge ratio then scales it where above 1.
+    let own_se = e["alpha_stderr_bootstrap_deg"].as_f64().unwrap().max(e["alpha_stderr_segments_deg"].as_f64().unwrap());
+    let between = &e["between_lines"];
+    let (chi2, birge) = (between["chi2"].as_f64().unwrap(), between["birge_ratio"].as_f64().unwrap());
+    assert_eq!(between["dof"], 2);
+    assert!((birge - (chi2 / 2.0).sqrt()).abs() < 1e-12, "{between}");
+    assert!((pooled_se - own_se * birge.max(1.0)).abs() < 1e-15, "{pooled_se} {own_se} {birge}");
     let per_line = e["lines"].as_array().unwrap();
     assert_eq!(per_line.len(), 3);
     for (k, l) in per_line.iter().enumerate() {
@@ -33,7 +41,8 @@ fn several_simulated_gsf_lines_give_one_pooled_alpha() {
         assert_eq!(l["pings"], 1200);
         println!("  {}: α̂ = {a:.4}° ± {se:.4}°", l["file"]);
         assert!((a - pooled).abs() <= 3.0 * se && (a - alpha).abs() <= 0.05, "{l}");
-        assert!(se >= pooled_se, "a line alone cannot know α better than the survey");
+        assert!(se >= own_se, "a line alone cannot know α better than the survey");
+        assert_eq!(l["identifiable"], true, "{l}");
     }
     let files: Vec<std::path::PathBuf> = (1..=3).map(|k| lines.join(format!("line{k}.gsf"))).collect();
     let refs: Vec<&std::path::Path> = files.iter().map(|p| p.as_path()).collect();

@@ -19,6 +19,7 @@ use crate::engine::moments::{ping_moments, sweep_moments, PingMoments};
 use crate::engine::{self, BeamValues, CandidateSums, Engine, EngineError, EngineInput, RegressorSums, BASIS};
 use crate::geometry::{self, BeamPosition, PingCoefficients, RollPitch};
 use crate::robust;
+use crate::screen::Screened;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
@@ -28,9 +29,11 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
+use identify::{Identifiability, LineMotion};
 use window::{LineSource, WindowPlan};
 
 pub mod fused;
+pub mod identify;
 pub mod window;
 
 #[derive(Debug, Clone)]
@@ -100,8 +103,8 @@ pub enum EstimateError {
     BadLine { line: String, message: String },
     #[error("the candidate range is empty or not increasing (min {min}°, max {max}°, step {step}°)")]
     BadRange { min: f64, max: f64, step: f64 },
-    #[error("the slope on tanθ·sin p′ does not cross zero between {min}° and {max}°: widen --alpha-range")]
-    NoCrossing { min: f64, max: f64 },
+    #[error("the slope on tanθ·sin p′ does not cross zero between {min}° and {max}°, and its trend crosses at about {at:.1}°: widen --alpha-range to include it")]
+    NoCrossing { min: f64, max: f64, at: f64 },
     #[error("no usable beams: {0}")]
     NoBeams(String),
     #[error(transparent)]
@@ -135,6 +138,9 @@ pub struct LineGeometry<'a> {
     pub valid: Cow<'a, [bool]>,
     pub lever_arm_m: [f64; 3],
     pub ping_rate_hz: f64,
+    /// What was set aside as impossible (screen.rs), its pings counted from this geometry's
+    /// first; empty for a window of another geometry.
+    pub screened: Screened,
 }
 
 impl<'a> LineGeometry<'a> {
@@ -236,8 +242,19 @@ impl<'a> LineGeometry<'a> {
         let first_beam = line.ping_offsets[pings.start];
         let ping_offsets: Vec<usize> =
             line.ping_offsets[pings.start..=pings.end].iter().map(|o| o - first_beam).collect();
-        let measured: Vec<RollPitch> =
-            pings.clone().map(|i| RollPitch::new(line.pings.roll[i], line.pings.pitch[i])).collect();
+        // Pings with an impossible attitude (screen.rs) lose their beams, and take their
+        // neighbour's attitude so that the spectra do not see the spike.
+        let mut screened = Screened::default();
+        let bad_ping: Vec<bool> = pings
+            .clone()
+            .enumerate()
+            .map(|(p, i)| !screened.check_ping(p, line.pings.roll[i], line.pings.pitch[i], line.pings.heave_m[i]))
+            .collect();
+        let mut roll_pitch: Vec<(f64, f64)> = pings.clone().map(|i| (line.pings.roll[i], line.pings.pitch[i])).collect();
+        if screened.pings_bad_attitude > 0 {
+            crate::screen::bridge_bad_pings(&mut roll_pitch, &bad_ping);
+        }
+        let measured: Vec<RollPitch> = roll_pitch.iter().map(|&(r, p)| RollPitch::new(r, p)).collect();
         let beams = ping_offsets[ping_offsets.len() - 1];
         // New arrays are zeroed, so that the tasks below fault their own pages in; every
         // entry is written there: a vector for the beams used, NaN for the others.
@@ -266,22 +283,36 @@ impl<'a> LineGeometry<'a> {
             let b0 = ping_offsets[block.start];
             let mut extents = Vec::with_capacity(if with_extents { block.len() } else { 0 });
             let (mut across, mut vertical) = (Vec::new(), Vec::new());
+            let mut screened = Screened::default();
             for p in block {
                 let heave = line.pings.heave_m[pings.start + p];
                 let back = geometry::PingFrame::new(measured[p], heave, line.lever_arm_m);
-                for j in ping_offsets[p] - b0..ping_offsets[p + 1] - b0 {
-                    // The recorded beam: from the line, or where its vector goes.
-                    let (beam, flag) = if from_line {
+                let beams = ping_offsets[p] - b0..ping_offsets[p + 1] - b0;
+                // The recorded beam: from the line, or where its vector goes.
+                let recorded = |j: usize, x: &[f64], y: &[f64], z: &[f64], ok: &[bool]| {
+                    if from_line {
                         let g = j + b0 + first_beam;
-                        (
-                            BeamPosition { along_m: b.along_m[g], across_m: b.across_m[g], depth_m: b.depth_m[g] },
-                            b.valid[g],
-                        )
+                        (BeamPosition { along_m: b.along_m[g], across_m: b.across_m[g], depth_m: b.depth_m[g] }, b.valid[g])
                     } else {
                         (BeamPosition { along_m: x[j], across_m: y[j], depth_m: z[j] }, ok[j])
-                    };
+                    }
+                };
+                let median_depth = crate::screen::median_depth_m(
+                    beams.clone().map(|j| recorded(j, x, y, z, ok)).filter(|(_, flag)| *flag).map(|(beam, _)| beam.depth_m),
+                    &mut vertical,
+                );
+                for j in beams {
+                    let (beam, flag) = recorded(j, x, y, z, ok);
                     (x[j], y[j], z[j], ok[j]) = (f64::NAN, f64::NAN, f64::NAN, false);
                     if !(flag && beam.depth_m.is_finite() && beam.across_m.is_finite() && beam.along_m.is_finite()) {
+                        continue;
+                    }
+                    if bad_ping[p] {
+                        screened.beams_of_bad_pings += 1;
+                        continue;
+                    }
+                    let in_ping = j - (ping_offsets[p] - b0);
+                    if !screened.check_beam(p, in_ping, beam.along_m, beam.across_m, beam.depth_m, median_depth) {
                         continue;
                     }
                     let t = back.back_compute(beam);
@@ -296,9 +327,12 @@ impl<'a> LineGeometry<'a> {
                     extents.push(ping_extent(&coefs, v, &ok[beams], heave, &mut across, &mut vertical));
                 }
             }
-            extents
+            (extents, screened)
         });
-        let extents: Vec<Vec<PingExtent>> = extents.collect();
+        let (extents, pieces_screened): (Vec<Vec<PingExtent>>, Vec<Screened>) = extents.unzip();
+        for s in &pieces_screened {
+            screened.merge(s, 0);
+        }
         let geometry = Self {
             line,
             first_ping: pings.start,
@@ -308,6 +342,7 @@ impl<'a> LineGeometry<'a> {
             valid: Cow::Owned(valid),
             lever_arm_m,
             ping_rate_hz,
+            screened,
         };
         Ok((geometry, extents.concat()))
     }
@@ -330,6 +365,7 @@ impl<'a> LineGeometry<'a> {
             valid: Cow::Borrowed(&self.valid[b0..b1]),
             lever_arm_m: self.lever_arm_m,
             ping_rate_hz: self.ping_rate_hz,
+            screened: Screened::default(),
         }
     }
 
@@ -868,16 +904,38 @@ pub struct LineEstimate {
     pub pings: usize,
     pub beams_used: usize,
     pub alpha_deg: Option<f64>,
+    /// The larger of the two below.
     pub alpha_stderr_deg: Option<f64>,
+    pub alpha_stderr_bootstrap_deg: Option<f64>,
+    /// Delete-one-segment jackknife over eighths of the line.
+    pub alpha_stderr_segments_deg: Option<f64>,
+    /// Whether this line alone determines α, and why not (identify.rs).
+    #[serde(flatten)]
+    pub identifiability: Identifiability,
+    /// Beams set aside as impossible (screen.rs).
+    pub beams_set_aside: usize,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Estimate {
+    /// α̂, degrees; NaN (null in JSON) where the slope does not cross zero.
     pub alpha_deg: f64,
+    /// The larger of the block bootstrap's and the segments' standard errors, times the
+    /// Birge ratio of the lines where it exceeds 1.
     pub alpha_stderr_deg: f64,
+    pub alpha_stderr_bootstrap_deg: Option<f64>,
+    pub alpha_stderr_segments_deg: Option<f64>,
+    /// The lines' agreement with one α (two identifiable lines or more).
+    pub between_lines: Option<BetweenLines>,
     /// α̂ / standard error.
     pub alpha_z: f64,
+    /// Identifiable, and |z| above `significance_z`.
     pub misalignment_significant: bool,
+    /// Whether the lines determine α, and why not (identify.rs).
+    pub identifiable: bool,
+    pub why: Vec<String>,
+    /// d(slope on tanθ·sin p′)/dα at the crossing, per radian: −1 for a misalignment (eq. 16).
+    pub slope_gain_per_rad: f64,
     pub diagnosis: Diagnosis,
     /// Partial slopes of ε (fraction of depth) on tanθ·sin p′ and tanθ·sin r′, before (α = 0)
     /// and after (α = α̂) the correction, with their bootstrap standard errors.
@@ -902,6 +960,8 @@ pub struct Estimate {
     pub candidates: usize,
     pub alpha_range_deg: [f64; 3],
     pub beams_used: usize,
+    /// Beams set aside as impossible before detrending (screen.rs), all lines.
+    pub beams_set_aside: usize,
     pub pings: usize,
     pub lever_arm_m: [f64; 3],
     pub bootstrap_replicates: usize,
@@ -911,6 +971,8 @@ pub struct Estimate {
     pub lines: Vec<LineEstimate>,
     /// Lines grouped by their own α (was the MRU re-mounted?).
     pub groups: crate::groups::Grouping,
+    /// What a user should know: values set aside, lines given twice.
+    pub warnings: Vec<String>,
     pub metric: Metric,
     pub backend: String,
     pub elapsed_s: f64,
@@ -1040,6 +1102,9 @@ pub struct LinePartial {
     pub regressors: Vec<RegressorSums>,
     /// Per ping: Σ side·ε0, Σ side·u, and the count of mid-outer beams.
     pub side: Vec<SideMoments>,
+    /// What was set aside as impossible before the line was detrended (screen.rs).
+    #[serde(default)]
+    pub screened: Screened,
     /// The last pass's sweep of the moments in one block, with its candidates (radians):
     /// what [`LinePartial::sweep`] gives for them, kept so that the combination does not
     /// compute it again. Not written out.
@@ -1146,6 +1211,7 @@ struct LineScan {
     measured: Vec<RollPitch>,
     extents: Vec<PingExtent>,
     beams: usize,
+    screened: Screened,
 }
 
 impl LineScan {
@@ -1154,6 +1220,7 @@ impl LineScan {
         if self.time_s.is_empty() {
             self.lever_arm_m = g.lever_arm_m;
         }
+        self.screened.merge(&g.screened, self.time_s.len());
         self.time_s.extend_from_slice(times);
         self.measured.extend_from_slice(&g.measured);
         self.extents.extend(extents);
@@ -1382,6 +1449,7 @@ fn partial_after_first_pass(
         moments: pass.per_ping.moments,
         regressors: pass.per_ping.regressors,
         side: pass.per_ping.side,
+        screened: scan.screened,
     })
 }
 
@@ -1431,6 +1499,59 @@ struct LineMeta {
     block_pings: usize,
     iterations: usize,
     lever_arm_m: [f64; 3],
+    motion: LineMotion,
+    screened: Screened,
+}
+
+/// The wavelet level eq. 11–12 ask for at a ping rate and lowest attitude frequency, before a
+/// line's length caps it; where the level was given, that one.
+pub(crate) fn level_needed(cfg: &EstimateConfig, ping_rate_hz: f64, lowest_attitude_hz: f64) -> usize {
+    // The wave band ends at 60 s: a lower f_a is a spectrum with nothing in the band.
+    let f_a = lowest_attitude_hz.max(1.0 / spectrum::WAVE_PERIOD_RANGE_S.1);
+    cfg.level.unwrap_or_else(|| detrend::wavelet_level(ping_rate_hz, f_a, usize::MAX >> 1, cfg.wavelet).0)
+}
+
+/// A hash of what a partial holds of its pings (their attitude and moments, bit for bit): the
+/// same line given twice, under any name, hashes the same.
+fn content_hash(p: &LinePartial) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    p.pings.hash(&mut h);
+    p.beams_used.hash(&mut h);
+    for m in &p.measured {
+        m[0].to_bits().hash(&mut h);
+        m[1].to_bits().hash(&mut h);
+    }
+    for r in &p.regressors {
+        r.n.to_bits().hash(&mut h);
+        r.gp.to_bits().hash(&mut h);
+        r.gp2.to_bits().hash(&mut h);
+    }
+    h.finish()
+}
+
+/// The crossing of the slopes, or, where they do not cross, the α the probes are taken at (0)
+/// and why the lines cannot tell; an error only where the slopes' trend points past the range.
+fn crossing_or_reason(
+    alphas_deg: &[f64],
+    slopes: &[f64],
+    cfg: &EstimateConfig,
+) -> Result<(f64, Option<String>), EstimateError> {
+    if let Some(a) = zero_crossing(alphas_deg, slopes) {
+        return Ok((a, None));
+    }
+    if let Some(at) = identify::crossing_outside(alphas_deg, slopes) {
+        return Err(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg, at });
+    }
+    let why = if slopes.iter().all(|b| !b.is_finite()) {
+        "the regression on tanθ·sin p′ and tanθ·sin r′ is singular at every candidate: one of the signatures does not vary".to_string()
+    } else {
+        format!(
+            "the slope on tanθ·sin p′ does not cross zero between {}° and {}°, and its trend does not fall as eq. 16 says a misalignment's does: a wider range would not help",
+            cfg.alpha_min_deg, cfg.alpha_max_deg
+        )
+    };
+    Ok((0.0, Some(why)))
 }
 
 /// [`combine`] over partials from a source: one pass for the sweep, one for the blocks.
@@ -1446,11 +1567,23 @@ pub fn combine_from(
     let mut totals = vec![CandidateSums::default(); alphas.len()];
     let mut reg = RegressorSums::default();
     let mut meta: Vec<LineMeta> = Vec::new();
+    // The same pings given twice (the same file, a copy, a partial merged twice) are used once.
+    let mut seen: std::collections::HashMap<u64, String> = std::collections::HashMap::new();
+    let mut skip: Vec<bool> = Vec::new();
+    let mut warnings: Vec<String> = Vec::new();
     source(&mut |p: &LinePartial| {
+        if let Some(first) = seen.get(&content_hash(p)) {
+            warnings.push(format!("{}: the same pings as {first}: used once", p.name));
+            skip.push(true);
+            return;
+        }
+        seen.insert(content_hash(p), p.name.clone());
+        skip.push(false);
         for (t, s) in totals.iter_mut().zip(p.sweep(&alphas, usize::MAX)) {
             *t += s;
         }
         reg += p.regressor_sums(usize::MAX).into_iter().next().unwrap_or_default();
+        let needed = level_needed(cfg, p.ping_rate_hz, p.lowest_attitude_frequency_hz);
         meta.push(LineMeta {
             name: p.name.clone(),
             pings: p.pings,
@@ -1458,13 +1591,14 @@ pub fn combine_from(
             block_pings: p.block_pings,
             iterations: p.alpha_history_deg.len(),
             lever_arm_m: p.lever_arm_m,
+            motion: LineMotion::of(&p.measured, p.ping_rate_hz, p.wavelet_levels, needed),
+            screened: p.screened.clone(),
         });
     })?;
     let main =
         (0..meta.len()).max_by_key(|&i| meta[i].pings).ok_or_else(|| EstimateError::NoBeams("no lines".into()))?;
     let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
-    let alpha_hat = zero_crossing(&alphas_deg, &slopes)
-        .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
+    let (alpha_hat, no_crossing) = crossing_or_reason(&alphas_deg, &slopes, cfg)?;
 
     // Bootstrap and before/after statistics from per-block sums at four candidates; the
     // diagnosis from the longest line.
@@ -1474,7 +1608,12 @@ pub fn combine_from(
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let mut main_line = None;
+    let mut visited = 0;
     source(&mut |p: &LinePartial| {
+        visited += 1;
+        if skip.get(visited - 1).copied().unwrap_or(true) {
+            return;
+        }
         let sums = p.sweep(&probe, p.block_pings);
         let reg = p.regressor_sums(p.block_pings);
         let nb = reg.len();
@@ -1506,6 +1645,7 @@ pub fn combine_from(
     };
     EstimateParts {
         alpha_hat,
+        no_crossing,
         probes,
         lines: meta,
         spectra: [&residual_spec, &roll_spec, &pitch_spec],
@@ -1515,6 +1655,7 @@ pub fn combine_from(
         alpha_history_deg: main_history,
         candidates: alphas.len(),
         backend: backend.to_string(),
+        warnings,
         start,
     }
     .finish(cfg)
@@ -1531,7 +1672,9 @@ fn probe_candidates_deg(alpha_hat: f64) -> [f64; 4] {
 /// probes, the lines, the main line's spectra (mid-outer residual, roll, pitch) and
 /// detrending, and the run's particulars.
 struct EstimateParts<'s> {
+    /// The crossing; 0 where there is none (then `no_crossing` says why).
     alpha_hat: f64,
+    no_crossing: Option<String>,
     probes: ProbeBlocks,
     lines: Vec<LineMeta>,
     spectra: [&'s spectrum::Spectrum; 3],
@@ -1541,43 +1684,105 @@ struct EstimateParts<'s> {
     alpha_history_deg: Vec<f64>,
     candidates: usize,
     backend: String,
+    /// Warnings from the combination (duplicate lines).
+    warnings: Vec<String>,
     start: std::time::Instant,
 }
 
 impl EstimateParts<'_> {
-    /// The bootstrap, the per-line estimates, the diagnosis, and the estimate.
+    /// The bootstrap and the segments' jackknife, the per-line estimates and whether each
+    /// line can tell, the lines' agreement, the diagnosis, and the estimate.
     fn finish(self, cfg: &EstimateConfig) -> Result<Estimate, EstimateError> {
-        let (all, alpha_se, before_se, after_se, per_line) = self.probes.summarise(cfg)?;
+        let sum = self.probes.summarise(cfg);
         let meta = &self.lines;
         let lines_out: Vec<LineEstimate> = meta
             .iter()
-            .zip(per_line)
-            .map(|(p, (alpha_deg, alpha_stderr_deg))| LineEstimate {
-                file: p.name.clone(),
-                pings: p.pings,
-                beams_used: p.beams_used,
-                alpha_deg,
-                alpha_stderr_deg,
+            .zip(&sum.per_line)
+            .map(|(m, f)| {
+                let mut why = m.motion.reasons();
+                match f.alpha {
+                    Some(_) => why.extend(identify::fit_reasons(f.gain, f.signature_rms, f.stderr().unwrap_or(f64::NAN))),
+                    None => why.push("its own regression is singular at the crossing".to_string()),
+                }
+                LineEstimate {
+                    file: m.name.clone(),
+                    pings: m.pings,
+                    beams_used: m.beams_used,
+                    alpha_deg: f.alpha,
+                    alpha_stderr_deg: f.stderr(),
+                    alpha_stderr_bootstrap_deg: f.stderr_bootstrap,
+                    alpha_stderr_segments_deg: f.stderr_segments,
+                    identifiability: Identifiability::from_reasons(why),
+                    beams_set_aside: m.screened.beams(),
+                }
             })
             .collect();
+        let between = BetweenLines::of(&lines_out);
+
+        // The pooled estimate can tell where some line's motion and length allow it and the
+        // pooled fit behaves.
+        let mut why: Vec<String> = self.no_crossing.iter().cloned().collect();
+        if !lines_out.is_empty() && meta.iter().all(|m| !m.motion.reasons().is_empty()) {
+            let main = (0..meta.len()).max_by_key(|&i| meta[i].pings).unwrap_or(0);
+            why.extend(meta[main].motion.reasons());
+        }
+        let birge = between.as_ref().map_or(1.0, |b| b.birge_ratio.max(1.0));
+        let pooled_se = sum.pooled.stderr().map(|s| s * birge).unwrap_or(f64::NAN);
+        if self.no_crossing.is_none() {
+            match sum.all {
+                Some(_) => why.extend(identify::fit_reasons(sum.pooled.gain, sum.pooled.signature_rms, pooled_se)),
+                None => why.push("the pooled regression is singular at the crossing".to_string()),
+            }
+        }
+        let identifiability = Identifiability::from_reasons(why);
+        let crossed = self.no_crossing.is_none();
+        let (alpha_deg, alpha_se) = if crossed { (self.alpha_hat, pooled_se) } else { (f64::NAN, f64::NAN) };
+
+        let mut warnings = self.warnings;
+        warnings.extend(meta.iter().filter_map(|m| m.screened.describe(&m.name)));
         // Diagnosis: the mid-outer residual series at α = 0, port and starboard folded together.
         let [residual_spec, roll_spec, pitch_spec] = self.spectra;
-        let (diagnosis, evidence) = spectrum::diagnose(residual_spec, roll_spec, pitch_spec);
-        let alpha_hat = self.alpha_hat;
-        let z = alpha_hat / alpha_se;
-        let groups = group_line_estimates(&lines_out, cfg.significance_z);
+        let (diagnosis, evidence) = spectrum::diagnose(residual_spec, roll_spec, pitch_spec, 100.0);
+        let z = alpha_deg / alpha_se;
+        let grouped: Vec<LineEstimate> = lines_out
+            .iter()
+            .map(|l| {
+                let own = l.identifiability.identifiable;
+                LineEstimate {
+                    alpha_deg: l.alpha_deg.filter(|_| own),
+                    alpha_stderr_deg: l.alpha_stderr_deg.filter(|_| own),
+                    ..l.clone()
+                }
+            })
+            .collect();
+        let groups = group_line_estimates(&grouped, cfg.significance_z);
+        let nan = Regression {
+            slope_pitch: f64::NAN,
+            slope_roll: f64::NAN,
+            intercept: f64::NAN,
+            slope_pitch_ols_stderr: f64::NAN,
+            residual_rms: f64::NAN,
+        };
+        let all = sum.all.unwrap_or([nan; 4]);
+        let after = if crossed { all[1] } else { nan };
         Ok(Estimate {
-            alpha_deg: alpha_hat,
+            alpha_deg,
             alpha_stderr_deg: alpha_se,
+            alpha_stderr_bootstrap_deg: if crossed { sum.pooled.stderr_bootstrap } else { None },
+            alpha_stderr_segments_deg: if crossed { sum.pooled.stderr_segments } else { None },
+            between_lines: between,
             alpha_z: z,
-            misalignment_significant: z.abs() > cfg.significance_z,
+            misalignment_significant: identifiability.identifiable && z.abs() > cfg.significance_z,
+            identifiable: identifiability.identifiable,
+            why: identifiability.why,
+            slope_gain_per_rad: if crossed { sum.pooled.gain } else { f64::NAN },
             diagnosis,
             slope_pitch_before: all[0].slope_pitch,
-            slope_pitch_after: all[1].slope_pitch,
+            slope_pitch_after: after.slope_pitch,
             slope_roll_before: all[0].slope_roll,
-            slope_roll_after: all[1].slope_roll,
-            slope_pitch_before_stderr: before_se,
-            slope_pitch_after_stderr: after_se,
+            slope_roll_after: after.slope_roll,
+            slope_pitch_before_stderr: sum.before_se,
+            slope_pitch_after_stderr: if crossed { sum.after_se } else { f64::NAN },
             residual_period_s: evidence.residual_period_s,
             roll_period_s: evidence.roll_period_s,
             pitch_period_s: evidence.pitch_period_s,
@@ -1591,14 +1796,16 @@ impl EstimateParts<'_> {
             candidates: self.candidates,
             alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
             beams_used: meta.iter().map(|p| p.beams_used).sum(),
+            beams_set_aside: meta.iter().map(|p| p.screened.beams()).sum(),
             pings: meta.iter().map(|p| p.pings).sum(),
             lever_arm_m: meta[0].lever_arm_m,
             bootstrap_replicates: cfg.bootstrap_replicates,
             bootstrap_block_pings: meta.iter().map(|p| p.block_pings).max().unwrap_or(0),
             residual_rms_before_pct: 100.0 * all[0].residual_rms,
-            residual_rms_after_pct: 100.0 * all[1].residual_rms,
+            residual_rms_after_pct: 100.0 * after.residual_rms,
             lines: lines_out,
             groups,
+            warnings,
             metric: cfg.metric,
             backend: self.backend,
             elapsed_s: self.start.elapsed().as_secs_f64(),
@@ -1632,6 +1839,7 @@ fn estimate_per_beam(
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
     let mut base_deg: f64 = 0.0;
     let mut history = Vec::new();
+    let mut no_crossing = None;
     let mut prepared: Vec<PreparedLine>;
     loop {
         progress("detrending", history.len(), cfg.max_iterations);
@@ -1652,8 +1860,12 @@ fn estimate_per_beam(
             }
         }
         let slopes: Vec<f64> = totals.iter().map(|(r, s)| regress(r, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
-        let alpha_hat = zero_crossing(&alphas_deg, &slopes)
-            .ok_or(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg })?;
+        let (alpha_hat, reason) = crossing_or_reason(&alphas_deg, &slopes, cfg)?;
+        if reason.is_some() {
+            no_crossing = reason;
+            base_deg = 0.0;
+            break;
+        }
         history.push(alpha_hat);
         let moved = (alpha_hat - base_deg).abs();
         base_deg = alpha_hat;
@@ -1692,12 +1904,20 @@ fn estimate_per_beam(
             block_pings,
             iterations: history.len(),
             lever_arm_m: g.lever_arm_m,
+            motion: LineMotion::of(
+                &g.measured.iter().map(|m| [m.roll, m.pitch]).collect::<Vec<_>>(),
+                g.ping_rate_hz,
+                level,
+                level_needed(cfg, g.ping_rate_hz, f_a),
+            ),
+            screened: g.screened.clone(),
         })
         .collect();
     let series = side_series(&prepared[d.main], 0.0);
     let residual_spec = spectrum::periodogram(&series, main.ping_rate_hz);
     EstimateParts {
         alpha_hat,
+        no_crossing,
         probes: ProbeBlocks { probe_deg, sums: block_sums, line_blocks },
         lines: lines_meta,
         spectra: [&residual_spec, &d.roll_spectrum, &d.pitch_spectrum],
@@ -1707,6 +1927,7 @@ fn estimate_per_beam(
         alpha_history_deg: history,
         candidates: alphas.len(),
         backend: engine.name(),
+        warnings: Vec::new(),
         start,
     }
     .finish(cfg)
@@ -1744,7 +1965,8 @@ fn blocked_sums(
 }
 
 /// Per-block regression sums at the four probe candidates (α = 0, α̂, α̂ ∓ h) of every line,
-/// in survey order: what the block bootstrap of the zero crossing resamples.
+/// in survey order: what the block bootstrap and the segments' jackknife of the zero crossing
+/// resample.
 struct ProbeBlocks {
     probe_deg: [f64; 4],
     /// Per block, at each probe: the regressor and candidate sums.
@@ -1753,24 +1975,75 @@ struct ProbeBlocks {
     line_blocks: Vec<std::ops::Range<usize>>,
 }
 
+type ProbeSums = [(RegressorSums, CandidateSums); 4];
+
+/// What the probes' sums say of a line, or of the pooled lines: the crossing, its standard
+/// errors, the slope's gain near it and the spread of the detrended signature.
+#[derive(Debug, Clone, Default)]
+struct CrossingFit {
+    alpha: Option<f64>,
+    stderr_bootstrap: Option<f64>,
+    stderr_segments: Option<f64>,
+    /// d(slope)/dα at the crossing, per radian (eq. 16: −cos α ≈ −1).
+    gain: f64,
+    /// RMS of the detrended tanθ·sin p′.
+    signature_rms: f64,
+}
+
+impl CrossingFit {
+    /// The larger of the block bootstrap's and the segments' standard errors: the bootstrap
+    /// sees the noise from block to block, the segments what a stretch of terrain and motion
+    /// as long as an eighth of the line can do.
+    fn stderr(&self) -> Option<f64> {
+        match (self.stderr_bootstrap.filter(|s| s.is_finite()), self.stderr_segments.filter(|s| s.is_finite())) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        }
+    }
+}
+
+/// What [`ProbeBlocks::summarise`] gives.
+struct ProbeSummary {
+    /// The regressions at the four probes over every block (None: singular).
+    all: Option<[Regression; 4]>,
+    pooled: CrossingFit,
+    before_se: f64,
+    after_se: f64,
+    per_line: Vec<CrossingFit>,
+}
+
+/// How many contiguous segments a line of `blocks` blocks is cut into for the jackknife.
+pub const SEGMENTS_PER_LINE: usize = 8;
+
 impl ProbeBlocks {
-    /// The regressions at the four probes over the given blocks.
-    fn fit(&self, blocks: impl Iterator<Item = usize>) -> Option<[Regression; 4]> {
+    fn total(&self, blocks: impl Iterator<Item = usize>) -> ProbeSums {
         let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
         for b in blocks {
-            for c in 0..4 {
-                s[c].0 += self.sums[b][c].0;
-                s[c].1 += self.sums[b][c].1;
-            }
+            add_probe_sums(&mut s, &self.sums[b]);
         }
+        s
+    }
+
+    /// The regressions at the four probes of sums `s`.
+    fn fit_sums(s: &ProbeSums) -> Option<[Regression; 4]> {
         let out: Vec<Regression> = s.iter().filter_map(|(r, s)| regress(r, s)).collect();
         out.try_into().ok()
+    }
+
+    /// The regressions at the four probes over the given blocks.
+    fn fit(&self, blocks: impl Iterator<Item = usize>) -> Option<[Regression; 4]> {
+        Self::fit_sums(&self.total(blocks))
     }
 
     /// The zero crossing between the two bracketing probes.
     fn crossing(&self, f: &[Regression; 4]) -> f64 {
         let (b0, b1) = (f[2].slope_pitch, f[3].slope_pitch);
         self.probe_deg[2] + (self.probe_deg[3] - self.probe_deg[2]) * b0 / (b0 - b1)
+    }
+
+    /// The slope's change per radian of candidate between the bracketing probes.
+    fn gain(&self, f: &[Regression; 4]) -> f64 {
+        (f[3].slope_pitch - f[2].slope_pitch) / (self.probe_deg[3] - self.probe_deg[2]).to_radians()
     }
 
     /// Bootstrap standard deviations of the crossing and of the pitch slope before and after,
@@ -1790,29 +2063,116 @@ impl ProbeBlocks {
                 after.push(f[1].slope_pitch);
             }
         }
-        (Some(std_dev(&alpha)), std_dev(&before), std_dev(&after))
+        (Some(std_dev(&alpha)).filter(|s| s.is_finite()), std_dev(&before), std_dev(&after))
     }
 
-    /// The fit over everything, its standard errors, and each line's own crossing and
-    /// standard error.
-    #[allow(clippy::type_complexity)]
-    fn summarise(
-        &self,
-        cfg: &EstimateConfig,
-    ) -> Result<([Regression; 4], f64, f64, f64, Vec<(Option<f64>, Option<f64>)>), EstimateError> {
+    /// A line's blocks cut into contiguous segments ([`SEGMENTS_PER_LINE`], fewer on a line
+    /// of fewer than 16 blocks, none under 6).
+    fn segments(blocks: std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
+        let n = blocks.len();
+        let g = if n >= 2 * SEGMENTS_PER_LINE { SEGMENTS_PER_LINE } else if n >= 6 { n / 2 } else { return Vec::new() };
+        (0..g).map(|k| blocks.start + k * n / g..blocks.start + (k + 1) * n / g).collect()
+    }
+
+    /// The delete-one-segment jackknife standard error of the crossing over `segments`.
+    fn jackknife(&self, segments: &[std::ops::Range<usize>]) -> Option<f64> {
+        let g = segments.len();
+        if g < 3 {
+            return None;
+        }
+        let seg_sums: Vec<ProbeSums> = segments.iter().map(|r| self.total(r.clone())).collect();
+        let alphas: Vec<f64> = (0..g)
+            .filter_map(|leave| {
+                let mut s = [(RegressorSums::default(), CandidateSums::default()); 4];
+                for (k, part) in seg_sums.iter().enumerate() {
+                    if k != leave {
+                        add_probe_sums(&mut s, part);
+                    }
+                }
+                Self::fit_sums(&s).map(|f| self.crossing(&f)).filter(|a| a.is_finite())
+            })
+            .collect();
+        if alphas.len() < g {
+            return None;
+        }
+        let m = alphas.iter().sum::<f64>() / g as f64;
+        Some(((g - 1) as f64 / g as f64 * alphas.iter().map(|a| (a - m).powi(2)).sum::<f64>()).sqrt())
+    }
+
+    /// The crossing and its standard errors over `blocks` cut into `segments`.
+    fn crossing_fit(&self, blocks: std::ops::Range<usize>, segments: &[std::ops::Range<usize>], cfg: &EstimateConfig, seed: u64) -> (CrossingFit, f64, f64) {
+        let s = self.total(blocks.clone());
+        let Some(f) = Self::fit_sums(&s) else { return (CrossingFit::default(), f64::NAN, f64::NAN) };
+        let r = s[1].0;
+        let mean = r.gp / r.n;
+        let (stderr_bootstrap, before_se, after_se) = self.bootstrap(blocks, cfg.bootstrap_replicates, seed);
+        let fit = CrossingFit {
+            alpha: Some(self.crossing(&f)).filter(|a| a.is_finite()),
+            stderr_bootstrap,
+            stderr_segments: self.jackknife(segments),
+            gain: self.gain(&f),
+            signature_rms: (r.gp2 / r.n - mean * mean).max(0.0).sqrt(),
+        };
+        (fit, before_se, after_se)
+    }
+
+    /// The fit over everything with its standard errors, and each line's own.
+    fn summarise(&self, cfg: &EstimateConfig) -> ProbeSummary {
         let n = self.sums.len();
-        let all = self.fit(0..n).ok_or_else(|| EstimateError::NoBeams("singular regression".into()))?;
-        let (alpha_se, before_se, after_se) = self.bootstrap(0..n, cfg.bootstrap_replicates, cfg.seed);
+        let line_segments: Vec<Vec<std::ops::Range<usize>>> =
+            self.line_blocks.iter().map(|b| Self::segments(b.clone())).collect();
+        let all_segments: Vec<std::ops::Range<usize>> = line_segments.iter().flatten().cloned().collect();
+        let (pooled, before_se, after_se) = self.crossing_fit(0..n, &all_segments, cfg, cfg.seed);
         let per_line = self
             .line_blocks
             .iter()
+            .zip(&line_segments)
             .enumerate()
-            .map(|(i, blocks)| {
-                let own = self.fit(blocks.clone()).map(|f| self.crossing(&f));
-                (own, self.bootstrap(blocks.clone(), cfg.bootstrap_replicates, cfg.seed + 1 + i as u64).0)
-            })
+            .map(|(i, (blocks, segs))| self.crossing_fit(blocks.clone(), segs, cfg, cfg.seed + 1 + i as u64).0)
             .collect();
-        Ok((all, alpha_se.unwrap_or(f64::NAN), before_se, after_se, per_line))
+        ProbeSummary { all: self.fit(0..n), pooled, before_se, after_se, per_line }
+    }
+}
+
+fn add_probe_sums(to: &mut ProbeSums, from: &ProbeSums) {
+    for c in 0..4 {
+        to[c].0 += from[c].0;
+        to[c].1 += from[c].1;
+    }
+}
+
+/// How well the lines' own estimates agree with one α: χ² of the identifiable lines' α about
+/// their weighted mean, its degrees of freedom and p value, and the Birge ratio √(χ²/dof),
+/// by which the pooled standard error is scaled where it exceeds 1 (the lines disagree by more
+/// than their own error bars say: what one line's terrain and motion did is then in the
+/// pooled error too).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BetweenLines {
+    pub lines: usize,
+    pub chi2: f64,
+    pub dof: usize,
+    pub p_value: f64,
+    pub birge_ratio: f64,
+}
+
+impl BetweenLines {
+    fn of(lines: &[LineEstimate]) -> Option<BetweenLines> {
+        use statrs::distribution::{ChiSquared, ContinuousCDF};
+        let own: Vec<(f64, f64)> = lines
+            .iter()
+            .filter(|l| l.identifiability.identifiable)
+            .filter_map(|l| Some((l.alpha_deg?, l.alpha_stderr_deg?)))
+            .filter(|(a, s)| a.is_finite() && *s > 0.0 && s.is_finite())
+            .collect();
+        if own.len() < 2 {
+            return None;
+        }
+        let w: f64 = own.iter().map(|(_, s)| 1.0 / (s * s)).sum();
+        let mean = own.iter().map(|(a, s)| a / (s * s)).sum::<f64>() / w;
+        let chi2: f64 = own.iter().map(|(a, s)| ((a - mean) / s).powi(2)).sum();
+        let dof = own.len() - 1;
+        let p_value = ChiSquared::new(dof as f64).map_or(f64::NAN, |d| d.sf(chi2));
+        Some(BetweenLines { lines: own.len(), chi2, dof, p_value, birge_ratio: (chi2 / dof as f64).sqrt() })
     }
 }
 

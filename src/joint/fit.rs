@@ -305,17 +305,8 @@ pub const ALL_FREE: Free = [true; PARAMS];
 /// The Newton step that zeroes the free parameters' slopes, with the Jacobian from sums at θ
 /// and at θ + hₗeₗ (finite differences).
 pub fn newton_step(at: &JointSums, shifted: &[JointSums; PARAMS], free: &Free) -> Option<[f64; PARAMS]> {
-    let b = regress(at)?.slopes;
     let idx: Vec<usize> = (0..PARAMS).filter(|&k| free[k]).collect();
-    let m = idx.len();
-    let mut jac = nalgebra::DMatrix::<f64>::zeros(m, m);
-    for (c, &l) in idx.iter().enumerate() {
-        let bl = regress(&shifted[l])?.slopes;
-        for (r, &k) in idx.iter().enumerate() {
-            jac[(r, c)] = (bl[k] - b[k]) / STEPS[l];
-        }
-    }
-    let rhs = nalgebra::DVector::from_iterator(m, idx.iter().map(|&k| b[k]));
+    let (jac, rhs) = jacobian(at, shifted, &idx)?;
     let step = jac.lu().solve(&rhs)?;
     let mut out = [0.0; PARAMS];
     for (c, &l) in idx.iter().enumerate() {
@@ -332,24 +323,154 @@ fn shifted(params: &Params) -> [Params; PARAMS] {
     })
 }
 
+/// Physical bounds of the joint parameters: |α| (°), |s|, |τ| (s) and each lever arm
+/// correction component (m). A fit that reaches one did not find the parameters inside what
+/// a real installation can be.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Bounds {
+    pub alpha_deg: f64,
+    pub roll_scale: f64,
+    pub latency_s: f64,
+    pub lever_m: f64,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Self { alpha_deg: 10.0, roll_scale: 0.2, latency_s: 1.0, lever_m: 5.0 }
+    }
+}
+
+impl Bounds {
+    /// Per parameter, in the order of [`Params::to_array`].
+    pub fn to_array(&self) -> [f64; PARAMS] {
+        [self.alpha_deg, self.roll_scale, self.latency_s, self.lever_m, self.lever_m, self.lever_m]
+    }
+
+    /// Whether every value lies within its bound.
+    pub fn holds(&self, values: &[f64; PARAMS]) -> bool {
+        let b = self.to_array();
+        (0..PARAMS).all(|k| values[k].abs() <= b[k])
+    }
+}
+
+/// The largest t of a free slope at a solution that converged: the slopes vanish there.
+pub const MAX_T_AT_ROOT: f64 = 0.01;
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    pub theta: Params,
+    /// The steps became negligible with every slope at zero, inside the bounds.
+    pub converged: bool,
+    /// Σ t² of the free slopes at the solution.
+    pub merit: f64,
+}
+
+/// Σ (b_k / σ_k)² over the free slopes of `at`, with σ_k their OLS standard errors: the merit
+/// the damped steps decrease.
+fn merit(at: &JointSums, free: &Free) -> Option<f64> {
+    let r = regress(at)?;
+    Some((0..PARAMS).filter(|&k| free[k]).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum())
+}
+
+/// Projects `a` onto the bounds' box.
+fn clamp(a: [f64; PARAMS], bounds: &Bounds) -> [f64; PARAMS] {
+    let b = bounds.to_array();
+    std::array::from_fn(|k| a[k].clamp(-b[k], b[k]))
+}
+
 /// Solves slopes(θ) = 0 for the free parameters over the lines at their current bases, from
-/// `start`.
-pub fn solve(lines: &[JointLine], start: Params, free: &Free) -> Option<Params> {
-    let mut theta = start;
-    for _ in 0..12 {
-        let at = total_sums(lines, &theta);
+/// `start`, by Levenberg–Marquardt steps on the slopes' t values: a full Newton step where it
+/// lowers Σ t² (then the solve is Newton's, as on every line that determines the parameters),
+/// a damped one (λ grown fourfold) where it does not, every step kept inside `bounds`.
+/// It stops when a step moves every parameter by less than 1e-4 of its finite-difference
+/// step, or when no damped step lowers Σ t²; it converged where no free slope's t exceeds
+/// [`MAX_T_AT_ROOT`] and no parameter sits on its bound.
+pub fn solve(lines: &[JointLine], start: Params, free: &Free, bounds: &Bounds) -> Option<Solution> {
+    let idx: Vec<usize> = (0..PARAMS).filter(|&k| free[k]).collect();
+    let mut theta = Params::from_array(clamp(start.to_array(), bounds));
+    let mut at = total_sums(lines, &theta);
+    let mut f = merit(&at, free)?;
+    let mut lambda = 0.0f64;
+    let mut small_step = false;
+    for _ in 0..40 {
         let sh = shifted(&theta).map(|p| total_sums(lines, &p));
-        let step = newton_step(&at, &sh, free)?;
-        let mut a = theta.to_array();
-        for k in 0..PARAMS {
-            a[k] += step[k];
+        let (jac, b) = jacobian(&at, &sh, &idx)?;
+        let r = regress(&at)?;
+        // Scaled by the slopes' standard errors: the merit is Σ t².
+        let w = nalgebra::DVector::from_iterator(idx.len(), idx.iter().map(|&k| 1.0 / r.ols_stderr[k]));
+        let js = nalgebra::DMatrix::from_fn(idx.len(), idx.len(), |i, j| jac[(i, j)] * w[i]);
+        let bs = b.component_mul(&w);
+        let jtj = js.transpose() * &js;
+        let jtb = js.transpose() * &bs;
+        let mut accepted = false;
+        for _ in 0..12 {
+            let step = if lambda == 0.0 {
+                jac.clone().lu().solve(&b)
+            } else {
+                let mut a = jtj.clone();
+                for i in 0..idx.len() {
+                    a[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+                }
+                a.lu().solve(&jtb)
+            };
+            let Some(step) = step.filter(|v| v.iter().all(|x| x.is_finite())) else {
+                lambda = if lambda == 0.0 { 1e-3 } else { lambda * 4.0 };
+                continue;
+            };
+            let mut a = theta.to_array();
+            for (c, &l) in idx.iter().enumerate() {
+                a[l] -= step[c];
+            }
+            let next = Params::from_array(clamp(a, bounds));
+            let next_at = total_sums(lines, &next);
+            match merit(&next_at, free) {
+                // (Within rounding of the merit: at the root it is of the order of 1e-20.)
+                Some(nf) if nf <= f * (1.0 + 1e-9) + 1e-18 => {
+                    let moved = theta.to_array();
+                    let na = next.to_array();
+                    small_step = (0..PARAMS).all(|k| (na[k] - moved[k]).abs() < 1e-4 * STEPS[k]);
+                    theta = next;
+                    at = next_at;
+                    f = nf;
+                    lambda = if lambda == 0.0 { 0.0 } else { (lambda / 3.0).max(1e-9) };
+                    accepted = true;
+                    break;
+                }
+                _ => lambda = if lambda == 0.0 { 1e-3 } else { lambda * 4.0 },
+            }
         }
-        theta = Params::from_array(a);
-        if (0..PARAMS).all(|k| step[k].abs() < 1e-4 * STEPS[k]) {
+        if !accepted || small_step {
             break;
         }
     }
-    Some(theta)
+    let b = bounds.to_array();
+    let t = theta.to_array();
+    let inside = (0..PARAMS).all(|k| !free[k] || t[k].abs() < b[k]);
+    let max_t = {
+        let r = regress(&at)?;
+        idx.iter().map(|&k| (r.slopes[k] / r.ols_stderr[k]).abs()).fold(0.0, f64::max)
+    };
+    Some(Solution { theta, converged: inside && max_t < MAX_T_AT_ROOT, merit: f })
+}
+
+/// The finite-difference Jacobian of the free slopes (rows: slopes, columns: parameters) and
+/// the slopes at θ.
+fn jacobian(
+    at: &JointSums,
+    shifted: &[JointSums; PARAMS],
+    idx: &[usize],
+) -> Option<(nalgebra::DMatrix<f64>, nalgebra::DVector<f64>)> {
+    let b = regress(at)?.slopes;
+    let m = idx.len();
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(m, m);
+    for (c, &l) in idx.iter().enumerate() {
+        let bl = regress(&shifted[l])?.slopes;
+        for (r, &k) in idx.iter().enumerate() {
+            jac[(r, c)] = (bl[k] - b[k]) / STEPS[l];
+        }
+    }
+    Some((jac, nalgebra::DVector::from_iterator(m, idx.iter().map(|&k| b[k]))))
 }
 
 /// Per-block sums at θ̂ and at the shifted points, for the linearised block bootstrap.

@@ -7,6 +7,7 @@ pub mod fit;
 pub mod model;
 
 use crate::engine::{Engine, BASIS};
+use crate::estimate::identify::{self, Identifiability, LineMotion};
 use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
@@ -25,9 +26,14 @@ pub struct Parameter {
     pub z: f64,
     /// RMS of the depth error the parameter causes, % of depth: |θ|·|∂slope/∂θ|·RMS(signature).
     pub effect_pct_depth: f64,
-    /// Significant (|z| above the threshold) and large enough to matter (effect at least
+    /// The fit converged, the parameter is identifiable and within its bound, significant
+    /// (|z| above the threshold) and large enough to matter (effect at least
     /// [`MIN_EFFECT_PCT_DEPTH`]).
     pub present: bool,
+    pub within_bounds: bool,
+    /// Whether the lines determine it, and why not.
+    pub identifiable: bool,
+    pub why: Vec<String>,
 }
 
 /// A signature slope with its t value (ordinary least squares, which ignores correlation).
@@ -66,6 +72,8 @@ pub struct LineJoint {
     pub parameters: [f64; PARAMS],
     pub alpha_deg: f64,
     pub alpha_stderr_deg: f64,
+    /// This line's own solve converged (else its α does not enter the grouping).
+    pub converged: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -81,6 +89,19 @@ pub struct JointEstimate {
     pub lever_delta_stderr_m: [f64; 3],
     /// The lever arm to re-georeference with: the applied one plus the correction.
     pub lever_arm_m: [f64; 3],
+    /// The fit whose values these are converged inside the bounds (`correct --from` refuses
+    /// an estimate where it did not).
+    pub converged: bool,
+    /// Every value lies within its bound.
+    pub within_bounds: bool,
+    /// Where the joint fit did not converge and α alone was fitted instead: why.
+    pub fallback: Option<String>,
+    /// Where the fit reported did not converge: why.
+    pub not_converged_because: Option<String>,
+    pub bounds: fit::Bounds,
+    /// Whether the lines determine α, and why not.
+    pub identifiable: bool,
+    pub why: Vec<String>,
     /// Correlation matrix of the parameters (order of `parameters`).
     pub correlation: [[f64; PARAMS]; PARAMS],
     /// Names of the parameters found significant.
@@ -98,11 +119,14 @@ pub struct JointEstimate {
     pub residual_rms_after_pct: f64,
     pub wavelet_levels: usize,
     pub beams_used: usize,
+    /// Beams set aside as impossible before detrending (screen.rs).
+    pub beams_set_aside: usize,
     pub pings: usize,
     pub bootstrap_replicates: usize,
     pub lines: Vec<LineJoint>,
     /// Lines grouped by their own α (was the MRU re-mounted?).
     pub groups: crate::groups::Grouping,
+    pub warnings: Vec<String>,
     pub backend: String,
     pub elapsed_s: f64,
 }
@@ -115,19 +139,26 @@ pub struct JointConfig {
     pub grid_points: usize,
     /// The parameters to estimate; the others stay 0.
     pub free: fit::Free,
+    /// The physical bounds the fit stays within.
+    pub bounds: fit::Bounds,
 }
 
 impl Default for JointConfig {
     fn default() -> Self {
-        Self { estimate: EstimateConfig::default(), max_iterations: 8, grid_points: 21, free: fit::ALL_FREE }
+        Self {
+            estimate: EstimateConfig::default(),
+            max_iterations: 8,
+            grid_points: 21,
+            free: fit::ALL_FREE,
+            bounds: fit::Bounds::default(),
+        }
     }
 }
 
-/// The smallest depth effect reported as present, % of depth: a hundredth of a percent
-/// (7.5 mm in 75 m, an eightieth of IHO S-44 Special order there). Smaller effects can be
-/// statistically significant on a long line (the lever arm signatures pick up millimetres of
-/// terrain) and matter to nobody.
-pub const MIN_EFFECT_PCT_DEPTH: f64 = 0.01;
+/// The smallest depth effect reported as present, % of depth (spectrum.rs says why): smaller
+/// effects can be statistically significant on a long line (the lever arm signatures pick up
+/// millimetres of terrain) and matter to nobody.
+pub const MIN_EFFECT_PCT_DEPTH: f64 = spectrum::MIN_EFFECT_PCT_DEPTH;
 
 fn settled(a: &Params, b: &Params) -> bool {
     let (a, b) = (a.to_array(), b.to_array());
@@ -140,8 +171,134 @@ fn t_values(r: &JointRegression) -> [f64; REGRESSORS] {
     std::array::from_fn(|k| r.slopes[k] / r.ols_stderr[k])
 }
 
+/// One fit of the joint model with some parameters free: the lines prepared under the
+/// solution, and how it ended.
+struct Fit {
+    prepared: Vec<JointLine>,
+    theta: Params,
+    converged: bool,
+    /// Why it did not converge.
+    why_not: Option<String>,
+    history: Vec<[f64; PARAMS]>,
+    first_estimate: [f64; PARAMS],
+    first_side: Vec<f64>,
+}
+
+/// Re-detrends under each new solution until it settles, the solve bounded and damped.
+fn fit_lines(
+    geoms: &[LineGeometry],
+    d: &Detrending,
+    cfg: &JointConfig,
+    free: &fit::Free,
+    progress: Progress,
+) -> Result<Fit, EstimateError> {
+    let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
+    let mut base = Params::default();
+    let mut history = Vec::new();
+    let mut first = None;
+    let mut prepared: Vec<JointLine>;
+    let mut settled_once = false;
+    loop {
+        progress("joint fit", history.len(), cfg.max_iterations);
+        prepared = geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect();
+        if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
+            return Err(EstimateError::NoBeams("fewer than 50 beams have a trend".into()));
+        }
+        if first.is_none() {
+            let at = fit::total_sums(&prepared, &base);
+            let sh: [fit::JointSums; PARAMS] = std::array::from_fn(|l| {
+                let mut a = base.to_array();
+                a[l] += fit::STEPS[l];
+                fit::total_sums(&prepared, &Params::from_array(a))
+            });
+            let step = fit::newton_step(&at, &sh, free).unwrap_or([f64::NAN; PARAMS]);
+            first = Some((step, prepared[d.main].side_series()));
+        }
+        let theta = fit::solve(&prepared, base, free, &cfg.bounds).ok_or_else(singular)?.theta;
+        history.push(theta.to_array());
+        let done = settled(&theta, &base);
+        base = theta;
+        if done {
+            settled_once = true;
+            break;
+        }
+        if history.len() >= cfg.max_iterations {
+            break;
+        }
+    }
+    let solution = fit::solve(&prepared, base, free, &cfg.bounds).ok_or_else(singular)?;
+    let t = solution.theta.to_array();
+    let b = cfg.bounds.to_array();
+    let why_not = if let Some(k) = (0..PARAMS).find(|&k| free[k] && t[k].abs() >= b[k]) {
+        Some(format!("{} reached its bound ({} against ±{})", NAMES[k], t[k], b[k]))
+    } else if !solution.converged {
+        Some(format!("the slopes did not vanish (Σ t² = {:.3})", solution.merit))
+    } else if !settled_once {
+        Some(format!("the trend did not settle in {} re-detrendings", cfg.max_iterations))
+    } else {
+        None
+    };
+    let (first_estimate, first_side) = first.unwrap_or_default();
+    Ok(Fit {
+        prepared,
+        theta: solution.theta,
+        converged: why_not.is_none(),
+        why_not,
+        history,
+        first_estimate,
+        first_side,
+    })
+}
+
+/// Whether each parameter is determined by the lines, and why not: the motion and length of
+/// the lines for α (estimate/identify.rs), a roll that varies for the roll scale and latency,
+/// a standard error well inside the parameter's bound, and no near-total correlation with
+/// another free parameter.
+fn parameter_identifiability(
+    k: usize,
+    free: &fit::Free,
+    motions: &[LineMotion],
+    stderr: &[f64; PARAMS],
+    correlation: &[[f64; PARAMS]; PARAMS],
+    bounds: &fit::Bounds,
+) -> Identifiability {
+    if !free[k] {
+        return Identifiability::from_reasons(vec!["not estimated: held at 0".into()]);
+    }
+    let mut why = Vec::new();
+    if k == 0 && !motions.is_empty() && motions.iter().all(|m| !m.reasons().is_empty()) {
+        let main = (0..motions.len()).max_by_key(|&i| motions[i].pings).unwrap_or(0);
+        why.extend(motions[main].reasons());
+    }
+    if (k == 1 || k == 2) && motions.iter().all(|m| !(m.roll_rms_deg >= identify::MIN_PITCH_RMS_DEG)) {
+        why.push("the MRU's roll barely varies: a roll scale or latency puts no depth error that follows it".into());
+    }
+    let b = bounds.to_array()[k];
+    if !(2.0 * stderr[k] <= b) {
+        why.push(format!("determined only to ±{:.3} (1σ), against a bound of ±{b}", stderr[k]));
+    }
+    if k == 0 && stderr[0] > identify::MAX_ALPHA_STDERR_DEG {
+        why.push(format!("α is determined only to ±{:.2}° (1σ)", stderr[0]));
+    }
+    if let Some((l, r)) = (0..PARAMS)
+        .filter(|&l| l != k && free[l])
+        .map(|l| (l, correlation[k][l]))
+        .filter(|(_, r)| r.is_finite())
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+    {
+        if r.abs() > MAX_CORRELATION {
+            why.push(format!("inseparable from {} on these lines (correlation {r:.3})", NAMES[l]));
+        }
+    }
+    Identifiability::from_reasons(why)
+}
+
+/// Above this correlation with another free parameter, a parameter cannot be told apart.
+pub const MAX_CORRELATION: f64 = 0.98;
+
 /// Estimates every parameter of the joint model from one or more lines; `engine` evaluates
-/// the refinement grid.
+/// the refinement grid. The solve is bounded (`JointConfig::bounds`) and damped; where it
+/// does not converge, α alone is fitted instead and the estimate says so (`fallback`).
 pub fn estimate_joint(
     lines: &[Line],
     cfg: &JointConfig,
@@ -158,42 +315,20 @@ pub fn estimate_joint(
     let d = Detrending::choose(&geoms, ecfg);
     let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
 
-    // Re-detrend under each new solution until it settles.
-    let mut base = Params::default();
-    let mut history = Vec::new();
-    let mut first_estimate = None;
-    let mut first_side = None;
-    let mut prepared: Vec<JointLine>;
-    loop {
-        progress("joint fit", history.len(), cfg.max_iterations);
-        prepared = geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect();
-        if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
-            return Err(EstimateError::NoBeams("fewer than 50 beams have a trend".into()));
-        }
-        if first_estimate.is_none() {
-            let at = fit::total_sums(&prepared, &base);
-            let sh: [fit::JointSums; PARAMS] = std::array::from_fn(|l| {
-                let mut a = base.to_array();
-                a[l] += fit::STEPS[l];
-                fit::total_sums(&prepared, &Params::from_array(a))
-            });
-            first_estimate = Some(fit::newton_step(&at, &sh, &cfg.free).ok_or_else(singular)?);
-            first_side = Some(prepared[d.main].side_series());
-        }
-        let theta = fit::solve(&prepared, base, &cfg.free).ok_or_else(singular)?;
-        history.push(theta.to_array());
-        let done = settled(&theta, &base) || history.len() >= cfg.max_iterations;
-        base = theta;
-        if done {
-            break;
-        }
-    }
-    let theta = fit::solve(&prepared, base, &cfg.free).ok_or_else(singular)?;
+    let full = fit_lines(&geoms, &d, cfg, &cfg.free, progress)?;
+    let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
+    let (chosen, free, fallback) = if full.converged || !cfg.free[0] || cfg.free == alpha_only {
+        (full, cfg.free, None)
+    } else {
+        let why = full.why_not.clone().unwrap_or_default();
+        (fit_lines(&geoms, &d, cfg, &alpha_only, progress)?, alpha_only, Some(format!("the joint fit did not converge ({why}): α alone was fitted")))
+    };
+    let Fit { prepared, theta, converged, why_not, history, first_estimate, first_side } = chosen;
 
     // Linearised block bootstrap: θ* = θ̂ + Newton step of the resampled sums.
     progress("bootstrap", 0, 1);
     let blocks = fit::block_sums(&prepared, &theta, &d);
-    let replicate = |seed: u64| blocks.replicate(&theta, &cfg.free, seed);
+    let replicate = |seed: u64| blocks.replicate(&theta, &free, seed);
     let reps: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates as u64)
         .into_par_iter()
         .filter_map(|i| replicate(ecfg.seed.wrapping_add(i)))
@@ -201,11 +336,37 @@ pub fn estimate_joint(
     let (stderr, correlation) = covariance(&reps);
     let t = theta.to_array();
     let effect = depth_effects(&prepared, &theta).ok_or_else(singular)?;
+    let motions: Vec<LineMotion> = geoms
+        .iter()
+        .map(|g| {
+            let rp: Vec<[f64; 2]> = g.measured.iter().map(|m| [m.roll, m.pitch]).collect();
+            let needed = crate::estimate::level_needed(ecfg, g.ping_rate_hz, d.lowest_attitude_hz);
+            LineMotion::of(&rp, g.ping_rate_hz, d.config.level, needed)
+        })
+        .collect();
+    let within = cfg.bounds.holds(&t);
     let parameters: Vec<Parameter> = (0..PARAMS)
         .map(|k| {
             let z = t[k] / stderr[k];
-            let present = cfg.free[k] && z.abs() > ecfg.significance_z && effect[k] >= MIN_EFFECT_PCT_DEPTH;
-            Parameter { name: NAMES[k], value: t[k], stderr: stderr[k], z, effect_pct_depth: effect[k], present }
+            let id = parameter_identifiability(k, &free, &motions, &stderr, &correlation, &cfg.bounds);
+            let within_bounds = t[k].abs() <= cfg.bounds.to_array()[k];
+            let present = free[k]
+                && converged
+                && id.identifiable
+                && within_bounds
+                && z.abs() > ecfg.significance_z
+                && effect[k] >= MIN_EFFECT_PCT_DEPTH;
+            Parameter {
+                name: NAMES[k],
+                value: t[k],
+                stderr: stderr[k],
+                z,
+                effect_pct_depth: effect[k],
+                present,
+                within_bounds,
+                identifiable: id.identifiable,
+                why: id.why,
+            }
         })
         .collect();
     let present: Vec<&'static str> = parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
@@ -223,12 +384,11 @@ pub fn estimate_joint(
             after_t: ta[k],
         })
         .collect();
-    let side = first_side.unwrap_or_default();
-    let residual_spec = spectrum::periodogram(&side, geoms[d.main].ping_rate_hz);
-    let (diagnosis, spectral_evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum);
+    let residual_spec = spectrum::periodogram(&first_side, geoms[d.main].ping_rate_hz);
+    let (diagnosis, spectral_evidence) = spectrum::diagnose(&residual_spec, &d.roll_spectrum, &d.pitch_spectrum, 100.0);
 
     progress("refinement grid", 0, 1);
-    let grid = if cfg.grid_points >= 3 {
+    let grid = if cfg.grid_points >= 3 && free[..3].iter().all(|f| *f) && stderr.iter().take(3).all(|s| s.is_finite()) {
         let mut g = refinement_grid(&prepared, &theta, &stderr, cfg.grid_points);
         let (m, dist) = engine_grid(&geoms, &prepared, &d.config, &theta, &stderr, &g, engine)?;
         g.engine_minimum = m;
@@ -243,10 +403,11 @@ pub fn estimate_joint(
     let lines_out: Vec<LineJoint> = prepared
         .iter()
         .map(|l| {
-            let own = fit::solve(std::slice::from_ref(l), theta, &cfg.free).unwrap_or(theta);
+            let own = fit::solve(std::slice::from_ref(l), theta, &free, &cfg.bounds);
+            let (own, own_converged) = own.map_or((theta, false), |s| (s.theta, s.converged));
             let b = fit::block_sums(std::slice::from_ref(l), &own, &d);
             let alphas: Vec<[f64; PARAMS]> = (0..ecfg.bootstrap_replicates.min(200) as u64)
-                .filter_map(|seed| b.replicate(&own, &cfg.free, seed))
+                .filter_map(|seed| b.replicate(&own, &free, seed))
                 .collect();
             LineJoint {
                 file: l.name.clone(),
@@ -255,15 +416,23 @@ pub fn estimate_joint(
                 parameters: own.to_array(),
                 alpha_deg: own.alpha_deg,
                 alpha_stderr_deg: covariance(&alphas).0[0],
+                converged: own_converged,
             }
         })
         .collect();
 
     let lever_arm_m = std::array::from_fn(|k| geoms[0].lever_arm_m[k] + theta.lever_delta_m[k]);
     let groups = crate::groups::group_lines(
-        &lines_out.iter().map(|l| (l.file.clone(), l.alpha_deg, l.alpha_stderr_deg)).collect::<Vec<_>>(),
+        &lines_out
+            .iter()
+            .map(|l| {
+                let ok = l.converged;
+                (l.file.clone(), if ok { l.alpha_deg } else { f64::NAN }, if ok { l.alpha_stderr_deg } else { f64::NAN })
+            })
+            .collect::<Vec<_>>(),
         ecfg.significance_z,
     );
+    let warnings: Vec<String> = geoms.iter().filter_map(|g| g.screened.describe(&g.line.name)).collect();
     Ok(JointEstimate {
         alpha_deg: t[0],
         alpha_stderr_deg: stderr[0],
@@ -274,6 +443,13 @@ pub fn estimate_joint(
         lever_delta_m: theta.lever_delta_m,
         lever_delta_stderr_m: [stderr[3], stderr[4], stderr[5]],
         lever_arm_m,
+        converged,
+        within_bounds: within,
+        fallback,
+        not_converged_because: why_not,
+        bounds: cfg.bounds,
+        identifiable: parameters[0].identifiable,
+        why: parameters[0].why.clone(),
         misalignment_significant: parameters[0].present,
         parameters,
         correlation,
@@ -281,7 +457,7 @@ pub fn estimate_joint(
         diagnosis,
         spectral_evidence,
         slopes,
-        first_estimate: first_estimate.unwrap_or_default(),
+        first_estimate,
         grid,
         iterations: history.len(),
         history,
@@ -289,10 +465,12 @@ pub fn estimate_joint(
         residual_rms_after_pct: 100.0 * after.residual_rms,
         wavelet_levels: d.config.level,
         beams_used: prepared.iter().map(|l| l.beams_used()).sum(),
+        beams_set_aside: geoms.iter().map(|g| g.screened.beams()).sum(),
         pings: lines.iter().map(|l| l.ping_count()).sum(),
         bootstrap_replicates: reps.len(),
         lines: lines_out,
         groups,
+        warnings,
         backend: format!("cpu moments (f64, {} threads)", rayon::current_num_threads()),
         elapsed_s: start.elapsed().as_secs_f64(),
     })

@@ -370,8 +370,8 @@ pub fn build(
     let pct = |x: Vec<f64>| -> Vec<f64> { x.into_iter().map(|v| 100.0 * v).collect() };
     let residual_before = spectrum::periodogram(&pct(estimate::side_series(&before[main], 0.0)), rate);
     let residual_after = spectrum::periodogram(&pct(estimate::side_series(&after[main], alpha)), rate);
-    let diagnosis_before = spectrum::diagnose(&residual_before, &setup.roll_spectrum, &setup.pitch_spectrum);
-    let diagnosis_after = spectrum::diagnose(&residual_after, &setup.roll_spectrum, &setup.pitch_spectrum);
+    let diagnosis_before = spectrum::diagnose(&residual_before, &setup.roll_spectrum, &setup.pitch_spectrum, 1.0);
+    let diagnosis_after = spectrum::diagnose(&residual_after, &setup.roll_spectrum, &setup.pitch_spectrum, 1.0);
     let spectra = Spectra {
         roll: setup.roll_spectrum.clone(),
         pitch: setup.pitch_spectrum.clone(),

@@ -1,0 +1,264 @@
+//! Impossible values set aside before anything is fitted.
+//!
+//! One beam at depth 0, one across-track distance of 1e308 m or one ping header whose pitch
+//! holds the largest value of its 2-byte GSF field (327.67°) used to ruin a whole line: the
+//! trend and the slope are least squares, and a single value a million times the noise steers
+//! both. Real files hold such spikes and fill values. So every beam and every ping is checked
+//! where its transducer vector is made (`LineGeometry`, the one place every estimate passes
+//! through), against limits no real sounding reaches:
+//!
+//! - a ping whose roll or pitch is beyond ±90°, or whose heave is beyond ±50 m, or any of them
+//!   not finite: all its beams are set aside, and its attitude is replaced by its neighbour's
+//!   so that the attitude spectra (the wavelet level, the bootstrap's block) do not see it;
+//! - a beam whose depth is not positive;
+//! - a beam farther across or along than [`REACH_PER_DEPTH`] times its ping's median depth
+//!   (beyond 86° from the vertical) plus [`REACH_MARGIN_M`];
+//! - a beam deeper than [`DEPTH_RATIO`] times its ping's median depth, or shallower than that
+//!   median over [`DEPTH_RATIO`]: no seafloor changes fivefold within one swath's footprint.
+//!
+//! What is set aside is counted by reason and the first few are named (line, ping, beam,
+//! field, value) in the estimate's warnings. Beams flagged as rejected in the file are not
+//! counted: they were never used.
+
+use serde::{Deserialize, Serialize};
+
+/// Roll and pitch beyond this are not a ship's attitude, degrees.
+pub const MAX_ATTITUDE_DEG: f64 = 90.0;
+/// Heave beyond this is not a ship's heave, metres.
+pub const MAX_HEAVE_M: f64 = 50.0;
+/// A beam's across- or along-track distance may reach this many times its ping's median
+/// depth (tan 86° ≈ 14.3).
+pub const REACH_PER_DEPTH: f64 = 15.0;
+/// Added to the reach, so that a very shallow ping keeps its outer beams, metres.
+pub const REACH_MARGIN_M: f64 = 10.0;
+/// A beam's depth may be at most this many times its ping's median depth, and at least that
+/// median over it.
+pub const DEPTH_RATIO: f64 = 5.0;
+/// How many set-aside values are named in the warning.
+pub const EXAMPLES: usize = 5;
+
+/// What was set aside in a line (or a piece of it), by reason.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Screened {
+    /// Beams whose depth is zero or negative.
+    pub depth_not_positive: usize,
+    /// Beams deeper or shallower than [`DEPTH_RATIO`] against their ping's median depth.
+    pub depth_beyond_ping: usize,
+    /// Beams farther across or along than the ping's depth lets a beam reach.
+    pub beyond_reach: usize,
+    /// Pings with an impossible roll, pitch or heave.
+    pub pings_bad_attitude: usize,
+    /// The beams of those pings (that the file did not flag already).
+    pub beams_of_bad_pings: usize,
+    /// The first few values set aside, each naming its ping, beam and field.
+    pub examples: Vec<SetAside>,
+}
+
+/// One value set aside: the line's ping (0-based, in file order) and what was wrong.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SetAside {
+    pub ping: usize,
+    /// The beam (0-based within its ping), where a beam was set aside rather than its ping.
+    pub beam: Option<usize>,
+    pub what: String,
+}
+
+impl std::fmt::Display for SetAside {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.beam {
+            Some(b) => write!(f, "ping {} beam {b}: {}", self.ping, self.what),
+            None => write!(f, "ping {}: {}", self.ping, self.what),
+        }
+    }
+}
+
+impl Screened {
+    /// Beams set aside, for every reason.
+    pub fn beams(&self) -> usize {
+        self.depth_not_positive + self.depth_beyond_ping + self.beyond_reach + self.beams_of_bad_pings
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.beams() == 0 && self.pings_bad_attitude == 0
+    }
+
+    /// Adds the counts of the next piece of the line, whose first ping is the line's
+    /// `first_ping` (its examples after these).
+    pub fn merge(&mut self, o: &Screened, first_ping: usize) {
+        self.depth_not_positive += o.depth_not_positive;
+        self.depth_beyond_ping += o.depth_beyond_ping;
+        self.beyond_reach += o.beyond_reach;
+        self.pings_bad_attitude += o.pings_bad_attitude;
+        self.beams_of_bad_pings += o.beams_of_bad_pings;
+        for e in &o.examples {
+            if self.examples.len() < EXAMPLES {
+                self.examples.push(SetAside { ping: e.ping + first_ping, ..e.clone() });
+            }
+        }
+    }
+
+    fn example(&mut self, ping: usize, beam: Option<usize>, what: impl FnOnce() -> String) {
+        if self.examples.len() < EXAMPLES {
+            self.examples.push(SetAside { ping, beam, what: what() });
+        }
+    }
+
+    /// One sentence for a warning about line `line`, or None when nothing was set aside.
+    pub fn describe(&self, line: &str) -> Option<String> {
+        if self.is_empty() {
+            return None;
+        }
+        let mut parts = Vec::new();
+        let mut count = |n: usize, one: &str, many: &str, what: &str| {
+            if n > 0 {
+                parts.push(format!("{n} {} {what}", if n == 1 { one } else { many }));
+            }
+        };
+        count(self.pings_bad_attitude, "ping", "pings", "with an impossible roll, pitch or heave (all its beams)");
+        count(self.depth_not_positive, "beam", "beams", "with a depth ≤ 0");
+        count(self.depth_beyond_ping, "beam", "beams", "more than 5× off its ping's median depth");
+        count(self.beyond_reach, "beam", "beams", "beyond the swath's reach");
+        Some(format!("{line}: set aside {} ({})", parts.join(", "), self.examples.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")))
+    }
+
+    /// Checks a ping's attitude (radians, metres); false where it is impossible.
+    pub fn check_ping(&mut self, ping: usize, roll: f64, pitch: f64, heave_m: f64) -> bool {
+        let limit = MAX_ATTITUDE_DEG.to_radians();
+        let bad = if !(roll.abs() <= limit) {
+            Some(("roll", roll.to_degrees(), "°"))
+        } else if !(pitch.abs() <= limit) {
+            Some(("pitch", pitch.to_degrees(), "°"))
+        } else if !(heave_m.abs() <= MAX_HEAVE_M) {
+            Some(("heave", heave_m, " m"))
+        } else {
+            None
+        };
+        match bad {
+            None => true,
+            Some((field, value, unit)) => {
+                self.pings_bad_attitude += 1;
+                self.example(ping, None, || format!("{field} {}{unit}", short(value)));
+                false
+            }
+        }
+    }
+
+    /// Checks a beam (recorded along, across, depth, metres) of a ping whose median depth is
+    /// `median_depth_m`; true where it may be used.
+    pub fn check_beam(&mut self, ping: usize, beam: usize, along_m: f64, across_m: f64, depth_m: f64, median_depth_m: f64) -> bool {
+        if !(depth_m > 0.0) {
+            self.depth_not_positive += 1;
+            self.example(ping, Some(beam), || format!("depth {} m", short(depth_m)));
+            return false;
+        }
+        if !median_depth_m.is_finite() {
+            return true;
+        }
+        let reach = REACH_PER_DEPTH * median_depth_m + REACH_MARGIN_M;
+        if !(across_m.abs() <= reach && along_m.abs() <= reach) {
+            self.beyond_reach += 1;
+            let (field, value) = if across_m.abs() <= reach { ("along-track", along_m) } else { ("across-track", across_m) };
+            self.example(ping, Some(beam), || {
+                format!("{field} {} m where the ping reaches {} m", short(value), short(reach))
+            });
+            return false;
+        }
+        if !(depth_m <= DEPTH_RATIO * median_depth_m && depth_m * DEPTH_RATIO >= median_depth_m) {
+            self.depth_beyond_ping += 1;
+            self.example(ping, Some(beam), || {
+                format!("depth {} m where the ping's median is {} m", short(depth_m), short(median_depth_m))
+            });
+            return false;
+        }
+        true
+    }
+}
+
+/// The median of the positive, finite depths among `depths` (`scratch` is reused), NaN where
+/// there is none.
+pub fn median_depth_m(depths: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {
+    scratch.clear();
+    scratch.extend(depths.filter(|d| *d > 0.0 && d.is_finite()));
+    if scratch.is_empty() {
+        return f64::NAN;
+    }
+    let mid = scratch.len() / 2;
+    let (_, m, _) = scratch.select_nth_unstable_by(mid, f64::total_cmp);
+    *m
+}
+
+/// A value for a message: at most 12 significant characters.
+fn short(x: f64) -> String {
+    if x.is_finite() && x.abs() < 1e6 {
+        let s = format!("{x:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// For each ping whose attitude failed [`Screened::check_ping`] (`bad`), the roll and pitch of
+/// the nearest earlier good ping (or the first good one after it), so that the attitude
+/// series the spectra are taken of carries no spike; unchanged where every ping is bad.
+pub fn bridge_bad_pings(roll_pitch: &mut [(f64, f64)], bad: &[bool]) {
+    let Some(first_good) = bad.iter().position(|b| !b) else { return };
+    let mut last = roll_pitch[first_good];
+    for (v, &b) in roll_pitch.iter_mut().zip(bad) {
+        if b {
+            *v = last;
+        } else {
+            last = *v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_reason_is_counted_and_named() {
+        let mut s = Screened::default();
+        let m = 75.0;
+        assert!(s.check_beam(3, 0, 1.0, 100.0, 75.0, m));
+        assert!(!s.check_beam(3, 1, 1.0, 100.0, 0.0, m));
+        assert!(!s.check_beam(3, 2, 1.0, 100.0, -5.0, m));
+        assert!(!s.check_beam(4, 7, 1.0, 1e308, 75.0, m));
+        assert!(!s.check_beam(4, 8, 1.0, 10.0, 1e4, m));
+        assert!(!s.check_beam(4, 9, 1.0, 10.0, 0.001, m));
+        assert!(!s.check_ping(5, 0.0, 327.67f64.to_radians(), 0.0));
+        assert!(!s.check_ping(6, f64::NAN, 0.0, 0.0));
+        assert!(s.check_ping(7, 0.1, -0.1, 1.0));
+        assert_eq!((s.depth_not_positive, s.beyond_reach, s.depth_beyond_ping, s.pings_bad_attitude), (2, 1, 2, 2));
+        assert_eq!(s.examples.len(), EXAMPLES);
+        assert_eq!(s.examples[0].to_string(), "ping 3 beam 1: depth 0 m");
+        assert!(s.examples[2].to_string().contains("across-track 1.000e308 m"), "{}", s.examples[2]);
+        let mut line = Screened::default();
+        line.merge(&s, 100);
+        assert_eq!(line.examples[0].to_string(), "ping 103 beam 1: depth 0 m");
+        let text = s.describe("a.gsf").unwrap();
+        assert!(text.starts_with("a.gsf: set aside 2 pings with"), "{text}");
+    }
+
+    #[test]
+    fn the_limits_keep_a_wide_shallow_swath() {
+        // 150° over 2 m of water: the outer beams reach 7.5 m, well within 15·2 + 10 m.
+        let mut s = Screened::default();
+        assert!(s.check_beam(0, 0, 0.0, 2.0 * 75f64.to_radians().tan(), 2.0, 2.0));
+        assert!(s.is_empty());
+    }
+
+    #[test]
+    fn the_median_ignores_what_cannot_be_a_depth() {
+        let mut scratch = Vec::new();
+        assert_eq!(median_depth_m([75.0, 0.0, -5.0, 76.0, 74.0, f64::NAN].into_iter(), &mut scratch), 75.0);
+        assert!(median_depth_m([0.0].into_iter(), &mut scratch).is_nan());
+    }
+
+    #[test]
+    fn bad_pings_take_their_neighbours_attitude() {
+        let mut rp = vec![(9.0, 9.0), (0.1, 0.2), (5.7, 5.7), (0.3, 0.4)];
+        bridge_bad_pings(&mut rp, &[true, false, true, false]);
+        assert_eq!(rp, vec![(0.1, 0.2), (0.1, 0.2), (0.1, 0.2), (0.3, 0.4)]);
+    }
+}

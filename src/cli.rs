@@ -454,8 +454,7 @@ fn refuse_unusable_estimate(v: &serde_json::Value, path: &Path) -> Result<()> {
             .map(|w| w.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; "))
             .unwrap_or_default()
     };
-    if v.get("converged").and_then(|x| x.as_bool()) == Some(false) {
-        let because = v.get("not_converged_because").and_then(|x| x.as_str()).unwrap_or("");
+    if let Some(because) = v.get("not_converged_because").and_then(|x| x.as_str()) {
         bail!("{}: the fit did not converge ({because}): it is not an estimate to correct with", path.display());
     }
     if v.get("within_bounds").and_then(|x| x.as_bool()) == Some(false) {
@@ -467,6 +466,9 @@ fn refuse_unusable_estimate(v: &serde_json::Value, path: &Path) -> Result<()> {
             path.display(),
             why("why")
         );
+    }
+    if v.get("converged").and_then(|x| x.as_bool()) == Some(false) {
+        bail!("{}: the fit did not converge: it is not an estimate to correct with", path.display());
     }
     if !v.get("alpha_deg").and_then(|x| x.as_f64()).is_some_and(f64::is_finite) {
         bail!("{}: no finite `alpha_deg` (is it the output of estimate --json?)", path.display());
@@ -869,6 +871,14 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         };
         let e = crate::joint::estimate_joint(&lines, &jcfg, engine, &progress);
         pb.finish_and_clear();
+        if let Err(crate::estimate::EstimateError::CannotTell { why }) = &e {
+            // An answer: written as such, exit 0; `correct --from` refuses it.
+            if let Some(j) = &a.json {
+                write_json(j, &serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] }))?;
+            }
+            say!("the joint model cannot be fitted to these lines: {}.", why.join("; "));
+            return Ok(());
+        }
         let e = e?;
         if let Some(j) = &a.json {
             write_json(j, &e)?;

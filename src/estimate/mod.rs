@@ -107,6 +107,10 @@ pub enum EstimateError {
     NoCrossing { min: f64, max: f64, at: f64 },
     #[error("no usable beams: {0}")]
     NoBeams(String),
+    /// The lines cannot determine the parameters at all (a singular regression): an answer,
+    /// not a failure; each reason a sentence.
+    #[error("these lines cannot tell: {}", why.join("; "))]
+    CannotTell { why: Vec<String> },
     #[error(transparent)]
     Engine(#[from] EngineError),
     /// Reading a line's file failed (the message names the file, record and field).

@@ -314,8 +314,28 @@ pub fn estimate_joint(
     }
     let d = Detrending::choose(&geoms, ecfg);
     let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
+    let motions: Vec<LineMotion> = geoms
+        .iter()
+        .map(|g| {
+            let rp: Vec<[f64; 2]> = g.measured.iter().map(|m| [m.roll, m.pitch]).collect();
+            let needed = crate::estimate::level_needed(ecfg, g.ping_rate_hz, d.lowest_attitude_hz);
+            LineMotion::of(&rp, g.ping_rate_hz, d.config.level, needed)
+        })
+        .collect();
 
-    let full = fit_lines(&geoms, &d, cfg, &cfg.free, progress)?;
+    // A regression that is singular from the start (a signature that does not vary: no
+    // pitch, no roll) is an answer: the lines cannot tell.
+    let full = match fit_lines(&geoms, &d, cfg, &cfg.free, progress) {
+        Err(EstimateError::NoBeams(m)) if m.contains("singular") => {
+            let mut why = vec![
+                "the joint regression is singular: one of its six signatures does not vary on these lines".to_string()
+            ];
+            let main = (0..motions.len()).max_by_key(|&i| motions[i].pings).unwrap_or(0);
+            why.extend(motions[main].reasons());
+            return Err(EstimateError::CannotTell { why });
+        }
+        other => other?,
+    };
     let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
     let (chosen, free, fallback) = if full.converged || !cfg.free[0] || cfg.free == alpha_only {
         (full, cfg.free, None)
@@ -336,14 +356,6 @@ pub fn estimate_joint(
     let (stderr, correlation) = covariance(&reps);
     let t = theta.to_array();
     let effect = depth_effects(&prepared, &theta).ok_or_else(singular)?;
-    let motions: Vec<LineMotion> = geoms
-        .iter()
-        .map(|g| {
-            let rp: Vec<[f64; 2]> = g.measured.iter().map(|m| [m.roll, m.pitch]).collect();
-            let needed = crate::estimate::level_needed(ecfg, g.ping_rate_hz, d.lowest_attitude_hz);
-            LineMotion::of(&rp, g.ping_rate_hz, d.config.level, needed)
-        })
-        .collect();
     let within = cfg.bounds.holds(&t);
     let parameters: Vec<Parameter> = (0..PARAMS)
         .map(|k| {

@@ -106,6 +106,23 @@ impl LineParams {
 /// Whether a ping header's roll, pitch or heave holds a fill value.
 pub(crate) fn attitude_is_fill(roll_deg: f64, pitch_deg: f64, heave_m: f64) -> bool {
     is_fill(roll_deg, fill::ROLL) || is_fill(pitch_deg, fill::PITCH) || is_fill(heave_m, fill::HEAVE)
+        || attitude_impossible(roll_deg, pitch_deg, heave_m).is_some()
+}
+
+/// A header roll or pitch beyond ±90° (the 2-byte fields reach ±327.67°) or a heave beyond
+/// ±50 m (screen.rs): the field and its value. Such a ping is used as a fill one is, and its
+/// attitude must be judged here, before the applied α turns it into angles that look real.
+pub(crate) fn attitude_impossible(roll_deg: f64, pitch_deg: f64, heave_m: f64) -> Option<(&'static str, f64, &'static str)> {
+    use crate::screen::{MAX_ATTITUDE_DEG, MAX_HEAVE_M};
+    if !(roll_deg.abs() <= MAX_ATTITUDE_DEG) {
+        Some(("roll", roll_deg, "°"))
+    } else if !(pitch_deg.abs() <= MAX_ATTITUDE_DEG) {
+        Some(("pitch", pitch_deg, "°"))
+    } else if !(heave_m.abs() <= MAX_HEAVE_M) {
+        Some(("heave", heave_m, " m"))
+    } else {
+        None
+    }
 }
 
 /// The vessel attitude of a ping header's roll and pitch (degrees, the MRU's measurement)
@@ -216,9 +233,14 @@ impl LineBuilder {
         let att_fill = attitude_is_fill(p.roll, p.pitch, p.heave);
         if att_fill {
             let loc = Loc { file: self.name.clone(), record: p.record, offset: record_offset };
-            self.warnings.push(format!(
-                "{loc}: ping {ping_index}: the header's roll, pitch or heave holds the fill value 99.0: its beams are not used"
-            ));
+            self.warnings.push(match attitude_impossible(p.roll, p.pitch, p.heave) {
+                Some((field, value, unit)) => format!(
+                    "{loc}: ping {ping_index}: {field} {value}{unit} in the header is beyond what a ship does: its beams are not used"
+                ),
+                None => format!(
+                    "{loc}: ping {ping_index}: the header's roll, pitch or heave holds the fill value 99.0: its beams are not used"
+                ),
+            });
         }
         let heave = if att_fill { 0.0 } else { p.heave };
         let vessel = vessel_attitude(p.roll, p.pitch, att_fill, self.alpha);

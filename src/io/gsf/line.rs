@@ -21,7 +21,9 @@
 //!   `--lever` then says what the sonar applied.
 //! * Validity: a beam is invalid (never used, never changed) when its beam flag has bit 0
 //!   set ("ignore", 4.3.4.15), its ping's flag has bit 0 set (4.3.4.1), or its ping's
-//!   header roll, pitch or heave holds the fill value 99.0.
+//!   header roll, pitch or heave holds the fill value 99.0, or a roll or pitch beyond ±90° or
+//!   a heave beyond ±50 m (the largest values of the 2-byte fields, 327.67, are spikes seen
+//!   in real files).
 //! * Pings without a depth or across-track array are in the line with no beams; a missing
 //!   along-track array reads as zeros and is not written back.
 //! * Beam angles are made positive to starboard (the line's convention): GSF does not fix

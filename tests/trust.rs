@@ -1,0 +1,279 @@
+//! Numbers a hydrographer can sign: one impossible value does not move α by its error bar,
+//! a line that cannot tell says so (and `correct --from` will not apply it), a joint fit stays
+//! inside its bounds, the same line given twice counts once, and a corrected line's
+//! diagnosis is `none`.
+
+mod gsf_common;
+
+use gsf_common::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// A simulated text line of `pings` pings (α = 1.5°, sand waves), in `dir`.
+fn simulated(dir: &Path, name: &str, pings: usize) -> PathBuf {
+    let out = dir.join(name);
+    ok(&["simulate", "--out", s(&out), "--alpha-deg", "1.5", "--pings", &pings.to_string(), "--seed", "3"]);
+    out
+}
+
+/// The text line at `from` written to `to` with `edit` applied to the cells of every row
+/// (the header's column names given), rows filtered by `keep`.
+fn edited(from: &Path, to: &Path, mut edit: impl FnMut(&[&str], &mut Vec<String>), keep: impl Fn(&[String], &[&str]) -> bool) {
+    let text = std::fs::read_to_string(from).unwrap();
+    let mut out = String::new();
+    let mut header: Option<Vec<String>> = None;
+    for row in text.lines() {
+        if row.starts_with('#') {
+            out += row;
+            out += "\n";
+            continue;
+        }
+        match &header {
+            None => {
+                header = Some(row.split(',').map(String::from).collect());
+                out += row;
+            }
+            Some(h) => {
+                let names: Vec<&str> = h.iter().map(String::as_str).collect();
+                let mut cells: Vec<String> = row.split(',').map(String::from).collect();
+                if !keep(&cells, &names) {
+                    continue;
+                }
+                edit(&names, &mut cells);
+                out += &cells.join(",");
+            }
+        }
+        out += "\n";
+    }
+    std::fs::write(to, out).unwrap();
+}
+
+fn col(names: &[&str], name: &str) -> usize {
+    names.iter().position(|n| *n == name).unwrap()
+}
+
+fn estimate(line: &Path, json_path: &Path, extra: &[&str]) -> (Value, String) {
+    let mut args = vec!["estimate", s(line), "--json", s(json_path), "--bootstrap", "200"];
+    args.extend_from_slice(extra);
+    let out = mrualign(&args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{args:?}: {err}");
+    (json(json_path), err)
+}
+
+#[test]
+fn one_impossible_value_moves_alpha_by_less_than_its_error_and_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 1200);
+    let (clean, _) = estimate(&line, &dir.path().join("clean.json"), &[]);
+    let (alpha0, se0) = (clean["alpha_deg"].as_f64().unwrap(), clean["alpha_stderr_deg"].as_f64().unwrap());
+    assert_eq!(clean["beams_set_aside"], 0);
+    // One beam of ping 600 (its first valid one), one field at a time.
+    let beam_cases = [
+        ("depth_m", "0", "depth 0 m"),
+        ("depth_m", "-5", "depth -5 m"),
+        ("depth_m", "10000", "depth 10000 m"),
+        ("across_m", "1e308", "across-track 1.000e308 m"),
+    ];
+    for (field, value, named) in beam_cases {
+        let bad = dir.path().join(format!("bad_{field}_{value}.csv"));
+        let mut done = false;
+        edited(
+            &line,
+            &bad,
+            |names, cells| {
+                if !done && cells[col(names, "ping")] == "600" && cells[col(names, "valid")] == "1" {
+                    cells[col(names, field)] = value.to_string();
+                    done = true;
+                }
+            },
+            |_, _| true,
+        );
+        let (e, err) = estimate(&bad, &dir.path().join("bad.json"), &[]);
+        let alpha = e["alpha_deg"].as_f64().unwrap();
+        assert!((alpha - alpha0).abs() < se0, "{field} = {value}: α {alpha} against {alpha0} ± {se0}");
+        assert_eq!(e["beams_set_aside"], 1, "{field} = {value}");
+        assert!(err.contains("ping 600 beam") && err.contains(named), "{field} = {value}: {err}");
+        assert!(e["warnings"][0].as_str().unwrap().contains(named));
+    }
+    // One ping whose pitch holds the largest value of GSF's 2-byte field, in text and in GSF.
+    let bad = dir.path().join("bad_pitch.csv");
+    edited(
+        &line,
+        &bad,
+        |names, cells| {
+            if cells[col(names, "ping")] == "600" {
+                cells[col(names, "pitch_deg")] = "327.67".into();
+            }
+        },
+        |_, _| true,
+    );
+    let mut gsf_line = mrualign::io::text::read_line(&bad).unwrap();
+    gsf_line.name = "bad_pitch".into();
+    let gsf_path = dir.path().join("bad_pitch.gsf");
+    std::fs::write(&gsf_path, mrualign::io::gsf::file_from_line(&gsf_line, "bad_pitch").unwrap()).unwrap();
+    for file in [&bad, &gsf_path] {
+        let (e, err) = estimate(file, &dir.path().join("pitch.json"), &[]);
+        let alpha = e["alpha_deg"].as_f64().unwrap();
+        assert!(err.contains("ping 600: pitch 327.67°"), "{err}");
+        assert!((alpha - alpha0).abs() < se0, "{}: α {alpha} against {alpha0} ± {se0}: {err}", file.display());
+        assert_eq!(e["identifiable"], true);
+    }
+}
+
+#[test]
+fn lines_that_cannot_tell_say_why_exit_0_and_are_not_applied() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 600);
+    let three = dir.path().join("three.csv");
+    edited(&line, &three, |_, _| {}, |cells, names| cells[col(names, "ping")].parse::<usize>().unwrap() < 3);
+    let no_pitch = dir.path().join("no_pitch.csv");
+    edited(&line, &no_pitch, |names, cells| cells[col(names, "pitch_deg")] = "0".into(), |_, _| true);
+    let tiny_pitch = dir.path().join("tiny_pitch.csv");
+    edited(
+        &line,
+        &tiny_pitch,
+        |names, cells| {
+            let k = col(names, "pitch_deg");
+            cells[k] = (cells[k].parse::<f64>().unwrap() * 1e-6).to_string();
+        },
+        |_, _| true,
+    );
+    let mut cases = vec![three, no_pitch, tiny_pitch.clone()];
+    // A real deep-water line: 50 pings 6 s apart, α injected.
+    if let Some(em) = data_file("EM302_0059.gsf") {
+        let injected = dir.path().join("em.gsf");
+        ok(&["inject", s(&em), "--alpha-deg", "1.5", "--out", s(&injected)]);
+        cases.push(injected);
+    }
+    for file in &cases {
+        let j = dir.path().join("e.json");
+        let out = mrualign(&["estimate", s(file), "--json", s(&j), "--bootstrap", "100"]);
+        let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{}: {stderr}", file.display());
+        assert!(!stdout.contains("widen") && !stderr.contains("widen"), "{stdout}{stderr}");
+        let e = json(&j);
+        assert_eq!(e["identifiable"], false, "{}: {e}", file.display());
+        assert!(!e["why"].as_array().unwrap().is_empty());
+        assert_eq!(e["misalignment_significant"], false);
+        assert!(stdout.contains("α cannot be told from these lines: "), "{stdout}");
+        let refused = fails(&["correct", s(file), "--from", s(&j), "--out", s(&dir.path().join("fixed.csv"))]);
+        assert!(refused.contains("cannot tell α"), "{refused}");
+    }
+    // The joint model on the lines that have beams enough: nothing beyond its bounds is present,
+    // and what did not converge is not applied.
+    for file in cases.iter().skip(1) {
+        let j = dir.path().join("joint.json");
+        ok(&["estimate", s(file), "--joint", "--json", s(&j), "--bootstrap", "100"]);
+        let e = json(&j);
+        if e["parameters"].is_null() {
+            // A regression singular from the start: the answer is that the lines cannot tell.
+            assert_eq!((e["identifiable"].clone(), e["converged"].clone()), (Value::Bool(false), Value::Bool(false)), "{e}");
+            assert!(!e["why"].as_array().unwrap().is_empty());
+            let refused = fails(&["correct", s(file), "--from", s(&j), "--out", s(&dir.path().join("fixed.csv"))]);
+            assert!(refused.contains("cannot tell α"), "{refused}");
+            continue;
+        }
+        let bounds = &e["bounds"];
+        let limit = |name: &str| match name {
+            "alpha_deg" => bounds["alpha_deg"].as_f64().unwrap(),
+            "roll_scale" => bounds["roll_scale"].as_f64().unwrap(),
+            "latency_s" => bounds["latency_s"].as_f64().unwrap(),
+            _ => bounds["lever_m"].as_f64().unwrap(),
+        };
+        for p in e["parameters"].as_array().unwrap() {
+            let name = p["name"].as_str().unwrap();
+            let value = p["value"].as_f64().unwrap();
+            assert!(value.abs() <= limit(name), "{}: {p}", file.display());
+            if p["present"] == true {
+                assert!(p["identifiable"] == true && e["converged"] == true, "{p}");
+            }
+        }
+        assert!(e["present"].as_array().unwrap().is_empty(), "{}: {}", file.display(), e["present"]);
+        let refused = fails(&["correct", s(file), "--from", s(&j), "--out", s(&dir.path().join("fixed.csv"))]);
+        assert!(refused.contains("did not converge") || refused.contains("cannot tell α"), "{refused}");
+    }
+}
+
+#[test]
+fn a_crossing_beyond_the_range_asks_for_a_wider_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 600);
+    let err = fails(&["estimate", s(&line), "--alpha-range=-5:1:0.01"]);
+    assert!(err.contains("its trend crosses at about 1.5°: widen --alpha-range"), "{err}");
+}
+
+#[test]
+fn the_same_line_given_twice_counts_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 600);
+    let copy = dir.path().join("copy.csv");
+    std::fs::copy(&line, &copy).unwrap();
+    let (once, _) = estimate(&line, &dir.path().join("once.json"), &[]);
+    let j = dir.path().join("twice.json");
+    let out = mrualign(&["estimate", s(&line), s(&copy), "--json", s(&j), "--bootstrap", "200"]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("copy.csv: the same pings as") && err.contains("used once"), "{err}");
+    let twice = json(&j);
+    assert_eq!(twice["pings"], once["pings"]);
+    assert_eq!(twice["alpha_stderr_deg"], once["alpha_stderr_deg"]);
+    assert_eq!(twice["alpha_deg"], once["alpha_deg"]);
+    // The same through partials merged twice.
+    let stats = dir.path().join("line.stats");
+    ok(&["estimate", s(&line), "--partial", s(&stats), "--bootstrap", "200"]);
+    let m = dir.path().join("merged.json");
+    let out = mrualign(&["merge", s(&stats), s(&stats), "--json", s(&m)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("used once"));
+    let merged = json(&m);
+    assert_eq!(merged["pings"], once["pings"]);
+    assert_eq!(merged["lines"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn a_corrected_line_is_diagnosed_none() {
+    // The demo's line: α = 2°, estimated within 0.005°; after the correction the pitch peak
+    // is thousands of times lower, still above ten times the floor, and a thousandth of a
+    // percent of depth.
+    let dir = tempfile::tempdir().unwrap();
+    let line = dir.path().join("line.csv");
+    ok(&["simulate", "--out", s(&line)]);
+    let out = dir.path().join("report");
+    ok(&["report", s(&line), "--out", s(&out), "--bootstrap", "100"]);
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["diagnosis_before"], "misalignment");
+    assert_eq!(summary["diagnosis_after"], "none");
+}
+
+#[test]
+fn lines_that_disagree_widen_the_pooled_error() {
+    // Two lines of the same survey whose own α differ by far more than their error bars: the
+    // pooled error grows by the Birge ratio, and the χ² says how unlikely the agreement is.
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.csv");
+    let b = dir.path().join("b.csv");
+    ok(&["simulate", "--out", s(&a), "--alpha-deg", "1.5", "--pings", "600", "--seed", "1"]);
+    ok(&["simulate", "--out", s(&b), "--alpha-deg", "1.6", "--pings", "600", "--seed", "2"]);
+    let (e, _) = estimate(&a, &dir.path().join("a.json"), &[]);
+    let (pooled, _) = {
+        let j = dir.path().join("ab.json");
+        ok(&["estimate", s(&a), s(&b), "--json", s(&j), "--bootstrap", "200"]);
+        (json(&j), ())
+    };
+    let between = &pooled["between_lines"];
+    let birge = between["birge_ratio"].as_f64().unwrap();
+    assert!(birge > 3.0, "{between}");
+    assert!(between["p_value"].as_f64().unwrap() < 1e-3, "{between}");
+    let unscaled = pooled["alpha_stderr_bootstrap_deg"]
+        .as_f64()
+        .unwrap()
+        .max(pooled["alpha_stderr_segments_deg"].as_f64().unwrap());
+    // (serde_json reads its own floats back to within an ulp.)
+    let scaled = pooled["alpha_stderr_deg"].as_f64().unwrap();
+    assert!((scaled / (unscaled * birge) - 1.0).abs() < 1e-12, "{scaled} against {unscaled} × {birge}");
+    // The pooled interval now holds both lines' truths within 3σ, where the unscaled one did not.
+    let (alpha, se) = (pooled["alpha_deg"].as_f64().unwrap(), pooled["alpha_stderr_deg"].as_f64().unwrap());
+    assert!((alpha - 1.5).abs() < 3.0 * se && (alpha - 1.6).abs() < 3.0 * se, "{alpha} ± {se}");
+    assert!(e["alpha_stderr_deg"].as_f64().unwrap() < 0.05 / 3.0);
+}

@@ -47,16 +47,22 @@ fn peak_memory_does_not_grow_with_the_lines() {
         let e = json(Path::new(&out));
         (e["peak_resident_mib"].as_f64().expect("peak_resident_mib"), e["alpha_deg"].as_f64().unwrap())
     };
-    let (one, _) = peak(&lines[..1], "one.json");
-    let (eight, _) = peak(&lines[..8], "eight.json");
+    let (four, _) = peak(&lines[..4], "four.json");
+    let (twelve, _) = peak(&lines[..12], "twelve.json");
     let (all, alpha) = peak(&lines, "all.json");
-    println!("peak resident memory: {one:.1} MiB for 1 line, {eight:.1} for 8, {all:.1} for 24; α̂ {alpha}");
+    println!("peak resident memory: {four:.1} MiB for 4 lines, {twelve:.1} for 12, {all:.1} for 24; α̂ {alpha}");
     assert!((alpha - 1.2).abs() < 0.02, "α̂ = {alpha}");
-    // The partials (some 0.6 KB a ping) of 16 more lines of 6000 pings would add 54 MiB if
-    // they were kept. The allocator settles over the first few lines (a few MiB) and the
-    // peak moves by a MiB or two from run to run.
-    assert!(all - eight < 10.0, "peak {eight:.1} MiB for eight lines, {all:.1} MiB for 24");
-    assert!(all - one < 16.0, "peak {one:.1} MiB for one line, {all:.1} MiB for 24");
+    // What keeping the partials would cost: per ping at least its moments (49 numbers), its
+    // regressor sums (6), side sums (8), base coefficients (6) and attitude (2), 8 bytes each.
+    let kept_per_line_mib = 6000.0 * 71.0 * 8.0 / 1048576.0;
+    // The peak moves by a few MiB from run to run as the allocator settles over the first
+    // lines (29 to 45 MiB from one line to eight, then within 1 MiB to 24, on one run): the
+    // bounds are half of what the partials of the lines added would take, 19 MiB from 12 to
+    // 24 lines and 32 MiB from 4 to 24, so that a peak that grows with the lines fails and
+    // the allocator's moods do not.
+    let bound = |added: usize| 0.5 * added as f64 * kept_per_line_mib;
+    assert!(all - twelve < bound(12), "peak {twelve:.1} MiB for 12 lines, {all:.1} MiB for 24 (bound {:.1})", bound(12));
+    assert!(all - four < bound(20), "peak {four:.1} MiB for 4 lines, {all:.1} MiB for 24 (bound {:.1})", bound(20));
 }
 
 #[test]

@@ -15,7 +15,7 @@
 //! two grids are kept in a [`Workspace`] from one window to the next, so a pass over a line
 //! maps no fresh memory after its first window.
 
-use super::{beam_terms, diagnosis_side, georeference_beam, LineGeometry, SideMoments, SwathFrame, Vectors};
+use super::{beam_terms, diagnosis_side, footprint, georeference_beam, LineGeometry, SideMoments, SwathFrame, Vectors};
 use crate::detrend::{resample_ping, DetrendConfig};
 use crate::engine::moments::PingMoments;
 use crate::engine::{BeamGroup, RegressorSums, BASIS, LANES as GROUP_LANES};
@@ -322,6 +322,7 @@ impl LineGeometry<'_> {
 
         // 3. Moments.
         let trend = &ws.trend;
+        let span_start = span.start;
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
         let chunks = out.moments.par_chunks_mut(BLOCK_PINGS).zip(out.regressors.par_chunks_mut(BLOCK_PINGS));
         chunks.zip(out.side.par_chunks_mut(BLOCK_PINGS)).enumerate().for_each_init(
@@ -347,6 +348,19 @@ impl LineGeometry<'_> {
                         if !(t0 > 0.0) {
                             continue;
                         }
+                        // The trend where the beam lands along the track (footprint.rs).
+                        let t0 = match (&self.ping_spacing_m, footprint::neighbours(p, pings)) {
+                            (Some(spacing), Some((a, b, span))) => {
+                                let depth_at = |q: usize| {
+                                    let c = (k - span_start) * pings + q;
+                                    let (lo, hi) = (trend[c][0], trend[c + pings][0]);
+                                    lo + t * (hi - lo)
+                                };
+                                let along = footprint::along_m(&base[p], vectors.at(j));
+                                footprint::at_footprint(t0, depth_at(a), depth_at(b), span, spacing[p], along)
+                            }
+                            _ => t0,
+                        };
                         let slope = (hi[0] - lo[0]) / grid.spacing_m;
                         cols.used.push(UsedBeam {
                             v: vectors.at(j),

@@ -32,6 +32,7 @@ use std::borrow::Cow;
 use identify::{Identifiability, LineMotion};
 use window::{LineSource, WindowPlan};
 
+pub mod footprint;
 pub mod fused;
 pub mod identify;
 pub mod window;
@@ -145,6 +146,8 @@ pub struct LineGeometry<'a> {
     /// What was set aside as impossible (screen.rs), its pings counted from this geometry's
     /// first; empty for a window of another geometry.
     pub screened: Screened,
+    /// The ship's along-track advance per ping, metres (footprint.rs); None without positions.
+    pub ping_spacing_m: Option<Vec<f64>>,
 }
 
 impl<'a> LineGeometry<'a> {
@@ -347,6 +350,7 @@ impl<'a> LineGeometry<'a> {
             lever_arm_m,
             ping_rate_hz,
             screened,
+            ping_spacing_m: footprint::ping_spacing_m(line, pings.clone()),
         };
         Ok((geometry, extents.concat()))
     }
@@ -364,12 +368,13 @@ impl<'a> LineGeometry<'a> {
             line: self.line,
             first_ping: self.first_ping + pings.start,
             ping_offsets: self.ping_offsets[pings.start..=pings.end].iter().map(|o| o - b0).collect(),
-            measured: self.measured[pings].to_vec(),
+            measured: self.measured[pings.clone()].to_vec(),
             xyz: std::array::from_fn(|k| Cow::Borrowed(&self.xyz[k][b0..b1])),
             valid: Cow::Borrowed(&self.valid[b0..b1]),
             lever_arm_m: self.lever_arm_m,
             ping_rate_hz: self.ping_rate_hz,
             screened: Screened::default(),
+            ping_spacing_m: self.ping_spacing_m.as_ref().map(|s| s[pings].to_vec()),
         }
     }
 
@@ -500,6 +505,18 @@ impl<'a> LineGeometry<'a> {
                         if !(t0 > 0.0) {
                             continue;
                         }
+                        // The trend where the beam lands along the track (footprint.rs).
+                        let t0 = match (&self.ping_spacing_m, footprint::neighbours(p, self.ping_count())) {
+                            (Some(spacing), Some((a, b, span))) => {
+                                let (ta, tb) = (trend.at(a, geo.across[j]), trend.at(b, geo.across[j]));
+                                let along = footprint::along_m(&coefs[p], vectors.at(j));
+                                match (ta, tb) {
+                                    (Some((ta, _)), Some((tb, _))) => footprint::at_footprint(t0, ta, tb, span, spacing[p], along),
+                                    _ => t0,
+                                }
+                            }
+                            _ => t0,
+                        };
                         for (k, t) in trends.iter().enumerate() {
                             let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
                             detrended[k] = raw[k][j] - tk;

@@ -59,7 +59,8 @@ pub struct GridCheck {
     /// The same grid evaluated by the engine (every beam under every candidate on the CPU or
     /// the GPU, the trend at the solution): the point of least residual variance.
     pub engine_minimum: [f64; 3],
-    /// Its distance from the solution in standard errors.
+    /// Its distance from the solution in standard errors (in grid steps along an axis whose
+    /// step is larger than its standard error).
     pub engine_distance_stderr: f64,
     pub engine: String,
 }
@@ -606,6 +607,9 @@ fn engine_grid(
         .unwrap_or(0);
     let (i, j, l) = (best / (n * n), (best / n) % n, best % n);
     let m = [axis(0, i), axis(1, j), axis(2, l)];
-    let dist = (0..3).map(|k| ((m[k] - t[k]) / stderr[k]).powi(2)).sum::<f64>().sqrt();
+    // In standard errors, or in grid steps where a step is larger: the grid cannot place its
+    // minimum closer than a step.
+    let step = |k: usize| 2.0 * grid.half_width[k] / (n - 1) as f64;
+    let dist = (0..3).map(|k| ((m[k] - t[k]) / stderr[k].max(step(k))).powi(2)).sum::<f64>().sqrt();
     Ok((m, dist))
 }

@@ -121,13 +121,119 @@ pub struct SimulateArgs {
     /// random sea; the line must not last longer than the record.
     #[arg(long)]
     pub attitude_from: Option<PathBuf>,
+    /// Roll, pitch and heave (random or replayed) times this.
+    #[arg(long, default_value_t = 1.0)]
+    pub motion_gain: f64,
+    /// Periods (s) and amplitudes (degrees) of the random sea.
+    #[arg(long, default_value_t = 10.0)]
+    pub roll_period_s: f64,
+    #[arg(long, default_value_t = 20.0)]
+    pub pitch_period_s: f64,
+    #[arg(long, default_value_t = 5.0)]
+    pub roll_amplitude_deg: f64,
+    #[arg(long, default_value_t = 5.0)]
+    pub pitch_amplitude_deg: f64,
+    /// Ship speed, m/s.
+    #[arg(long, default_value_t = 4.0)]
+    pub speed_m_s: f64,
+    /// Swath width, degrees.
+    #[arg(long, default_value_t = 150.0)]
+    pub swath_deg: f64,
+    /// Plane slopes added to the terrain, along and across the track (0.01 = 1%).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub slope_along: f64,
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub slope_across: f64,
+    /// Bedforms added to the terrain: wavelength (m), height crest to trough (m), and the
+    /// crests' direction from the track (degrees; 90: across the track).
+    #[arg(long)]
+    pub bedform_wavelength_m: Option<f64>,
+    #[arg(long, default_value_t = 0.5)]
+    pub bedform_height_m: f64,
+    #[arg(long, default_value_t = 90.0, allow_hyphen_values = true)]
+    pub bedform_crest_deg: f64,
+    /// A ridge along the track: height, width (1σ) and across-track offset (m).
+    #[arg(long, default_value_t = 0.0)]
+    pub ridge_height_m: f64,
+    #[arg(long, default_value_t = 40.0)]
+    pub ridge_width_m: f64,
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub ridge_offset_m: f64,
+    /// Rugged relief added to the terrain, RMS height (m), and its seed (lines of one survey
+    /// share it).
+    #[arg(long, default_value_t = 0.0)]
+    pub rugged_m: f64,
+    #[arg(long, default_value_t = 7)]
+    pub terrain_seed: u64,
+    /// Run back over the same ground: the reciprocal of the line.
+    #[arg(long)]
+    pub reciprocal: bool,
+    /// Share of beams with a range spike of 5–30%.
+    #[arg(long, default_value_t = 0.0)]
+    pub spike_fraction: f64,
+    /// Pings whose recorded pitch holds 327.67° (a header spike).
+    #[arg(long, default_value_t = 0)]
+    pub fill_pings: usize,
 }
 
 impl SimulateArgs {
     fn config(&self) -> Result<SimConfig> {
-        if !(self.ping_interval > 0.0) {
-            bail!("--ping-interval must be positive");
+        if !(self.ping_interval > 0.0 && self.ping_interval.is_finite()) {
+            bail!("--ping-interval must be a finite number above zero");
         }
+        let checks: [(&str, f64, f64, f64); 17] = [
+            ("--alpha-deg", self.alpha_deg, -45.0, 45.0),
+            ("--roll-scale", self.roll_scale, -0.9, 10.0),
+            ("--latency-s", self.latency_s, -10.0, 10.0),
+            ("--depth", self.depth, 1.0, 12_000.0),
+            ("--motion-gain", self.motion_gain, 0.0, 10.0),
+            ("--roll-period-s", self.roll_period_s, 1.0, 200.0),
+            ("--pitch-period-s", self.pitch_period_s, 1.0, 200.0),
+            ("--roll-amplitude-deg", self.roll_amplitude_deg, 0.0, 45.0),
+            ("--pitch-amplitude-deg", self.pitch_amplitude_deg, 0.0, 45.0),
+            ("--speed-m-s", self.speed_m_s, 0.0, 20.0),
+            ("--swath-deg", self.swath_deg, 1.0, 170.0),
+            ("--slope-along", self.slope_along, -1.0, 1.0),
+            ("--slope-across", self.slope_across, -1.0, 1.0),
+            ("--bedform-height-m", self.bedform_height_m, 0.0, 50.0),
+            ("--ridge-height-m", self.ridge_height_m, -1000.0, 1000.0),
+            ("--rugged-m", self.rugged_m, 0.0, 100.0),
+            ("--spike-fraction", self.spike_fraction, 0.0, 1.0),
+        ];
+        for (name, v, lo, hi) in checks {
+            if !(v >= lo && v <= hi) {
+                bail!("{name} {v}: must be a number from {lo} to {hi}");
+            }
+        }
+        if let Some(w) = self.bedform_wavelength_m {
+            if !(w >= 0.5 && w <= 100_000.0) {
+                bail!("--bedform-wavelength-m {w}: must be a number from 0.5 to 100000");
+            }
+        }
+        if !(self.ridge_width_m > 0.0 && self.ridge_width_m.is_finite()) || !self.ridge_offset_m.is_finite() {
+            bail!("--ridge-width-m must be above zero and --ridge-offset-m finite");
+        }
+        if !(self.lever.iter().all(|v| v.is_finite() && v.abs() <= 200.0)) {
+            bail!("--lever: each component must be a number within ±200 m");
+        }
+        // The recorded and the truth line are held in memory, some 80 bytes a beam.
+        if self.pings < 2 || self.beams < 2 || self.beams > 4096 || self.pings.saturating_mul(self.beams) > 100_000_000 {
+            bail!("--pings must be at least 2, --beams from 2 to 4096, and pings × beams at most 10⁸ (8 GB in memory)");
+        }
+        let features = crate::sim::Features {
+            slope_along: self.slope_along,
+            slope_across: self.slope_across,
+            bedforms: self.bedform_wavelength_m.map(|wavelength_m| crate::sim::Bedforms {
+                wavelength_m,
+                height_m: self.bedform_height_m,
+                crest_deg: self.bedform_crest_deg,
+            }),
+            ridge_height_m: self.ridge_height_m,
+            ridge_width_m: self.ridge_width_m,
+            ridge_offset_m: self.ridge_offset_m,
+            rugged_m: self.rugged_m,
+            terrain_seed: self.terrain_seed,
+        };
         let attitude = match &self.attitude_from {
             None => AttitudeSource::RandomSea,
             Some(path) => {
@@ -158,6 +264,17 @@ impl SimulateArgs {
             seed: self.seed,
             ping_interval_s: self.ping_interval,
             attitude,
+            features,
+            motion_gain: self.motion_gain,
+            roll_period_s: self.roll_period_s,
+            pitch_period_s: self.pitch_period_s,
+            roll_amplitude_deg: self.roll_amplitude_deg,
+            pitch_amplitude_deg: self.pitch_amplitude_deg,
+            speed_m_s: self.speed_m_s,
+            swath_deg: self.swath_deg,
+            reciprocal: self.reciprocal,
+            spike_fraction: self.spike_fraction,
+            fill_pings: self.fill_pings,
             ..Default::default()
         })
     }
@@ -507,6 +624,22 @@ pub struct BenchArgs {
     /// Timed repetitions; the median is reported.
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
+    /// The coverage benchmark instead (coverage.rs): do the 95% intervals hold the truth on
+    /// simulated lines drawn over what surveys meet?
+    #[arg(long)]
+    pub coverage: bool,
+    /// With --coverage: how many lines (default 200; 20 with --quick).
+    #[arg(long)]
+    pub lines: Option<usize>,
+    /// With --coverage: short lines of few beams.
+    #[arg(long)]
+    pub quick: bool,
+    /// With --coverage: the joint model too.
+    #[arg(long)]
+    pub joint: bool,
+    /// With --coverage: the draws' seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     #[arg(long)]
     pub json: Option<PathBuf>,
     #[command(flatten)]
@@ -1215,7 +1348,48 @@ fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64
     Ok(times[times.len() / 2])
 }
 
+fn coverage_cmd(a: &BenchArgs) -> Result<()> {
+    // The recorded motion of a real line, where the shared data are at hand.
+    let replay = ["../shared/data/EM302_0059.gsf", "shared/data/EM302_0059.gsf"]
+        .iter()
+        .map(Path::new)
+        .find(|p| p.is_file())
+        .and_then(|p| gsf::read(p).ok())
+        .and_then(|f| gsf::attitude_series(&f).ok());
+    let lines = a.lines.unwrap_or(if a.quick { 20 } else { 200 });
+    if lines == 0 || lines > 100_000 {
+        bail!("--lines {lines}: from 1 to 100000");
+    }
+    let cfg = crate::coverage::CoverageConfig { lines, seed: a.seed, quick: a.quick, joint: a.joint, replay, ..Default::default() };
+    let pb = progress_bar(lines as u64, "coverage");
+    let report = crate::coverage::run(&cfg, &MomentsEngine, &|_| pb.inc(1));
+    pb.finish_and_clear();
+    if let Some(j) = &a.json {
+        write_json(j, &report)?;
+    }
+    say!("{:<18} {:<12} {:>6} {:>8} {:>10} {:>10} {:>12} {:>12}", "estimate", "parameter", "lines", "ident.", "in 95%", "RMS z", "median |e|", "worst |e|");
+    for s in &report.summary {
+        say!(
+            "{:<18} {:<12} {:>6} {:>8} {:>9.1}% {:>10.3} {:>12.5} {:>12.5}",
+            s.estimate,
+            s.parameter,
+            s.lines,
+            s.identifiable,
+            100.0 * s.coverage_95,
+            s.rms_error_over_stderr,
+            s.median_abs_error,
+            s.worst_abs_error
+        );
+    }
+    let failed = report.lines.iter().filter(|l| l.error.is_some()).count();
+    say!("{} lines in {:.1} s (seed {}); {failed} estimates failed", report.lines.len(), report.elapsed_s, report.seed);
+    Ok(())
+}
+
 fn bench_cmd(a: &BenchArgs) -> Result<()> {
+    if a.coverage {
+        return coverage_cmd(a);
+    }
     let chosen = a.backend.choose(true)?;
     let input = crate::bench::synthetic_input(a.pings, a.beams);
     let alphas: Vec<f64> =

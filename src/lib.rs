@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod cli;
 pub mod correct;
+pub mod coverage;
 pub mod detrend;
 pub mod engine;
 pub mod estimate;

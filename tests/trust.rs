@@ -277,3 +277,21 @@ fn lines_that_disagree_widen_the_pooled_error() {
     assert!((alpha - 1.5).abs() < 3.0 * se && (alpha - 1.6).abs() < 3.0 * se, "{alpha} ± {se}");
     assert!(e["alpha_stderr_deg"].as_f64().unwrap() < 0.05 / 3.0);
 }
+
+#[test]
+fn the_quick_coverage_benchmark_holds_the_truth() {
+    // Twenty lines drawn over depths, ping rates, swaths, terrains with bedforms in the
+    // motion band, seas, spikes and errors of roll scale and latency (coverage.rs); the
+    // draws are seeded, so this is the same benchmark on every run.
+    let cfg = mrualign::coverage::CoverageConfig { lines: 20, quick: true, ..Default::default() };
+    let report = mrualign::coverage::run(&cfg, &mrualign::engine::moments::MomentsEngine, &|_| {});
+    let alpha = &report.summary[0];
+    println!("{alpha:?}");
+    for l in &report.lines {
+        println!("{} {} | {} | truth {:?} → {:?} {:?}", l.index, l.terrain, l.motion, l.truth, l.alpha, l.error);
+    }
+    assert_eq!(alpha.lines, 20);
+    assert!(alpha.identifiable >= 10, "{alpha:?}");
+    assert!(alpha.coverage_95 >= 0.8, "{alpha:?}");
+    assert!(alpha.rms_error_over_stderr < 1.5, "{alpha:?}");
+}

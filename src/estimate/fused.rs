@@ -349,15 +349,17 @@ impl LineGeometry<'_> {
                             continue;
                         }
                         // The trend where the beam lands along the track (footprint.rs).
-                        let t0 = match (&self.ping_spacing_m, footprint::neighbours(p, pings)) {
-                            (Some(spacing), Some((a, b, span))) => {
+                        let t0 = match (&self.track, footprint::neighbours(p, pings)) {
+                            (Some(track), Some((a, b))) => {
                                 let depth_at = |q: usize| {
                                     let c = (k - span_start) * pings + q;
                                     let (lo, hi) = (trend[c][0], trend[c + pings][0]);
                                     lo + t * (hi - lo)
                                 };
                                 let along = footprint::along_m(&base[p], vectors.at(j));
-                                footprint::at_footprint(t0, depth_at(a), depth_at(b), span, spacing[p], along)
+                                let along = track.along_track_m(p, along, cols.across[j]);
+                                let distance = (b - a) as f64 * track.spacing_m[p];
+                                footprint::at_footprint(t0, depth_at(a), depth_at(b), distance, along)
                             }
                             _ => t0,
                         };

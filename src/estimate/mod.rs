@@ -146,8 +146,9 @@ pub struct LineGeometry<'a> {
     /// What was set aside as impossible (screen.rs), its pings counted from this geometry's
     /// first; empty for a window of another geometry.
     pub screened: Screened,
-    /// The ship's along-track advance per ping, metres (footprint.rs); None without positions.
-    pub ping_spacing_m: Option<Vec<f64>>,
+    /// The ship's along-track advance per ping and its yaw off the track (footprint.rs);
+    /// None without positions.
+    pub track: Option<footprint::Track>,
 }
 
 impl<'a> LineGeometry<'a> {
@@ -350,7 +351,7 @@ impl<'a> LineGeometry<'a> {
             lever_arm_m,
             ping_rate_hz,
             screened,
-            ping_spacing_m: footprint::ping_spacing_m(line, pings.clone()),
+            track: footprint::Track::of(line, pings.clone()),
         };
         Ok((geometry, extents.concat()))
     }
@@ -374,7 +375,7 @@ impl<'a> LineGeometry<'a> {
             lever_arm_m: self.lever_arm_m,
             ping_rate_hz: self.ping_rate_hz,
             screened: Screened::default(),
-            ping_spacing_m: self.ping_spacing_m.as_ref().map(|s| s[pings].to_vec()),
+            track: self.track.as_ref().map(|t| t.slice(pings)),
         }
     }
 
@@ -506,12 +507,14 @@ impl<'a> LineGeometry<'a> {
                             continue;
                         }
                         // The trend where the beam lands along the track (footprint.rs).
-                        let t0 = match (&self.ping_spacing_m, footprint::neighbours(p, self.ping_count())) {
-                            (Some(spacing), Some((a, b, span))) => {
+                        let t0 = match (&self.track, footprint::neighbours(p, self.ping_count())) {
+                            (Some(track), Some((a, b))) => {
                                 let (ta, tb) = (trend.at(a, geo.across[j]), trend.at(b, geo.across[j]));
                                 let along = footprint::along_m(&coefs[p], vectors.at(j));
+                                let along = track.along_track_m(p, along, geo.across[j]);
+                                let distance = (b - a) as f64 * track.spacing_m[p];
                                 match (ta, tb) {
-                                    (Some((ta, _)), Some((tb, _))) => footprint::at_footprint(t0, ta, tb, span, spacing[p], along),
+                                    (Some((ta, _)), Some((tb, _))) => footprint::at_footprint(t0, ta, tb, distance, along),
                                     _ => t0,
                                 }
                             }
@@ -2087,12 +2090,8 @@ impl ProbeBlocks {
         (Some(std_dev(&alpha)).filter(|s| s.is_finite()), std_dev(&before), std_dev(&after))
     }
 
-    /// A line's blocks cut into contiguous segments ([`SEGMENTS_PER_LINE`], fewer on a line
-    /// of fewer than 16 blocks, none under 6).
     fn segments(blocks: std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
-        let n = blocks.len();
-        let g = if n >= 2 * SEGMENTS_PER_LINE { SEGMENTS_PER_LINE } else if n >= 6 { n / 2 } else { return Vec::new() };
-        (0..g).map(|k| blocks.start + k * n / g..blocks.start + (k + 1) * n / g).collect()
+        segments_of(blocks)
     }
 
     /// The delete-one-segment jackknife standard error of the crossing over `segments`.
@@ -2153,6 +2152,20 @@ impl ProbeBlocks {
             .collect();
         ProbeSummary { all: self.fit(0..n), pooled, before_se, after_se, per_line }
     }
+}
+
+/// A line's blocks cut into contiguous segments for the jackknife ([`SEGMENTS_PER_LINE`],
+/// fewer on a line of fewer than 16 blocks, none under 6).
+pub fn segments_of(blocks: std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
+    let n = blocks.len();
+    let g = if n >= 2 * SEGMENTS_PER_LINE {
+        SEGMENTS_PER_LINE
+    } else if n >= 6 {
+        n / 2
+    } else {
+        return Vec::new();
+    };
+    (0..g).map(|k| blocks.start + k * n / g..blocks.start + (k + 1) * n / g).collect()
 }
 
 fn add_probe_sums(to: &mut ProbeSums, from: &ProbeSums) {

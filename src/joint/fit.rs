@@ -473,10 +473,13 @@ fn jacobian(
     Some((jac, nalgebra::DVector::from_iterator(m, idx.iter().map(|&k| b[k]))))
 }
 
-/// Per-block sums at θ̂ and at the shifted points, for the linearised block bootstrap.
+/// Per-block sums at θ̂ and at the shifted points, for the linearised block bootstrap and the
+/// segments' jackknife.
 pub struct BlockSums {
     pub at: Vec<JointSums>,
     pub shifted: Vec<[JointSums; PARAMS]>,
+    /// The blocks of each line.
+    pub line_blocks: Vec<std::ops::Range<usize>>,
 }
 
 impl BlockSums {
@@ -499,13 +502,60 @@ impl BlockSums {
         let t = theta.to_array();
         Some(std::array::from_fn(|k| t[k] + step[k]))
     }
+
+    /// The delete-one-segment jackknife standard errors: each line's blocks cut into
+    /// contiguous segments (as the α estimate cuts them, estimate/mod.rs), θ* = θ̂ + the Newton
+    /// step of the sums without one segment. None with fewer than three segments.
+    pub fn jackknife(&self, theta: &Params, free: &Free) -> Option<[f64; PARAMS]> {
+        let segments: Vec<std::ops::Range<usize>> =
+            self.line_blocks.iter().flat_map(|b| crate::estimate::segments_of(b.clone())).collect();
+        let g = segments.len();
+        if g < 3 {
+            return None;
+        }
+        let sum = |r: std::ops::Range<usize>| {
+            let mut at = JointSums::default();
+            let mut sh = [JointSums::default(); PARAMS];
+            for b in r {
+                at += self.at[b];
+                for k in 0..PARAMS {
+                    sh[k] += self.shifted[b][k];
+                }
+            }
+            (at, sh)
+        };
+        let parts: Vec<(JointSums, [JointSums; PARAMS])> = segments.iter().map(|r| sum(r.clone())).collect();
+        let t = theta.to_array();
+        let mut reps = Vec::with_capacity(g);
+        for leave in 0..g {
+            let mut at = JointSums::default();
+            let mut sh = [JointSums::default(); PARAMS];
+            for (k, (a, s)) in parts.iter().enumerate() {
+                if k != leave {
+                    at += *a;
+                    for l in 0..PARAMS {
+                        sh[l] += s[l];
+                    }
+                }
+            }
+            let step = newton_step(&at, &sh, free)?;
+            reps.push(std::array::from_fn::<f64, PARAMS, _>(|k| t[k] + step[k]));
+        }
+        let n = g as f64;
+        Some(std::array::from_fn(|k| {
+            let m = reps.iter().map(|r| r[k]).sum::<f64>() / n;
+            ((n - 1.0) / n * reps.iter().map(|r| (r[k] - m).powi(2)).sum::<f64>()).sqrt()
+        }))
+    }
 }
 
 pub fn block_sums(lines: &[JointLine], theta: &Params, detrending: &Detrending) -> BlockSums {
     let mut at = Vec::new();
     let mut sh: Vec<[JointSums; PARAMS]> = Vec::new();
+    let mut line_blocks = Vec::new();
     let shifts = shifted(theta);
     for l in lines {
+        let first = at.len();
         let block_pings = detrending.block_pings(l.ping_rate_hz, l.moments.len());
         let a = l.block_sums(theta, block_pings);
         let s: Vec<Vec<JointSums>> = shifts.iter().map(|p| l.block_sums(p, block_pings)).collect();
@@ -513,8 +563,9 @@ pub fn block_sums(lines: &[JointLine], theta: &Params, detrending: &Detrending) 
             at.push(a[b]);
             sh.push(std::array::from_fn(|k| s[k][b]));
         }
+        line_blocks.push(first..at.len());
     }
-    BlockSums { at, shifted: sh }
+    BlockSums { at, shifted: sh, line_blocks }
 }
 
 #[cfg(test)]

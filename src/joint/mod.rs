@@ -274,6 +274,19 @@ fn parameter_identifiability(
     if (k == 1 || k == 2) && motions.iter().all(|m| !(m.roll_rms_deg >= identify::MIN_PITCH_RMS_DEG)) {
         why.push("the MRU's roll barely varies: a roll scale or latency puts no depth error that follows it".into());
     }
+    // The latency reads the attitude between pings (six-point Lagrange): the pings must
+    // resolve the roll. The roll scale is told from the latency only where they do.
+    if k == 1 || k == 2 {
+        let resolved = |m: &LineMotion| m.roll_period_s.is_some_and(|t| t >= MIN_PINGS_PER_ROLL * m.ping_interval_s);
+        if let Some(m) = motions.iter().find(|m| !resolved(m)) {
+            why.push(format!(
+                "the pings, {:.2} s apart, do not resolve the {} roll ({} pings a period at least): the latency is read between pings",
+                m.ping_interval_s,
+                m.roll_period_s.map_or("unseen".to_string(), |t| format!("{t:.1} s")),
+                MIN_PINGS_PER_ROLL
+            ));
+        }
+    }
     let b = bounds.to_array()[k];
     if !(2.0 * stderr[k] <= b) {
         why.push(format!("determined only to ±{:.3} (1σ), against a bound of ±{b}", stderr[k]));
@@ -294,13 +307,47 @@ fn parameter_identifiability(
     Identifiability::from_reasons(why)
 }
 
+/// The latency and roll scale need at least this many pings a roll period.
+pub const MIN_PINGS_PER_ROLL: f64 = 8.0;
+
 /// Above this correlation with another free parameter, a parameter cannot be told apart.
 pub const MAX_CORRELATION: f64 = 0.98;
 
 /// Estimates every parameter of the joint model from one or more lines; `engine` evaluates
 /// the refinement grid. The solve is bounded (`JointConfig::bounds`) and damped; where it
-/// does not converge, α alone is fitted instead and the estimate says so (`fallback`).
+/// does not converge, α alone is fitted instead and the estimate says so (`fallback`). A
+/// parameter the lines cannot tell (a latency on pings that do not resolve the roll, say)
+/// would bend the others through its correlations: the fit is made again without it, held at
+/// 0, and the estimate says so.
 pub fn estimate_joint(
+    lines: &[Line],
+    cfg: &JointConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<JointEstimate, EstimateError> {
+    let e = estimate_joint_free(lines, cfg, engine, progress)?;
+    let cannot: Vec<usize> =
+        (1..PARAMS).filter(|&k| cfg.free[k] && !e.parameters[k].identifiable && e.fallback.is_none()).collect();
+    if cannot.is_empty() {
+        return Ok(e);
+    }
+    let said: Vec<String> =
+        cannot.iter().map(|&k| format!("{} ({})", NAMES[k], e.parameters[k].why.join("; "))).collect();
+    let free: fit::Free = std::array::from_fn(|k| cfg.free[k] && !cannot.contains(&k));
+    let mut again = estimate_joint_free(lines, &JointConfig { free, ..cfg.clone() }, engine, progress)?;
+    let note = format!("these lines cannot tell {}: fitted without them, held at 0", said.join(", "));
+    again.fallback = Some(match again.fallback.take() {
+        Some(f) => format!("{note}; then {f}"),
+        None => note,
+    });
+    for &k in &cannot {
+        again.parameters[k].why = e.parameters[k].why.clone();
+    }
+    Ok(again)
+}
+
+/// [`estimate_joint`] with the parameters `cfg.free` free, as it is.
+fn estimate_joint_free(
     lines: &[Line],
     cfg: &JointConfig,
     engine: &dyn Engine,
@@ -354,7 +401,14 @@ pub fn estimate_joint(
         .into_par_iter()
         .filter_map(|i| replicate(ecfg.seed.wrapping_add(i)))
         .collect();
-    let (stderr, correlation) = covariance(&reps);
+    let (boot_stderr, correlation) = covariance(&reps);
+    // The larger of the bootstrap's and the segments' (what a stretch of terrain and motion an
+    // eighth of a line long can do), as for α alone.
+    let jack = blocks.jackknife(&theta, &free);
+    let stderr: [f64; PARAMS] = std::array::from_fn(|k| match jack {
+        Some(j) if j[k].is_finite() && !(j[k] <= boot_stderr[k]) => j[k],
+        _ => boot_stderr[k],
+    });
     let t = theta.to_array();
     let effect = depth_effects(&prepared, &theta).ok_or_else(singular)?;
     let within = cfg.bounds.holds(&t);

@@ -15,15 +15,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use std::f64::consts::PI;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Terrain {
-    /// A gentle slope with sand waves (default).
-    Sandwaves,
-    /// A plane dipping 2% across track.
-    Slope,
-    /// A flat seafloor.
-    Flat,
-}
+pub mod seafloor;
+
+pub use seafloor::{Bedforms, Features, Seafloor, Terrain};
 
 /// A recorded series of vessel motion: times from its start, roll and pitch in radians, heave
 /// in metres positive up.
@@ -106,6 +100,19 @@ pub struct SimConfig {
     pub rejected_fraction: f64,
     pub seed: u64,
     pub attitude: AttitudeSource,
+    /// What is added to the terrain preset (seafloor.rs).
+    pub features: Features,
+    /// Roll and pitch (of the random sea or of a replay) times this; heave too.
+    pub motion_gain: f64,
+    /// The line runs back over the ground of a line of this course and length: heading
+    /// turned by 180°, from its end to its start.
+    pub reciprocal: bool,
+    /// Share of valid beams whose range carries a spike of 5–30% (multipath, a fish): in the
+    /// recorded line and in the truth alike.
+    pub spike_fraction: f64,
+    /// Pings (evenly spread) whose recorded pitch holds 327.67°, the largest value of GSF's
+    /// 2-byte field: a header spike seen in real files.
+    pub fill_pings: usize,
 }
 
 impl Default for SimConfig {
@@ -135,6 +142,11 @@ impl Default for SimConfig {
             rejected_fraction: 0.005,
             seed: 1,
             attitude: AttitudeSource::RandomSea,
+            features: Features::default(),
+            motion_gain: 1.0,
+            reciprocal: false,
+            spike_fraction: 0.0,
+            fill_pings: 0,
         }
     }
 }
@@ -176,26 +188,6 @@ impl NarrowBand {
 
     fn at(&self, t: f64) -> f64 {
         self.components.iter().map(|&(w, a, ph)| a * (w * t + ph).sin()).sum()
-    }
-}
-
-/// Seafloor depth (positive down) at a point `along_m`, `across_m` in track coordinates.
-fn seafloor_depth_m(terrain: Terrain, depth_m: f64, along_m: f64, across_m: f64) -> f64 {
-    match terrain {
-        Terrain::Flat => depth_m,
-        Terrain::Slope => depth_m + 0.02 * across_m,
-        Terrain::Sandwaves => {
-            // 0.5% across-track and 0.1% along-track slope, sand waves 0.6 m high with a
-            // 140 m wavelength, crests oblique to the track, plus a longer swell of the bed.
-            let k = 2.0 * PI / 140.0;
-            let (s, c) = (30f64.to_radians().sin(), 30f64.to_radians().cos());
-            let phase = k * (s * along_m + c * across_m);
-            depth_m
-                + 0.005 * across_m
-                + 0.001 * along_m
-                + 0.3 * (phase + 0.15 * (2.0 * PI * along_m / 900.0).sin()).sin()
-                + 1.5 * (2.0 * PI * along_m / 2500.0).sin() * (2.0 * PI * across_m / 1800.0).cos()
-        }
     }
 }
 
@@ -251,18 +243,27 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     let (pitch_mean, pitch_scale) = scaled(&pitch_raw, cfg.pitch_amplitude_deg.to_radians());
     let (heave_mean, heave_scale) = scaled(&|t| heave_sea.at(t), cfg.heave_amplitude_m);
     // The vessel's attitude and heave at any time: the random sea, or a recording replayed.
+    let gain = cfg.motion_gain;
     let motion_at = |t: f64| -> (RollPitch, f64) {
         match &cfg.attitude {
             AttitudeSource::RandomSea => (
-                RollPitch::new((roll_raw(t) - roll_mean) * roll_scale, (pitch_raw(t) - pitch_mean) * pitch_scale),
-                (heave_sea.at(t) - heave_mean) * heave_scale,
+                RollPitch::new(
+                    gain * (roll_raw(t) - roll_mean) * roll_scale,
+                    gain * (pitch_raw(t) - pitch_mean) * pitch_scale,
+                ),
+                gain * (heave_sea.at(t) - heave_mean) * heave_scale,
             ),
             AttitudeSource::Replay(rec) => {
                 let (r, p, h) = rec.at(t);
-                (RollPitch::new(r, p), h)
+                (RollPitch::new(gain * r, gain * p), gain * h)
             }
         }
     };
+    let floor = Seafloor::new(cfg.terrain, cfg.depth_m, &cfg.features);
+    // A reciprocal line runs from the end of the line of this course back to its start.
+    let (dir, start_m) = if cfg.reciprocal { (-1.0, cfg.speed_m_s * times.last().copied().unwrap_or(0.0)) } else { (1.0, 0.0) };
+    let spike = rand_distr::Uniform::new(0.05, 0.30);
+    let fill_every = if cfg.fill_pings > 0 { (p / (cfg.fill_pings + 1)).max(1) } else { usize::MAX };
 
     for i in 0..p {
         let t = times[i];
@@ -272,15 +273,16 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         let mru = geometry::mru_from_vessel(motion_at(t - cfg.latency_s).0, alpha);
         let measured = RollPitch::new(mru.roll / (1.0 + cfg.roll_scale), mru.pitch);
         let yaw = yaw_sea.at(t);
-        let heading = course + yaw;
-        // Track coordinates of the transducer: along the course, with a small sway.
-        let along0 = cfg.speed_m_s * t;
+        let heading = course + yaw + if cfg.reciprocal { PI } else { 0.0 };
+        // Terrain coordinates of the transducer: along the course, with a small sway.
+        let along0 = start_m + dir * cfg.speed_m_s * t;
         let across0 = 3.0 * (2.0 * PI * t / 300.0).sin();
         let north = along0 * course.cos() - across0 * course.sin();
         let east = along0 * course.sin() + across0 * course.cos();
         rec_pings.time_s.push(t);
         rec_pings.roll.push(measured.roll);
-        rec_pings.pitch.push(measured.pitch);
+        let header_spike = cfg.fill_pings > 0 && (i + 1) % fill_every == 0 && (i + 1) / fill_every <= cfg.fill_pings;
+        rec_pings.pitch.push(if header_spike { 327.67f64.to_radians() } else { measured.pitch });
         rec_pings.heave_m.push(heave_m);
         rec_pings.heading.push(heading.rem_euclid(2.0 * PI));
         rec_pings.latitude_deg.as_mut().unwrap().push(lat0 + north / metres_per_deg_lat);
@@ -300,13 +302,17 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
             let mut range = cfg.depth_m / d.z.max(0.05);
             for _ in 0..8 {
                 let (x, y) = (range * d.x, range * d.y);
-                let along = along0 + x * cy - y * sy;
-                let across = across0 + x * sy + y * cy;
-                let floor = seafloor_depth_m(cfg.terrain, cfg.depth_m, along, across);
+                let along = along0 + dir * (x * cy - y * sy);
+                let across = across0 + dir * (x * sy + y * cy);
+                let floor = floor.depth_m(along, across);
                 range = (floor - transducer_down_m) / d.z.max(0.05);
             }
             let sigma = cfg.range_noise_m + cfg.range_noise_fraction * range;
-            let measured_range = range + sigma * noise.sample(&mut rng);
+            let mut measured_range = range + sigma * noise.sample(&mut rng);
+            if cfg.spike_fraction > 0.0 && rng.gen::<f64>() < cfg.spike_fraction {
+                let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
+                measured_range *= 1.0 + sign * spike.sample(&mut rng);
+            }
             let v = geometry::transducer_vector(measured_range, theta, 0.0);
             let valid = rng.gen::<f64>() >= cfg.rejected_fraction;
             for (beams, att) in [(&mut rec, measured), (&mut truth, vessel)] {

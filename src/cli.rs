@@ -82,7 +82,32 @@ fn parse_range(s: &str) -> Result<[f64; 3], String> {
     if !(r[2] > 0.0 && r[1] > r[0]) {
         return Err(format!("`{s}`: need MIN < MAX and STEP > 0"));
     }
+    // A misalignment is a few degrees; a million candidates is already 64 MB a line.
+    if !(r[0] >= -45.0 && r[1] <= 45.0) {
+        return Err(format!("`{s}`: the candidates must lie within ±45°"));
+    }
+    if (r[1] - r[0]) / r[2] > 1e6 {
+        return Err(format!("`{s}`: {:.0} candidates; at most 10⁶ (a larger STEP)", (r[1] - r[0]) / r[2]));
+    }
     Ok(r)
+}
+
+/// A bootstrap's replicates: enough for a standard error, few enough to hold.
+fn parse_replicates(s: &str) -> Result<usize, String> {
+    let n: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+    if !(10..=100_000).contains(&n) {
+        return Err(format!("{n}: from 10 to 100000 replicates"));
+    }
+    Ok(n)
+}
+
+/// A wavelet level: 1 to 20 (a line of 2²⁰ pings and more).
+fn parse_level(s: &str) -> Result<usize, String> {
+    let n: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+    if !(1..=20).contains(&n) {
+        return Err(format!("{n}: a wavelet level from 1 to 20"));
+    }
+    Ok(n)
 }
 
 #[derive(Args, Debug)]
@@ -174,6 +199,10 @@ pub struct SimulateArgs {
     /// Pings whose recorded pitch holds 327.67° (a header spike).
     #[arg(long, default_value_t = 0)]
     pub fill_pings: usize,
+    /// The true lever arm less the applied one (--lever), x forward, y starboard, z down (m):
+    /// a lever arm error for the joint model to find.
+    #[arg(long, default_value = "0,0,0", value_parser = parse_triplet, allow_hyphen_values = true)]
+    pub lever_error: [f64; 3],
 }
 
 impl SimulateArgs {
@@ -185,7 +214,7 @@ impl SimulateArgs {
             ("--alpha-deg", self.alpha_deg, -45.0, 45.0),
             ("--roll-scale", self.roll_scale, -0.9, 10.0),
             ("--latency-s", self.latency_s, -10.0, 10.0),
-            ("--depth", self.depth, 1.0, 12_000.0),
+            ("--depth", self.depth, 0.5, 1e8),
             ("--motion-gain", self.motion_gain, 0.0, 10.0),
             ("--roll-period-s", self.roll_period_s, 1.0, 200.0),
             ("--pitch-period-s", self.pitch_period_s, 1.0, 200.0),
@@ -213,8 +242,8 @@ impl SimulateArgs {
         if !(self.ridge_width_m > 0.0 && self.ridge_width_m.is_finite()) || !self.ridge_offset_m.is_finite() {
             bail!("--ridge-width-m must be above zero and --ridge-offset-m finite");
         }
-        if !(self.lever.iter().all(|v| v.is_finite() && v.abs() <= 200.0)) {
-            bail!("--lever: each component must be a number within ±200 m");
+        if !(self.lever.iter().chain(&self.lever_error).all(|v| v.is_finite() && v.abs() <= 200.0)) {
+            bail!("--lever and --lever-error: each component must be a number within ±200 m");
         }
         // The recorded and the truth line are held in memory, some 80 bytes a beam.
         if self.pings < 2 || self.beams < 2 || self.beams > 4096 || self.pings.saturating_mul(self.beams) > 100_000_000 {
@@ -275,6 +304,7 @@ impl SimulateArgs {
             reciprocal: self.reciprocal,
             spike_fraction: self.spike_fraction,
             fill_pings: self.fill_pings,
+            lever_error_m: self.lever_error,
             ..Default::default()
         })
     }
@@ -345,9 +375,10 @@ pub struct EstimateOptions {
     #[arg(long, default_value = "db4")]
     pub wavelet: String,
     /// Wavelet level (default: from eq. 11–12 and the attitude spectra).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_level)]
     pub level: Option<usize>,
-    #[arg(long, default_value_t = 500)]
+    /// Bootstrap replicates (10–100000).
+    #[arg(long, default_value_t = 500, value_parser = parse_replicates)]
     pub bootstrap: usize,
     /// How each candidate is judged: ls (least squares) or robust (Huber regression by
     /// iteratively reweighted least squares: spikes and multipath do not drag α).

@@ -152,6 +152,9 @@ pub struct DetrendConfig {
     pub level: usize,
     /// Share of pings that must reach a position for it to be used.
     pub min_coverage: f64,
+    /// Take each beam's trend at its footprint along the track (estimate/footprint.rs): only
+    /// where the trend lies below the motion band, so that its along-track slope is terrain.
+    pub footprint: bool,
 }
 
 /// A trend over (ping, across-track position).
@@ -381,7 +384,7 @@ mod tests {
         let depth: Vec<f64> = across.iter().map(|y| 50.0 + 0.02 * y).collect();
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
-        let cfg = DetrendConfig { wavelet: Wavelet::Db4, level: 4, min_coverage: 0.5 };
+        let cfg = DetrendConfig { wavelet: Wavelet::Db4, level: 4, min_coverage: 0.5, footprint: true };
         let t = r.trend(&depth, &cfg, &c.usable);
         for p in [0, 17, 128, 255] {
             for j in off[p]..off[p + 1] {
@@ -412,7 +415,7 @@ mod tests {
             .collect();
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5 }, &c.usable);
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5, footprint: true }, &c.usable);
         // At 100 m across the 40-ping error is 1 m and the terrain 2 m: the trend must follow
         // the terrain and drop the error (a trend that kept either would be ~1 m off).
         let mut worst = 0.0f64;
@@ -435,7 +438,7 @@ mod tests {
         }
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5 }, &c.usable);
+        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5, footprint: true }, &c.usable);
         let (v, _) = t.at(3, 0.0).unwrap();
         assert!((v - 40.0).abs() < 1e-9, "{v}");
     }

@@ -70,24 +70,25 @@ impl Track {
         if n < 2 || pings.is_empty() || lat.len() != n || lon.len() != n {
             return None;
         }
-        // The track's length from its first ping considered, step by step.
+        // The track's steps, each from its two pings alone, so that a window of a line adds
+        // up the same steps in the same order as the whole line (the same bits).
         let lo = pings.start.saturating_sub(SPACING_RADIUS);
         let hi = (pings.end + SPACING_RADIUS).min(n);
-        let mut length = vec![0.0; hi - lo];
+        let mut step = vec![0.0; hi - lo];
         for i in lo + 1..hi {
             let (my, mx) = metres_per_degree(0.5 * (lat[i] + lat[i - 1]));
             let d = ((lat[i] - lat[i - 1]) * my).hypot((lon[i] - lon[i - 1]) * mx);
             if !d.is_finite() {
                 return None;
             }
-            length[i - lo] = length[i - 1 - lo] + d;
+            step[i - lo] = d;
         }
         let heading = &line.pings.heading;
         let known = heading.len() == n && heading.iter().any(|h| *h != 0.0);
         let mut t = Track::default();
         for p in pings {
             let (a, b) = (p.saturating_sub(SPACING_RADIUS), (p + SPACING_RADIUS).min(n - 1));
-            t.spacing_m.push((length[b - lo] - length[a - lo]) / (b - a) as f64);
+            t.spacing_m.push(step[a + 1 - lo..=b - lo].iter().sum::<f64>() / (b - a) as f64);
             let (my, mx) = metres_per_degree(0.5 * (lat[a] + lat[b]));
             let (north, east) = ((lat[b] - lat[a]) * my, (lon[b] - lon[a]) * mx);
             let yaw = if known && north.hypot(east) > 0.0 && heading[p].is_finite() {
@@ -205,7 +206,7 @@ mod tests {
         assert!(t.yaw.iter().all(|y| *y == 0.0));
         // A window sees what the whole line does (to the rounding of the sums).
         let w = Track::of(&line, 10..30).unwrap();
-        assert!(w.spacing_m.iter().zip(&t.spacing_m[10..30]).all(|(a, b)| (a - b).abs() < 1e-12));
+        assert_eq!(w.spacing_m[..], t.spacing_m[10..30]);
         // Heading 2° to starboard of the track: the starboard beams land behind.
         line.pings.heading = vec![2f64.to_radians(); 40];
         let t = Track::of(&line, 0..40).unwrap();

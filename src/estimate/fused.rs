@@ -349,7 +349,8 @@ impl LineGeometry<'_> {
                             continue;
                         }
                         // The trend where the beam lands along the track (footprint.rs).
-                        let t0 = match (&self.track, footprint::neighbours(p, pings)) {
+                        let track = self.track.as_ref().filter(|_| cfg.footprint);
+                        let t0 = match (track, footprint::neighbours(p, pings)) {
                             (Some(track), Some((a, b))) => {
                                 let depth_at = |q: usize| {
                                     let c = (k - span_start) * pings + q;
@@ -452,7 +453,12 @@ mod tests {
         }
         let g = LineGeometry::new(&line, None).unwrap();
         let cfg =
-            DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: EstimateConfig::default().min_coverage };
+            DetrendConfig {
+            wavelet: Wavelet::Db4,
+            level: 5,
+            min_coverage: EstimateConfig::default().min_coverage,
+            footprint: true,
+        };
         let frame = SwathFrame::from_extents(&g.extents(), cfg.min_coverage).unwrap();
         let usable = &frame.columns.usable;
         assert!(!usable[0] && usable[usable.len() / 2] && !usable[usable.len() - 1]);

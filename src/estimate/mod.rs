@@ -507,7 +507,8 @@ impl<'a> LineGeometry<'a> {
                             continue;
                         }
                         // The trend where the beam lands along the track (footprint.rs).
-                        let t0 = match (&self.track, footprint::neighbours(p, self.ping_count())) {
+                        let track = self.track.as_ref().filter(|_| detrend_cfg.footprint);
+                        let t0 = match (track, footprint::neighbours(p, self.ping_count())) {
                             (Some(track), Some((a, b))) => {
                                 let (ta, tb) = (trend.at(a, geo.across[j]), trend.at(b, geo.across[j]));
                                 let along = footprint::along_m(&coefs[p], vectors.at(j));
@@ -1049,14 +1050,25 @@ impl Detrending {
             .fold(f64::INFINITY, f64::min);
         let lowest_attitude_hz = if f_a.is_finite() { f_a } else { 1.0 / pmax };
         let (auto_level, _) = detrend::wavelet_level(ping_rate_hz, lowest_attitude_hz, measured.len(), cfg.wavelet);
-        let level = cfg.level.unwrap_or(auto_level);
+        // A level given is held to what the line's length allows, as eq. 11–12's is.
+        let level = cfg.level.map_or(auto_level, |l| l.min(crate::wavelet::max_level(measured.len(), cfg.wavelet).max(1)));
         Detrending {
             main: 0,
             roll_spectrum,
             pitch_spectrum,
             lowest_attitude_hz,
             trend_max_hz: ping_rate_hz / 2.0 / 2f64.powi(level as i32),
-            config: DetrendConfig { wavelet: cfg.wavelet, level, min_coverage: cfg.min_coverage },
+            config: DetrendConfig {
+                wavelet: cfg.wavelet,
+                level,
+                min_coverage: cfg.min_coverage,
+                // The trend's along-track slope is terrain only where the trend lies below the
+                // motion band: where the line's length caps the level eq. 11–12 ask for, the
+                // trend keeps part of the motion (EM302_0059.gsf: 50 pings, level 2 of 3), and
+                // its slope times the footprint's offset, which follows the pitch, would pose as
+                // misalignment.
+                footprint: level >= level_needed(cfg, ping_rate_hz, lowest_attitude_hz),
+            },
         }
     }
 

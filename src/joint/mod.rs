@@ -277,7 +277,12 @@ fn parameter_identifiability(
     // The latency reads the attitude between pings (six-point Lagrange): the pings must
     // resolve the roll. The roll scale is told from the latency only where they do.
     if k == 1 || k == 2 {
-        let resolved = |m: &LineMotion| m.roll_period_s.is_some_and(|t| t >= MIN_PINGS_PER_ROLL * m.ping_interval_s);
+        // An aliased roll shows a long period in the spectrum: pings more than a second apart
+        // cannot rule out a roll of a few seconds.
+        let resolved = |m: &LineMotion| {
+            m.ping_interval_s <= MAX_PING_INTERVAL_FOR_LATENCY_S
+                && m.roll_period_s.is_some_and(|t| t >= MIN_PINGS_PER_ROLL * m.ping_interval_s)
+        };
         if let Some(m) = motions.iter().find(|m| !resolved(m)) {
             why.push(format!(
                 "the pings, {:.2} s apart, do not resolve the {} roll ({} pings a period at least): the latency is read between pings",
@@ -309,6 +314,9 @@ fn parameter_identifiability(
 
 /// The latency and roll scale need at least this many pings a roll period.
 pub const MIN_PINGS_PER_ROLL: f64 = 8.0;
+/// … and pings at most this far apart, seconds: a ship's roll can be as short as 4–8 s, and
+/// aliased it looks long (a 7 s roll sampled every 6 s peaks at 42 s).
+pub const MAX_PING_INTERVAL_FOR_LATENCY_S: f64 = 1.0;
 
 /// Above this correlation with another free parameter, a parameter cannot be told apart.
 pub const MAX_CORRELATION: f64 = 0.98;

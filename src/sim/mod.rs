@@ -113,6 +113,9 @@ pub struct SimConfig {
     /// Pings (evenly spread) whose recorded pitch holds 327.67°, the largest value of GSF's
     /// 2-byte field: a header spike seen in real files.
     pub fill_pings: usize,
+    /// The true lever arm less the one the sonar applied (`lever_arm_m`), metres: the rays
+    /// leave from the true transducer, the sonar georeferences them from the applied one.
+    pub lever_error_m: [f64; 3],
 }
 
 impl Default for SimConfig {
@@ -147,6 +150,7 @@ impl Default for SimConfig {
             reciprocal: false,
             spike_fraction: 0.0,
             fill_pings: 0,
+            lever_error_m: [0.0; 3],
         }
     }
 }
@@ -292,7 +296,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
         vessel_attitude.push(vessel);
 
         let a_true = geometry::level_rotation(vessel);
-        let transducer_down_m = -(heave_m + geometry::induced_heave_m(cfg.lever_arm_m, vessel));
+        let true_lever: [f64; 3] = std::array::from_fn(|k| cfg.lever_arm_m[k] + cfg.lever_error_m[k]);
+        let transducer_down_m = -(heave_m + geometry::induced_heave_m(true_lever, vessel));
         let (sy, cy) = yaw.sin_cos();
         for b in 0..nb {
             let theta = -half_swath + 2.0 * half_swath * b as f64 / (nb - 1).max(1) as f64;
@@ -315,8 +320,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
             }
             let v = geometry::transducer_vector(measured_range, theta, 0.0);
             let valid = rng.gen::<f64>() >= cfg.rejected_fraction;
-            for (beams, att) in [(&mut rec, measured), (&mut truth, vessel)] {
-                let pos = geometry::georeference(v, att, heave_m, cfg.lever_arm_m);
+            for (beams, att, lever) in [(&mut rec, measured, cfg.lever_arm_m), (&mut truth, vessel, true_lever)] {
+                let pos = geometry::georeference(v, att, heave_m, lever);
                 beams.along_m.push(pos.along_m);
                 beams.across_m.push(pos.across_m);
                 beams.depth_m.push(pos.depth_m);

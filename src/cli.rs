@@ -1164,11 +1164,25 @@ fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) ->
     } else if in_fmt == Format::Gsf {
         let (file, _) = read_gsf_line(input)?;
         let r = gsf::correct(&file, c, force_reapply)?;
-        write_line(out, &r.line)?;
+        // The text output carries what was applied, so that the guard holds through it.
+        let line = Line { applied_alpha_deg: r.alpha_total_deg, ..r.line };
+        write_line(out, &line)?;
+        let r = gsf::CorrectedFile { line, ..r };
         (r.line.valid_beam_count(), r.line.ping_count(), gsf_note(r.alpha_applied_deg, r.alpha_total_deg))
     } else {
         let line = read_line(input)?;
+        if line.applied_alpha_deg != 0.0 && !force_reapply {
+            bail!(
+                "{}: applied_mru_heading_deg {}: an MRU heading offset has already been applied to this line's beams; \
+                 applying {}° as well needs --force-reapply (the line then records the sum)",
+                input.display(),
+                line.applied_alpha_deg,
+                c.alpha_deg
+            );
+        }
+        let applied = line.applied_alpha_deg + c.alpha_deg;
         let fixed = correct::correct_line(&line, c).map_err(|m| anyhow::anyhow!("{}: {m}", input.display()))?;
+        let fixed = Line { applied_alpha_deg: applied, ..fixed };
         write_line(out, &fixed)?;
         (fixed.valid_beam_count(), fixed.ping_count(), format!("α = {}°", c.alpha_deg))
     };

@@ -173,11 +173,65 @@ pub fn read(path: &Path) -> anyhow::Result<PartialFile> {
     if head.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
         anyhow::bail!("{}: not a {FORMAT} file", path.display());
     }
-    let version = head.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
-    if version != VERSION as u64 {
-        anyhow::bail!("{}: partial version {version}, this build reads version {VERSION}", path.display());
+    match head.get("version").and_then(|v| v.as_u64()) {
+        Some(v) if v == VERSION as u64 => {}
+        Some(v) => anyhow::bail!("{}: partial version {v}, this build reads version {VERSION}", path.display()),
+        None => anyhow::bail!(
+            "{}: `version` is {}, not a whole number (this build reads version {VERSION})",
+            path.display(),
+            crate::io::shorten(&head.get("version").map_or("missing".to_string(), |v| v.to_string()))
+        ),
     }
-    serde_json::from_value(head).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    let file: PartialFile = serde_json::from_value(head).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    file.check().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(file)
+}
+
+impl PartialConfig {
+    /// Every setting within what an estimate takes from the command line: a file is input.
+    pub fn check(&self) -> Result<(), String> {
+        let [min, max, step] = self.alpha_range_deg;
+        if !(step > 0.0 && max > min && min >= -45.0 && max <= 45.0 && (max - min) / step <= 1e6) {
+            return Err(format!(
+                "config: alpha_range_deg {:?} is not MIN < MAX within ±45° with at most 10⁶ candidates",
+                self.alpha_range_deg
+            ));
+        }
+        let checks: [(&str, bool); 6] = [
+            ("level (1 to 20)", self.level.is_none_or(|l| (1..=20).contains(&l))),
+            ("min_coverage (above 0, at most 1)", self.min_coverage > 0.0 && self.min_coverage <= 1.0),
+            ("max_iterations (1 to 100)", (1..=100).contains(&self.max_iterations)),
+            ("tolerance_deg (above 0)", self.tolerance_deg > 0.0 && self.tolerance_deg.is_finite()),
+            ("bootstrap_replicates (10 to 100000)", (10..=100_000).contains(&self.bootstrap_replicates)),
+            ("significance_z (above 0)", self.significance_z > 0.0 && self.significance_z.is_finite()),
+        ];
+        if let Some((name, _)) = checks.iter().find(|(_, ok)| !ok) {
+            return Err(format!("config: {name} does not hold"));
+        }
+        if let Some(l) = self.lever_arm_m.filter(|l| !l.iter().all(|v| v.is_finite())) {
+            return Err(format!("config: lever_arm_m {l:?} is not finite"));
+        }
+        Ok(())
+    }
+
+    /// The first setting in which `other` differs, named, with both values.
+    pub fn difference(&self, other: &PartialConfig) -> Option<String> {
+        let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
+        let (a, b) = (a.as_object()?, b.as_object()?);
+        a.iter().find(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| format!("{k}: {v} against {}", b.get(k).unwrap_or(&serde_json::Value::Null)))
+    }
+}
+
+impl PartialFile {
+    /// The settings, and every line's arrays of the length its ping count says, before any of
+    /// it is used: a partial file is input, and a short array would be read past its end.
+    pub fn check(&self) -> Result<(), String> {
+        self.config.check()?;
+        for (i, l) in self.lines.iter().enumerate() {
+            l.check_shape().map_err(|e| format!("line {i} ({}): {e}", crate::io::shorten(&l.name)))?;
+        }
+        Ok(())
+    }
 }
 
 /// The lines of several partial files, checked to share one configuration.
@@ -185,10 +239,8 @@ pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig
     let first = files.first().ok_or("no partial files")?;
     for (f, name) in files.iter().zip(names).skip(1) {
         if f.config != first.config {
-            return Err(format!(
-                "{name}: computed with other settings than {} ({:?} against {:?})",
-                names[0], f.config, first.config
-            ));
+            let which = f.config.difference(&first.config).unwrap_or_default();
+            return Err(format!("{name}: computed with other settings than {} ({which})", names[0]));
         }
     }
     let lines = files.iter().flat_map(|f| f.lines.iter().cloned()).collect();

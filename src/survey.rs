@@ -47,6 +47,10 @@ pub struct Line {
     /// Lever arm from the MRU to the transducer in the vessel frame (x forward, y starboard,
     /// z down), metres: what the sonar applied for induced heave (eq. 5).
     pub lever_arm_m: [f64; 3],
+    /// The MRU heading offset α already applied to this line's attitude and beams, degrees
+    /// (GSF's `APPLIED_MRU_HEADING`, the text format's `# applied_mru_heading_deg:`): what a
+    /// correction adds to, and what keeps one from being applied twice by accident.
+    pub applied_alpha_deg: f64,
     pub pings: Pings,
     /// `ping_offsets.len() == pings + 1`; beams of ping `i` are `ping_offsets[i]..ping_offsets[i+1]`.
     pub ping_offsets: Vec<usize>,
@@ -140,6 +144,7 @@ impl Line {
         Line {
             name: self.name.clone(),
             lever_arm_m: self.lever_arm_m,
+            applied_alpha_deg: self.applied_alpha_deg,
             pings: Pings {
                 time_s: per_ping(&self.pings.time_s),
                 roll: per_ping(&self.pings.roll),

@@ -295,3 +295,70 @@ fn the_quick_coverage_benchmark_holds_the_truth() {
     assert!(alpha.coverage_95 >= 0.8, "{alpha:?}");
     assert!(alpha.rms_error_over_stderr < 1.5, "{alpha:?}");
 }
+
+#[test]
+fn a_partial_file_that_does_not_fit_together_is_refused_with_the_field_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 600);
+    let stats = dir.path().join("line.stats");
+    ok(&["estimate", s(&line), "--partial", s(&stats), "--bootstrap", "50"]);
+    let text = std::fs::read_to_string(&stats).unwrap();
+    let good: Value = serde_json::from_str(&text).unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+        ("short side", Box::new(|v| { v["lines"][0]["side"].as_array_mut().unwrap().pop(); }), "`side` holds 599 entries where `pings` says 600"),
+        ("short moments", Box::new(|v| { v["lines"][0]["moments"].as_array_mut().unwrap().pop(); }), "`moments` holds"),
+        ("huge pings", Box::new(|v| v["lines"][0]["pings"] = serde_json::json!(1e18 as u64)), "where `pings` says"),
+        ("huge bootstrap", Box::new(|v| v["config"]["bootstrap_replicates"] = serde_json::json!(1_000_000_000_000u64)), "bootstrap_replicates"),
+        ("no blocks", Box::new(|v| v["lines"][0]["block_pings"] = serde_json::json!(0)), "`block_pings` 0"),
+        ("negative z", Box::new(|v| v["config"]["significance_z"] = serde_json::json!(-3.0)), "significance_z"),
+        ("coverage 2", Box::new(|v| v["config"]["min_coverage"] = serde_json::json!(2.0)), "min_coverage"),
+        ("no iterations", Box::new(|v| v["config"]["max_iterations"] = serde_json::json!(0)), "max_iterations"),
+        ("rate 0", Box::new(|v| v["lines"][0]["ping_rate_hz"] = serde_json::json!(0.0)), "`ping_rate_hz` 0"),
+        ("version text", Box::new(|v| v["version"] = serde_json::json!("1")), "`version` is \"1\""),
+    ];
+    for (what, edit, said) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        let bad = dir.path().join("bad.stats");
+        std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+        let err = fails(&["merge", s(&bad)]);
+        assert!(err.contains("bad.stats") && err.contains(said), "{what}: {err}");
+        assert!(err.lines().count() == 1 && err.len() < 400, "{what}: {err}");
+    }
+    // Two files of other settings name the setting.
+    let other = dir.path().join("other.stats");
+    ok(&["estimate", s(&line), "--partial", s(&other), "--bootstrap", "60"]);
+    let err = fails(&["merge", s(&stats), s(&other)]);
+    assert!(err.contains("bootstrap_replicates: 60 against 50"), "{err}");
+}
+
+#[test]
+fn the_double_apply_guard_holds_through_the_text_format() {
+    // GSF → correct → text → correct: refused; with --force-reapply, the text records the sum;
+    // text → GSF keeps it in APPLIED_MRU_HEADING, and the estimate of either file agrees.
+    let dir = tempfile::tempdir().unwrap();
+    let gsf_in = dir.path().join("line.gsf");
+    ok(&["simulate", "--out", s(&gsf_in), "--alpha-deg", "1.5", "--pings", "600", "--seed", "3"]);
+    let csv = dir.path().join("fixed.csv");
+    ok(&["correct", s(&gsf_in), "--alpha-deg", "1.0", "--out", s(&csv)]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.contains("\n# applied_mru_heading_deg: 1\n"), "{}", &text[..300]);
+    let again = dir.path().join("again.csv");
+    let err = fails(&["correct", s(&csv), "--alpha-deg", "0.5", "--out", s(&again)]);
+    assert!(err.contains("already been applied") && err.contains("--force-reapply"), "{err}");
+    let err = fails(&["correct", s(&csv), "--alpha-deg", "0.5", "--out", s(&dir.path().join("again.gsf"))]);
+    assert!(err.contains("already been applied"), "{err}");
+    ok(&["correct", s(&csv), "--alpha-deg", "0.5", "--force-reapply", "--out", s(&again)]);
+    assert!(std::fs::read_to_string(&again).unwrap().contains("\n# applied_mru_heading_deg: 1.5\n"));
+    let gsf_out = dir.path().join("again.gsf");
+    ok(&["correct", s(&again), "--alpha-deg", "0", "--force-reapply", "--out", s(&gsf_out)]);
+    let f = mrualign::io::gsf::read(&gsf_out).unwrap();
+    assert_eq!(f.parameter("APPLIED_MRU_HEADING"), Some("+01.50"));
+    let err = fails(&["correct", s(&gsf_out), "--alpha-deg", "0.2", "--out", s(&dir.path().join("third.gsf"))]);
+    assert!(err.contains("APPLIED_MRU_HEADING=+01.50"), "{err}");
+    // The GSF written from the text line reads back as that line: the same estimate.
+    let (a, _) = estimate(&again, &dir.path().join("a.json"), &[]);
+    let (b, _) = estimate(&gsf_out, &dir.path().join("b.json"), &[]);
+    let (a, b) = (a["alpha_deg"].as_f64().unwrap(), b["alpha_deg"].as_f64().unwrap());
+    assert!(a.abs() < 0.05 && (a - b).abs() < 0.01, "{a} against {b}");
+}

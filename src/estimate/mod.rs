@@ -1168,6 +1168,34 @@ impl SideMoments {
 }
 
 impl LinePartial {
+    /// Every per-ping array of the length `pings` says, the ping rate and lever arm finite:
+    /// what the combination relies on (a partial read from a file is input).
+    pub fn check_shape(&self) -> Result<(), String> {
+        let arrays = [
+            ("measured", self.measured.len()),
+            ("base", self.base.len()),
+            ("moments", self.moments.len()),
+            ("regressors", self.regressors.len()),
+            ("side", self.side.len()),
+        ];
+        if let Some((name, n)) = arrays.iter().find(|(_, n)| *n != self.pings) {
+            return Err(format!("`{name}` holds {n} entries where `pings` says {}", self.pings));
+        }
+        if !(self.ping_rate_hz > 0.0 && self.ping_rate_hz.is_finite()) {
+            return Err(format!("`ping_rate_hz` {} is not a finite number above zero", self.ping_rate_hz));
+        }
+        if !(self.block_pings >= 1 && self.block_pings <= self.pings.max(1)) {
+            return Err(format!("`block_pings` {} is not from 1 to the line's {} pings", self.block_pings, self.pings));
+        }
+        if !self.lever_arm_m.iter().chain([&self.base_alpha_deg]).all(|v| v.is_finite()) {
+            return Err("`lever_arm_m` or `base_alpha_deg` is not finite".into());
+        }
+        if self.wavelet_levels == 0 || self.wavelet_levels > 30 {
+            return Err(format!("`wavelet_levels` {} is not from 1 to 30", self.wavelet_levels));
+        }
+        Ok(())
+    }
+
     fn measured(&self) -> Vec<RollPitch> {
         self.measured.iter().map(|m| RollPitch::new(m[0], m[1])).collect()
     }

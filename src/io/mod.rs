@@ -9,6 +9,28 @@ use std::fs::{File, OpenOptions};
 use std::io;
 use std::path::{Path, PathBuf};
 
+/// A piece of input quoted in a message: control characters escaped (a file's ESC bytes must
+/// not colour the terminal), at most [`QUOTE_CHARS`] characters (a 10 MB cell is not a
+/// message).
+pub fn shorten(s: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i == QUOTE_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The most characters of input a message quotes.
+pub const QUOTE_CHARS: usize = 80;
+
 /// Writes `path` atomically: `write` fills a temporary file in the same folder, which is
 /// synced and renamed over `path`. On any error the temporary file is removed and an
 /// existing file at `path` is unchanged.
@@ -69,4 +91,16 @@ fn sync_dir(target: &Path) {
     }
     #[cfg(not(unix))]
     let _ = target;
+}
+
+#[cfg(test)]
+mod quote_tests {
+    use super::*;
+
+    #[test]
+    fn quoted_input_is_short_and_escaped() {
+        assert_eq!(shorten("a\x1b[31mb\u{0}"), "a\\u{1b}[31mb\\u{0}");
+        let long = "x".repeat(10_000);
+        assert_eq!(shorten(&long).chars().count(), QUOTE_CHARS + 1);
+    }
 }

@@ -7,6 +7,8 @@
 //!
 //! - `# mrualign line v1`: the format and its version (any other version is an error);
 //! - `# name: <line name>`: the line's name (else the name is the file's stem);
+//! - `# applied_mru_heading_deg: a`: the MRU heading offset already applied to the line's
+//!   attitude and beams (else 0), as GSF's `APPLIED_MRU_HEADING`;
 //! - `# lever_arm_m: dx,dy,dz`: the lever arm the sonar applied, from the MRU to the
 //!   transducer, x forward, y starboard, z down, metres (else 0,0,0).
 //!
@@ -161,6 +163,9 @@ pub fn format_line(line: &Line, out: &mut impl Write) -> io::Result<()> {
     }
     let [dx, dy, dz] = line.lever_arm_m;
     writeln!(w, "# lever_arm_m: {dx},{dy},{dz}")?;
+    if line.applied_alpha_deg != 0.0 {
+        writeln!(w, "# applied_mru_heading_deg: {}", line.applied_alpha_deg)?;
+    }
 
     let p = &line.pings;
     let b = &line.beams;
@@ -334,6 +339,7 @@ impl<'f> Parser<'f> {
         // Metadata and header.
         let mut name: Option<String> = None;
         let mut lever_arm: Option<[f64; 3]> = None;
+        let mut applied: Option<f64> = None;
         let (header_row, header) = loop {
             let Some((row, l)) = rows.next() else {
                 return Err(TextError::NoHeader { file: self.file.to_string() });
@@ -364,6 +370,19 @@ impl<'f> Parser<'f> {
                             return Err(self.err(row, "lever_arm_m", "a second `# lever_arm_m:` line"));
                         }
                         lever_arm = Some(self.lever_arm(row, value)?);
+                    }
+                    "applied_mru_heading_deg" => {
+                        let key = "applied_mru_heading_deg";
+                        if applied.is_some() {
+                            return Err(self.err(row, key, "a second `# applied_mru_heading_deg:` line"));
+                        }
+                        let v: f64 = value.trim().parse().map_err(|_| {
+                            self.err(row, key, format!("`{}` is not a number", crate::io::shorten(value.trim())))
+                        })?;
+                        if !(v.is_finite() && v.abs() <= 45.0) {
+                            return Err(self.err(row, key, format!("{v} is not an angle within ±45°")));
+                        }
+                        applied = Some(v);
                     }
                     _ => {}
                 }
@@ -532,7 +551,14 @@ impl<'f> Parser<'f> {
             Some(n) if !n.is_empty() => n,
             _ => Path::new(self.file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
         };
-        let line = Line { name, lever_arm_m: lever_arm.unwrap_or([0.0; 3]), pings, ping_offsets, beams };
+        let line = Line {
+            name,
+            lever_arm_m: lever_arm.unwrap_or([0.0; 3]),
+            applied_alpha_deg: applied.unwrap_or(0.0),
+            pings,
+            ping_offsets,
+            beams,
+        };
         debug_assert_eq!(line.check_shape(), Ok(()));
         Ok(line)
     }

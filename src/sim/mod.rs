@@ -336,6 +336,7 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     let recorded = Line {
         name: format!("sim-alpha{}-seed{}", cfg.alpha_deg, cfg.seed),
         lever_arm_m: cfg.lever_arm_m,
+        applied_alpha_deg: 0.0,
         pings: rec_pings.clone(),
         ping_offsets: ping_offsets.clone(),
         beams: rec,
@@ -343,6 +344,7 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     let truth = Line {
         name: format!("sim-truth-seed{}", cfg.seed),
         lever_arm_m: cfg.lever_arm_m,
+        applied_alpha_deg: 0.0,
         pings: Pings { roll: truth_roll, pitch: truth_pitch, ..rec_pings },
         ping_offsets,
         beams: truth,

@@ -67,7 +67,7 @@ fn split_time(file: &str, record: usize, t: f64) -> Result<(u32, u32), GsfError>
     Ok((sec as u32, nsec as u32))
 }
 
-fn processing_parameters(line: &Line) -> Vec<u8> {
+fn processing_parameters(line: &Line, applied_alpha_deg: f64) -> Vec<u8> {
     let [dx, dy, dz] = line.lever_arm_m;
     let texts = [
         "REFERENCE TIME=1970/001 00:00:00".to_string(),
@@ -81,7 +81,7 @@ fn processing_parameters(line: &Line) -> Vec<u8> {
         format!("APPLIED_TRANSDUCER_OFFSET={dx:+06.2},{dy:+06.2},{dz:+06.2}"),
         "APPLIED_MRU_ROLL=+00.00".into(),
         "APPLIED_MRU_PITCH=+00.00".into(),
-        "APPLIED_MRU_HEADING=+00.00".into(),
+        format!("APPLIED_MRU_HEADING={}", super::format_angle_param(applied_alpha_deg)),
         "APPLIED_MRU_OFFSET=+00.00,+00.00,+00.00".into(),
     ];
     let mut b = Vec::new();
@@ -108,7 +108,17 @@ fn subrecord(out: &mut Vec<u8>, id: u8, content: &[u8]) {
 pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
     line.check_shape().map_err(|detail| GsfError::Edit { file: file.to_string(), detail })?;
     let mut out = frame_record(record_id::HEADER, VERSION.as_bytes(), false);
-    out.extend(frame_record(record_id::PROCESSING_PARAMETERS, &processing_parameters(line), false));
+    // A line that says an α was applied keeps saying it (to the 0.01° of the parameter): its
+    // headers hold the MRU's attitude, which the reader turns back into the line's.
+    let applied = super::line::round_centi(line.applied_alpha_deg);
+    out.extend(frame_record(record_id::PROCESSING_PARAMETERS, &processing_parameters(line, applied), false));
+    let turned: Vec<(f64, f64)> = (0..line.ping_count())
+        .map(|i| {
+            let v = crate::geometry::RollPitch::new(line.pings.roll[i], line.pings.pitch[i]);
+            let m = if applied == 0.0 { v } else { crate::geometry::mru_from_vessel(v, applied.to_radians()) };
+            (m.roll, m.pitch)
+        })
+        .collect();
     // Depths are unsigned: an offset keeps any beam above the reference storable.
     let min_depth = line.beams.depth_m.iter().copied().filter(|d| d.is_finite()).fold(0.0f64, f64::min);
     let depth_offset = (-min_depth).ceil() as i32;
@@ -137,8 +147,8 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
         b.extend_from_slice(&0i16.to_be_bytes()); // tide corrector
         b.extend_from_slice(&0i32.to_be_bytes()); // depth corrector
         b.extend_from_slice(&(heading as u16).to_be_bytes());
-        b.extend_from_slice(&centi_i16(file, rec, "pitch", p.pitch[i].to_degrees())?.to_be_bytes());
-        b.extend_from_slice(&centi_i16(file, rec, "roll", p.roll[i].to_degrees())?.to_be_bytes());
+        b.extend_from_slice(&centi_i16(file, rec, "pitch", turned[i].1.to_degrees())?.to_be_bytes());
+        b.extend_from_slice(&centi_i16(file, rec, "roll", turned[i].0.to_degrees())?.to_be_bytes());
         b.extend_from_slice(&centi_i16(file, rec, "heave", -p.heave_m[i])?.to_be_bytes());
         b.extend_from_slice(&(heading as u16).to_be_bytes()); // course
         b.extend_from_slice(&0u16.to_be_bytes()); // speed
@@ -200,8 +210,8 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
             let ms = ((p.time_s[i] - base) * 1000.0).round().max(0.0) as u16;
             let heading = (p.heading[i].to_degrees().rem_euclid(360.0) * 100.0).round() as u32 % 36_000;
             samples.extend_from_slice(&ms.to_be_bytes());
-            samples.extend_from_slice(&centi_i16(file, rec, "attitude pitch", p.pitch[i].to_degrees())?.to_be_bytes());
-            samples.extend_from_slice(&centi_i16(file, rec, "attitude roll", p.roll[i].to_degrees())?.to_be_bytes());
+            samples.extend_from_slice(&centi_i16(file, rec, "attitude pitch", turned[i].1.to_degrees())?.to_be_bytes());
+            samples.extend_from_slice(&centi_i16(file, rec, "attitude roll", turned[i].0.to_degrees())?.to_be_bytes());
             samples.extend_from_slice(&centi_i16(file, rec, "attitude heave", -p.heave_m[i])?.to_be_bytes());
             samples.extend_from_slice(&(heading as u16).to_be_bytes());
             i += 1;

@@ -423,6 +423,7 @@ impl Job<'_> {
         let line = Line {
             name: String::new(),
             lever_arm_m: self.params.lever_arm_m,
+            applied_alpha_deg: self.params.applied_alpha_deg,
             pings: b.pings,
             ping_offsets: b.ping_offsets,
             beams: b.beams,

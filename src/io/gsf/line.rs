@@ -73,7 +73,7 @@ fn format_offset_triplet(v: [f64; 3]) -> String {
 }
 
 /// Rounds to 0.01: the resolution of GSF's angle and offset parameters.
-fn round_centi(v: f64) -> f64 {
+pub(crate) fn round_centi(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 
@@ -117,6 +117,7 @@ pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
     let line = Line {
         name: line_name(&file.path, &name),
         lever_arm_m: params.lever_arm_m,
+        applied_alpha_deg: params.applied_alpha_deg,
         pings: built.pings,
         ping_offsets: built.ping_offsets,
         beams,

@@ -258,6 +258,7 @@ impl GsfLineStream {
         let line = Line {
             name: self.line_name.clone(),
             lever_arm_m: self.params.lever_arm_m,
+            applied_alpha_deg: self.params.applied_alpha_deg,
             pings: built.pings,
             ping_offsets: built.ping_offsets,
             beams: built.beams,

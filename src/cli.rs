@@ -818,7 +818,41 @@ fn byte_progress_bar(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
+/// A path as the file system will resolve it: canonical where it exists, else its folder's
+/// canonical path joined with its name (an output not written yet).
+fn resolved(path: &Path) -> PathBuf {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    match (std::fs::canonicalize(parent), path.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// The one guard of every writer, before anything is read: no output may be an input (the
+/// same file through links and relative paths), and no two outputs may be one file.
+fn guard_outputs(inputs: &[&Path], outputs: &[(&str, &Path)]) -> Result<()> {
+    let ins: Vec<PathBuf> = inputs.iter().map(|p| resolved(p)).collect();
+    for (k, (what, out)) in outputs.iter().enumerate() {
+        let o = resolved(out);
+        if let Some(i) = ins.iter().position(|i| *i == o) {
+            bail!("{}: {what} would replace the input {}; choose another path", out.display(), inputs[i].display());
+        }
+        if let Some((other, _)) = outputs[..k].iter().find(|(_, p)| resolved(p) == o) {
+            bail!("{}: given as both {other} and {what}; one would be lost", out.display());
+        }
+    }
+    Ok(())
+}
+
 fn simulate(a: &SimulateArgs) -> Result<()> {
+    let mut outs = vec![("--out", a.out.as_path())];
+    if let Some(t) = &a.truth {
+        outs.push(("--truth", t.as_path()));
+    }
+    guard_outputs(&[], &outs)?;
     let s = sim::simulate(&a.config()?);
     write_line(&a.out, &s.recorded)?;
     if let Some(t) = &a.truth {
@@ -1009,6 +1043,17 @@ fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
 }
 
 fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
+    {
+        let inputs = expand_inputs(&a.files)?;
+        let mut outs: Vec<(&str, &Path)> = Vec::new();
+        if let Some(j) = &a.json {
+            outs.push(("--json", j));
+        }
+        if let Some(p) = &a.partial {
+            outs.push(("--partial", p));
+        }
+        guard_outputs(&inputs.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &outs)?;
+    }
     let cfg = estimate_config(&a.options)?;
     let chosen = a.backend.choose(a.joint || cfg.metric == Metric::Robust)?;
     let engine = chosen.engine();
@@ -1111,6 +1156,9 @@ fn report_estimate(e: &Estimate, json: Option<&Path>) -> Result<()> {
 }
 
 fn merge_cmd(a: &MergeArgs) -> Result<()> {
+    if let Some(j) = &a.json {
+        guard_outputs(&a.files.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &[("--json", j)])?;
+    }
     let start = std::time::Instant::now();
     let files = a.files.iter().map(|f| crate::partial::read(f)).collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
@@ -1122,21 +1170,23 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
 fn correct_cmd(a: &CorrectArgs) -> Result<()> {
     let inputs = expand_inputs(&a.files)?;
     let to_folder = a.files.len() > 1 || a.files.iter().any(|p| p.is_dir()) || a.out.is_dir();
+    let outputs: Vec<PathBuf> = inputs
+        .iter()
+        .map(|input| match (to_folder, input.file_name()) {
+            (true, Some(name)) => a.out.join(name),
+            _ => a.out.clone(),
+        })
+        .collect();
+    // Before anything is read: no output is an input, and no two inputs land on one output.
+    let names: Vec<String> = inputs.iter().map(|i| format!("the output of {}", i.display())).collect();
+    let outs: Vec<(&str, &Path)> = names.iter().map(|n| n.as_str()).zip(outputs.iter().map(|o| o.as_path())).collect();
+    guard_outputs(&inputs.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &outs)?;
     if to_folder {
         std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     }
-    for input in &inputs {
+    for (input, out) in inputs.iter().zip(&outputs) {
         let c = a.correction(input)?;
-        let out = match (to_folder, input.file_name()) {
-            (true, Some(name)) => a.out.join(name),
-            _ => a.out.clone(),
-        };
-        let same =
-            out == *input || (out.exists() && std::fs::canonicalize(&out).ok() == std::fs::canonicalize(input).ok());
-        if same {
-            bail!("{}: the output would replace the input", out.display());
-        }
-        correct_one(input, &out, &c, a.force_reapply)?;
+        correct_one(input, out, &c, a.force_reapply)?;
     }
     Ok(())
 }
@@ -1298,6 +1348,7 @@ fn report_cmd(a: &ReportArgs) -> Result<()> {
 }
 
 fn inject_cmd(a: &InjectArgs) -> Result<()> {
+    guard_outputs(&[&a.file], &[("--out", &a.out)])?;
     let (in_fmt, out_fmt) = (format_or_bail(&a.file)?, format_or_bail(&a.out)?);
     let line = if in_fmt == Format::Gsf {
         let (file, _) = read_gsf_line(&a.file)?;
@@ -1331,6 +1382,9 @@ fn inject_cmd(a: &InjectArgs) -> Result<()> {
 }
 
 fn dump_cmd(a: &DumpArgs) -> Result<()> {
+    if let Some(j) = &a.json {
+        guard_outputs(&[&a.file], &[("--json", j)])?;
+    }
     let file = gsf::read(&a.file)?;
     warn_all(&file.warnings);
     let value = gsf::dump_json(&file);
@@ -1347,6 +1401,9 @@ fn dump_cmd(a: &DumpArgs) -> Result<()> {
 }
 
 fn diff_cmd(a: &DiffArgs) -> Result<()> {
+    if let Some(j) = &a.json {
+        guard_outputs(&[&a.file_a, &a.file_b], &[("--json", j)])?;
+    }
     let (x, y) = (read_line(&a.file_a)?, read_line(&a.file_b)?);
     let d = correct::diff_lines(&x, &y)
         .map_err(|m| anyhow::anyhow!("{} vs {}: {m}", a.file_a.display(), a.file_b.display()))?;

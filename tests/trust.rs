@@ -362,3 +362,45 @@ fn the_double_apply_guard_holds_through_the_text_format() {
     let (a, b) = (a["alpha_deg"].as_f64().unwrap(), b["alpha_deg"].as_f64().unwrap());
     assert!(a.abs() < 0.05 && (a - b).abs() < 0.01, "{a} against {b}");
 }
+
+#[test]
+fn no_writer_replaces_its_input_or_writes_one_file_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 300);
+    let gsf_line = dir.path().join("line.gsf");
+    ok(&["simulate", "--out", s(&gsf_line), "--pings", "300"]);
+    let stats = dir.path().join("line.stats");
+    ok(&["estimate", s(&line), "--partial", s(&stats), "--bootstrap", "20"]);
+    let before = std::fs::read(&line).unwrap();
+    // The same file through another spelling of its path.
+    let dotted = dir.path().join(".").join("line.csv");
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["inject", s(&gsf_line), "--alpha-deg", "1", "--out", s(&gsf_line)],
+        vec!["dump", s(&gsf_line), "--json", s(&gsf_line)],
+        vec!["estimate", s(&line), "--json", s(&dotted)],
+        vec!["estimate", s(&line), "--partial", s(&line)],
+        vec!["diff", s(&line), s(&gsf_line), "--json", s(&line)],
+        vec!["merge", s(&stats), "--json", s(&stats)],
+        vec!["correct", s(&line), "--alpha-deg", "1", "--out", s(&dotted)],
+    ];
+    for args in &cases {
+        let err = fails(args);
+        assert!(err.contains("would replace the input"), "{args:?}: {err}");
+    }
+    assert_eq!(std::fs::read(&line).unwrap(), before);
+    let j = dir.path().join("e.json");
+    let err = fails(&["estimate", s(&line), "--json", s(&j), "--partial", s(&j)]);
+    assert!(err.contains("given as both --json and --partial"), "{err}");
+    let err = fails(&["simulate", "--out", s(&j), "--truth", s(&j)]);
+    assert!(err.contains("given as both --out and --truth"), "{err}");
+    // Two inputs of one name in different folders would land on one output.
+    let (d1, d2) = (dir.path().join("d1"), dir.path().join("d2"));
+    std::fs::create_dir_all(&d1).unwrap();
+    std::fs::create_dir_all(&d2).unwrap();
+    std::fs::copy(&line, d1.join("x.csv")).unwrap();
+    std::fs::copy(&line, d2.join("x.csv")).unwrap();
+    let out = dir.path().join("out");
+    let err = fails(&["correct", s(&d1.join("x.csv")), s(&d2.join("x.csv")), "--alpha-deg", "1", "--out", s(&out)]);
+    assert!(err.contains("one would be lost"), "{err}");
+    assert!(!out.exists(), "nothing is written when the outputs collide");
+}

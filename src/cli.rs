@@ -733,6 +733,7 @@ fn warn_all(warnings: &[String]) {
 
 /// A GSF file read as a line, its findings on stderr.
 fn read_gsf_line(path: &Path) -> Result<(gsf::GsfFile, gsf::GsfLine)> {
+    regular_file(path)?;
     let file = gsf::read(path)?;
     warn_all(&file.warnings);
     let read = gsf::line_from_gsf(&file)?;
@@ -741,6 +742,7 @@ fn read_gsf_line(path: &Path) -> Result<(gsf::GsfFile, gsf::GsfLine)> {
 }
 
 fn read_line(path: &Path) -> Result<Line> {
+    regular_file(path)?;
     match format_or_bail(path)? {
         Format::Text => Ok(io::text::read_line(path)?),
         Format::Gsf => Ok(read_gsf_line(path)?.1.line),
@@ -783,10 +785,22 @@ fn expand_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
             }
             out.extend(found);
         } else {
+            regular_file(p)?;
             out.push(p.clone());
         }
     }
     Ok(out)
+}
+
+/// Inputs are regular files: a FIFO reads as a file that holds nothing (its length says 0)
+/// or blocks for ever with no writer, `/dev/zero` reads without end.
+fn regular_file(path: &Path) -> Result<()> {
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() && !m.is_dir() => {
+            bail!("{}: not a regular file (a FIFO, socket or device): give a file", path.display())
+        }
+        _ => Ok(()),
+    }
 }
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
@@ -1160,7 +1174,7 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
         guard_outputs(&a.files.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &[("--json", j)])?;
     }
     let start = std::time::Instant::now();
-    let files = a.files.iter().map(|f| crate::partial::read(f)).collect::<Result<Vec<_>>>()?;
+    let files = a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
     let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
     let e = estimate::combine(&lines, &cfg, "merge of partials", start)?;
@@ -1382,6 +1396,7 @@ fn inject_cmd(a: &InjectArgs) -> Result<()> {
 }
 
 fn dump_cmd(a: &DumpArgs) -> Result<()> {
+    regular_file(&a.file)?;
     if let Some(j) = &a.json {
         guard_outputs(&[&a.file], &[("--json", j)])?;
     }

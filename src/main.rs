@@ -14,11 +14,40 @@ fn main() -> std::process::ExitCode {
             }) {
                 return std::process::ExitCode::SUCCESS;
             }
-            eprintln!("mrualign: error: {e:#}");
+            eprintln!("mrualign: error: {}", message(&e));
             std::process::ExitCode::FAILURE
         }
     }
 }
+
+/// The error and its causes on one line: a cause whose words the message already holds (an
+/// I/O error quoted by the error around it) is not said twice; control characters are
+/// escaped and the line is held to [`MAX_MESSAGE_CHARS`] characters, whatever a file put in it.
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text = format!("{text}: {c}");
+        }
+    }
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == MAX_MESSAGE_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The longest error line.
+const MAX_MESSAGE_CHARS: usize = 600;
 
 /// An estimate allocates and frees buffers of megabytes for every window of every line.
 /// glibc raises its mmap threshold each time such a block is freed (up to 32 MiB), after

@@ -404,3 +404,25 @@ fn no_writer_replaces_its_input_or_writes_one_file_twice() {
     assert!(err.contains("one would be lost"), "{err}");
     assert!(!out.exists(), "nothing is written when the outputs collide");
 }
+
+#[test]
+fn special_files_are_refused_and_errors_are_said_once_on_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo.gsf");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+    let zero = dir.path().join("zero.csv");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let mut special = vec![zero];
+    if made {
+        special.push(fifo);
+    }
+    for f in &special {
+        for args in [vec!["estimate", s(f)], vec!["dump", s(f)], vec!["correct", s(f), "--alpha-deg", "1", "--out", "x.csv"]] {
+            let err = fails(&args);
+            assert!(err.contains("not a regular file"), "{args:?}: {err}");
+        }
+    }
+    let err = fails(&["estimate", s(&dir.path().join("absent.gsf"))]);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}

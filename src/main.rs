@@ -4,8 +4,17 @@ use clap::Parser;
 
 fn main() -> std::process::ExitCode {
     return_freed_memory();
+    // Stopped by SIGINT, SIGTERM or SIGHUP: no temporary file is left beside an output.
+    let _ = ctrlc::set_handler(|| {
+        mrualign::io::remove_temporaries();
+        std::process::exit(130);
+    });
     let cli = mrualign::cli::Cli::parse();
-    match mrualign::cli::run(cli) {
+    let result = mrualign::cli::run(cli);
+    for p in mrualign::io::take_stale_removed() {
+        eprintln!("mrualign: warning: {}: removed, a temporary file left by a run that was killed", p.display());
+    }
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // A closed pipe (`mrualign … | head`) is not an error.

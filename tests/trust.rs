@@ -426,3 +426,52 @@ fn special_files_are_refused_and_errors_are_said_once_on_one_line() {
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
 }
+
+#[test]
+fn a_stopped_or_killed_correction_leaves_no_temporary_file_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("big.gsf");
+    ok(&["simulate", "--out", s(&input), "--pings", "100000", "--beams", "64"]);
+    let out = dir.path().join("fixed.gsf");
+    let temporaries = || {
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with(".fixed.gsf."))
+            .count()
+    };
+    for signal in [libc::SIGTERM, libc::SIGINT, libc::SIGHUP] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mrualign"))
+            .args(["correct", s(&input), "--alpha-deg", "1", "--out", s(&out)])
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // Signal it once it writes (or not at all where it is done first).
+        let start = std::time::Instant::now();
+        while temporaries() == 0 && child.try_wait().unwrap().is_none() && start.elapsed().as_secs() < 30 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        unsafe { libc::kill(child.id() as i32, signal) };
+        let status = child.wait().unwrap();
+        // Stopped: no output and no temporary file; done first: a whole output.
+        assert_eq!(temporaries(), 0, "signal {signal}: {status:?}");
+        match status.code() {
+            Some(130) => assert!(!out.exists(), "signal {signal}"),
+            Some(0) => {
+                assert!(mrualign::io::gsf::read(&out).is_ok());
+                std::fs::remove_file(&out).unwrap();
+            }
+            other => panic!("signal {signal}: exit {other:?}"),
+        }
+    }
+    // What a killed run leaves (its process gone) is removed by the next run into the folder.
+    let mut gone = std::process::Command::new("true").spawn().unwrap();
+    let pid = gone.id();
+    gone.wait().unwrap();
+    let stale = dir.path().join(format!(".fixed.gsf.{pid}.1234.0.tmp"));
+    std::fs::write(&stale, b"half a file").unwrap();
+    let done = mrualign(&["correct", s(&input), "--alpha-deg", "1", "--out", s(&out)]);
+    assert!(done.status.success());
+    assert!(!stale.exists());
+    assert!(String::from_utf8_lossy(&done.stderr).contains("a temporary file left by a run that was killed"));
+}

@@ -31,21 +31,71 @@ pub fn shorten(s: &str) -> String {
 /// The most characters of input a message quotes.
 pub const QUOTE_CHARS: usize = 80;
 
+/// The temporary files this process is writing: what [`remove_temporaries`] removes when
+/// the process is told to stop (SIGINT, SIGTERM, SIGHUP: main.rs).
+static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Temporary files of killed runs removed by this one (for a warning).
+static STALE_REMOVED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes every temporary file this process is writing; for a signal handler, just before
+/// the process exits.
+pub fn remove_temporaries() {
+    if let Ok(t) = TEMPORARIES.lock() {
+        for p in t.iter() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// The temporary files of killed runs found and removed so far (and forgets them).
+pub fn take_stale_removed() -> Vec<PathBuf> {
+    STALE_REMOVED.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
+}
+
+fn forget_temporary(p: &Path) {
+    if let Ok(mut t) = TEMPORARIES.lock() {
+        t.retain(|x| x != p);
+    }
+}
+
 /// Writes `path` atomically: `write` fills a temporary file in the same folder, which is
 /// synced and renamed over `path`. On any error the temporary file is removed and an
-/// existing file at `path` is unchanged.
+/// existing file at `path` is unchanged; so it is when the process is stopped by a signal.
+/// A temporary file of the same output left by a killed run (its process gone) is removed.
 pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> io::Result<()>) -> io::Result<()> {
     let (tmp_path, mut tmp) = create_temp(path)?;
     let result = write(&mut tmp).and_then(|()| tmp.sync_all()).and_then(|()| {
         drop(tmp);
         std::fs::rename(&tmp_path, path)
     });
+    forget_temporary(&tmp_path);
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp_path);
         return Err(e);
     }
     sync_dir(path);
     Ok(())
+}
+
+/// Removes `.{base}.{pid}.*.tmp` files in `dir` whose process no longer runs (Linux: no
+/// /proc/{pid}): what a killed writer of the same output left.
+fn remove_stale_temporaries(dir: &Path, base: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let prefix = format!(".{base}.");
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix(&prefix).filter(|_| name.ends_with(".tmp")) else { continue };
+        let Some(pid) = rest.split('.').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() && std::fs::remove_file(e.path()).is_ok() {
+            if let Ok(mut v) = STALE_REMOVED.lock() {
+                v.push(e.path());
+            }
+        }
+    }
 }
 
 /// [`write_atomic_with`] for bytes already in memory.
@@ -64,13 +114,19 @@ fn create_temp(target: &Path) -> io::Result<(PathBuf, File)> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))?;
+    remove_stale_temporaries(dir, &base);
     let nanos =
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     let mut attempt = 0u32;
     loop {
         let tmp = dir.join(format!(".{base}.{}.{nanos:x}.{attempt}.tmp", std::process::id()));
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
-            Ok(f) => return Ok((tmp, f)),
+            Ok(f) => {
+                if let Ok(mut t) = TEMPORARIES.lock() {
+                    t.push(tmp.clone());
+                }
+                return Ok((tmp, f));
+            }
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempt < 100 => attempt += 1,
             Err(e) => return Err(e),
         }

@@ -475,3 +475,22 @@ fn a_stopped_or_killed_correction_leaves_no_temporary_file_behind() {
     assert!(!stale.exists());
     assert!(String::from_utf8_lossy(&done.stderr).contains("a temporary file left by a run that was killed"));
 }
+
+#[test]
+fn probing_for_a_gpu_prints_nothing_of_the_desktop_it_lacks() {
+    // Without a desktop session (no XDG_RUNTIME_DIR), Mesa's device-select layer used to print
+    // "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice per probe.
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 300);
+    for args in [vec!["estimate", s(&line), "--joint", "--bootstrap", "20"], vec!["bench", "--pings", "50", "--beams", "8", "--candidates", "5"]] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrualign"))
+            .args(&args)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("NODEVICE_SELECT")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {err}");
+        assert!(!err.contains("XDG_RUNTIME_DIR"), "{args:?}: {err}");
+    }
+}

@@ -35,6 +35,21 @@ fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
     (device, backend)
 }
 
+/// On a machine without a desktop session, Mesa's implicit Vulkan layer that orders devices
+/// by the session's default (VK_LAYER_MESA_device_select) tries to reach a Wayland display
+/// and prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice on
+/// every probe, whatever the run does. Where there is no such session (no valid
+/// XDG_RUNTIME_DIR) it has nothing to order by, so it is turned off for this process
+/// (NODEVICE_SELECT=1, the switch its manifest declares), unless the user set that variable.
+fn quiet_headless_probe() {
+    let session = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if !session && std::env::var_os("NODEVICE_SELECT").is_none() {
+        // Set before the instance exists and before the estimate's threads read the
+        // environment (the engine is chosen first).
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
 impl GpuContext {
     /// Opens the adapter the environment asks for, else the best one there is; with
     /// `hardware_only`, refuses a software rasterizer unless WGPU_ADAPTER_NAME names it.
@@ -43,6 +58,7 @@ impl GpuContext {
     }
 
     async fn new_async(hardware_only: bool) -> Result<Self, GpuError> {
+        quiet_headless_probe();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         // Without WGPU_BACKEND: Vulkan, Metal or DX12 (OpenGL's compute is no better, and
         // probing it prints EGL's complaints on headless machines).

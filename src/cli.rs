@@ -246,7 +246,8 @@ impl SimulateArgs {
             bail!("--lever and --lever-error: each component must be a number within ±200 m");
         }
         // The recorded and the truth line are held in memory, some 80 bytes a beam.
-        if self.pings < 2 || self.beams < 2 || self.beams > 4096 || self.pings.saturating_mul(self.beams) > 100_000_000 {
+        if self.pings < 2 || self.beams < 2 || self.beams > 4096 || self.pings.saturating_mul(self.beams) > 100_000_000
+        {
             bail!("--pings must be at least 2, --beams from 2 to 4096, and pings × beams at most 10⁸ (8 GB in memory)");
         }
         let features = crate::sim::Features {
@@ -932,15 +933,24 @@ fn print_estimate(e: &Estimate) -> Result<()> {
         per(e.roll_period_s),
         per(e.pitch_period_s)
     );
-    say!(
-        "slope on tanθ·sin p′: {:.5} → {:.5}; on tanθ·sin r′: {:.5} → {:.5}; residual RMS {:.3}% → {:.3}% of depth",
-        e.slope_pitch_before,
-        e.slope_pitch_after,
-        e.slope_roll_before,
-        e.slope_roll_after,
-        e.residual_rms_before_pct,
-        e.residual_rms_after_pct
-    );
+    if !e.alpha_deg.is_finite() {
+        say!(
+            "slope on tanθ·sin p′: {:.5}; on tanθ·sin r′: {:.5}; residual RMS {:.3}% of depth (no α, so no after)",
+            e.slope_pitch_before,
+            e.slope_roll_before,
+            e.residual_rms_before_pct
+        );
+    } else {
+        say!(
+            "slope on tanθ·sin p′: {:.5} → {:.5}; on tanθ·sin r′: {:.5} → {:.5}; residual RMS {:.3}% → {:.3}% of depth",
+            e.slope_pitch_before,
+            e.slope_pitch_after,
+            e.slope_roll_before,
+            e.slope_roll_after,
+            e.residual_rms_before_pct,
+            e.residual_rms_after_pct
+        );
+    }
     say!(
         "{} beams of {} pings, {} candidates, wavelet {} level {}, {} iterations, {} in {:.2} s",
         e.beams_used,
@@ -955,7 +965,11 @@ fn print_estimate(e: &Estimate) -> Result<()> {
     if e.lines.len() > 1 {
         for l in &e.lines {
             let f = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.4}"));
-            let tell = if l.identifiability.identifiable { String::new() } else { format!(" (cannot tell: {})", l.identifiability.sentence()) };
+            let tell = if l.identifiability.identifiable {
+                String::new()
+            } else {
+                format!(" (cannot tell: {})", l.identifiability.sentence())
+            };
             say!("  {}: α = {}° ± {}°{tell}", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
         }
         if let Some(b) = &e.between_lines {
@@ -1094,15 +1108,24 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         };
         let e = crate::joint::estimate_joint(&lines, &jcfg, engine, &progress);
         pb.finish_and_clear();
+        let e = match e {
+            Err(crate::estimate::EstimateError::CannotTell { why }) => {
+                Err(crate::estimate::EstimateError::CannotTell { why })
+            }
+            other => Ok(other.with_context(|| these_lines(&a.files))?),
+        };
         if let Err(crate::estimate::EstimateError::CannotTell { why }) = &e {
             // An answer: written as such, exit 0; `correct --from` refuses it.
             if let Some(j) = &a.json {
-                write_json(j, &serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] }))?;
+                write_json(
+                    j,
+                    &serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] }),
+                )?;
             }
             say!("the joint model cannot be fitted to these lines: {}.", why.join("; "));
             return Ok(());
         }
-        let e = e?;
+        let e = e.expect("only CannotTell is left");
         if let Some(j) = &a.json {
             write_json(j, &e)?;
         }
@@ -1114,7 +1137,7 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         if a.partial.is_some() {
             bail!("--partial holds least-squares moments: it does not go with --metric robust");
         }
-        let e = run_estimate(&lines, &cfg, engine)?;
+        let e = run_estimate(&lines, &cfg, engine).with_context(|| these_lines(&a.files))?;
         return report_estimate(&e, a.json.as_deref());
     }
     // One line at a time: read, reduce to its partial, spill it to disk, let go. Memory holds
@@ -1132,11 +1155,11 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             let source = estimate::window::GsfSource::new(f.clone());
             let p = estimate::line_partial_from(&source, &cfg, engine, &|_, _, _| {});
             warn_all(&source.take_warnings());
-            p?
+            p.with_context(|| name.clone())?
         } else {
             let mut line = read_line_for_estimate(f)?;
-            line.name = name;
-            estimate::line_partial_in_place(&mut line, &cfg, engine, &|_, _, _| {})?
+            line.name = name.clone();
+            estimate::line_partial_in_place(&mut line, &cfg, engine, &|_, _, _| {}).with_context(|| name.clone())?
         };
         spill.push(partial)?;
         pb.inc(1);
@@ -1146,8 +1169,20 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     if let Some(p) = &a.partial {
         crate::partial::write_from(p, &cfg, &source)?;
     }
-    let e = estimate::combine_from(&source, &cfg, &engine.name(), start)?;
+    let e = estimate::combine_from(&source, &cfg, &engine.name(), start).with_context(|| these_lines(&files))?;
     report_estimate(&e, a.json.as_deref())
+}
+
+/// The lines an estimate is of, for its errors: the file, or the first ones and how many.
+fn these_lines(files: &[PathBuf]) -> String {
+    match files {
+        [one] => one.display().to_string(),
+        _ => {
+            let first: Vec<String> = files.iter().take(3).map(|f| f.display().to_string()).collect();
+            let more = if files.len() > 3 { format!(" and {} more", files.len() - 3) } else { String::new() };
+            format!("the {} lines {}{more}", files.len(), first.join(", "))
+        }
+    }
 }
 
 /// A line for estimation: a GSF file through the streaming reader, in one pass where it can
@@ -1174,10 +1209,11 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
         guard_outputs(&a.files.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &[("--json", j)])?;
     }
     let start = std::time::Instant::now();
-    let files = a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
+    let files =
+        a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
     let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
-    let e = estimate::combine(&lines, &cfg, "merge of partials", start)?;
+    let e = estimate::combine(&lines, &cfg, "merge of partials", start).with_context(|| these_lines(&a.files))?;
     report_estimate(&e, a.json.as_deref())
 }
 
@@ -1477,14 +1513,31 @@ fn coverage_cmd(a: &BenchArgs) -> Result<()> {
     if lines == 0 || lines > 100_000 {
         bail!("--lines {lines}: from 1 to 100000");
     }
-    let cfg = crate::coverage::CoverageConfig { lines, seed: a.seed, quick: a.quick, joint: a.joint, replay, ..Default::default() };
+    let cfg = crate::coverage::CoverageConfig {
+        lines,
+        seed: a.seed,
+        quick: a.quick,
+        joint: a.joint,
+        replay,
+        ..Default::default()
+    };
     let pb = progress_bar(lines as u64, "coverage");
     let report = crate::coverage::run(&cfg, &MomentsEngine, &|_| pb.inc(1));
     pb.finish_and_clear();
     if let Some(j) = &a.json {
         write_json(j, &report)?;
     }
-    say!("{:<18} {:<12} {:>6} {:>8} {:>10} {:>10} {:>12} {:>12}", "estimate", "parameter", "lines", "ident.", "in 95%", "RMS z", "median |e|", "worst |e|");
+    say!(
+        "{:<18} {:<12} {:>6} {:>8} {:>10} {:>10} {:>12} {:>12}",
+        "estimate",
+        "parameter",
+        "lines",
+        "ident.",
+        "in 95%",
+        "RMS z",
+        "median |e|",
+        "worst |e|"
+    );
     for s in &report.summary {
         say!(
             "{:<18} {:<12} {:>6} {:>8} {:>9.1}% {:>10.3} {:>12.5} {:>12.5}",

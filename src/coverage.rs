@@ -76,7 +76,14 @@ pub fn draw(cfg: &CoverageConfig, index: usize) -> Draw {
         1 => {
             features.slope_across = rng.gen_range(-0.10..0.10);
             features.slope_along = rng.gen_range(-0.01..0.01);
-            (Terrain::Flat, format!("slope {:.1}% across, {:.2}% along", 100.0 * features.slope_across, 100.0 * features.slope_along))
+            (
+                Terrain::Flat,
+                format!(
+                    "slope {:.1}% across, {:.2}% along",
+                    100.0 * features.slope_across,
+                    100.0 * features.slope_along
+                ),
+            )
         }
         2 => {
             features.ridge_height_m = depth_m * rng.gen_range(0.05..0.3);
@@ -233,7 +240,8 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
             // Where the estimate asks for a wider range, it gets it, as a user would give it.
             let mut result = estimate::estimate(std::slice::from_ref(&line), &ecfg, engine, &|_, _, _| {});
             if let Err(estimate::EstimateError::NoCrossing { at, .. }) = &result {
-                let wide = EstimateConfig { alpha_min_deg: -(at.abs() + 3.0), alpha_max_deg: at.abs() + 3.0, ..ecfg.clone() };
+                let wide =
+                    EstimateConfig { alpha_min_deg: -(at.abs() + 3.0), alpha_max_deg: at.abs() + 3.0, ..ecfg.clone() };
                 result = estimate::estimate(std::slice::from_ref(&line), &wide, engine, &|_, _, _| {});
             }
             match result {
@@ -279,7 +287,13 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
             summary.push(summarise("estimate --joint", name, n, &rows));
         }
     }
-    CoverageReport { seed: cfg.seed, quick: cfg.quick, summary, lines: outcomes, elapsed_s: start.elapsed().as_secs_f64() }
+    CoverageReport {
+        seed: cfg.seed,
+        quick: cfg.quick,
+        summary,
+        lines: outcomes,
+        elapsed_s: start.elapsed().as_secs_f64(),
+    }
 }
 
 #[cfg(test)]

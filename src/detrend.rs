@@ -415,7 +415,11 @@ mod tests {
             .collect();
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5, footprint: true }, &c.usable);
+        let t = r.trend(
+            &depth,
+            &DetrendConfig { wavelet: Wavelet::Db4, level: 5, min_coverage: 0.5, footprint: true },
+            &c.usable,
+        );
         // At 100 m across the 40-ping error is 1 m and the terrain 2 m: the trend must follow
         // the terrain and drop the error (a trend that kept either would be ~1 m off).
         let mut worst = 0.0f64;
@@ -438,7 +442,11 @@ mod tests {
         }
         let c = columns(&off, &across, &valid);
         let r = Resampler::new(c.grid, &off, &across, &valid);
-        let t = r.trend(&depth, &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5, footprint: true }, &c.usable);
+        let t = r.trend(
+            &depth,
+            &DetrendConfig { wavelet: Wavelet::Db4, level: 3, min_coverage: 0.5, footprint: true },
+            &c.usable,
+        );
         let (v, _) = t.at(3, 0.0).unwrap();
         assert!((v - 40.0).abs() < 1e-9, "{v}");
     }

@@ -118,7 +118,11 @@ impl Screened {
         count(self.depth_not_positive, "beam", "beams", "with a depth ≤ 0");
         count(self.depth_beyond_ping, "beam", "beams", "more than 5× off its ping's median depth");
         count(self.beyond_reach, "beam", "beams", "beyond the swath's reach");
-        Some(format!("{line}: set aside {} ({})", parts.join(", "), self.examples.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")))
+        Some(format!(
+            "{line}: set aside {} ({})",
+            parts.join(", "),
+            self.examples.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")
+        ))
     }
 
     /// Checks a ping's attitude (radians, metres); false where it is impossible.
@@ -145,7 +149,15 @@ impl Screened {
 
     /// Checks a beam (recorded along, across, depth, metres) of a ping whose median depth is
     /// `median_depth_m`; true where it may be used.
-    pub fn check_beam(&mut self, ping: usize, beam: usize, along_m: f64, across_m: f64, depth_m: f64, median_depth_m: f64) -> bool {
+    pub fn check_beam(
+        &mut self,
+        ping: usize,
+        beam: usize,
+        along_m: f64,
+        across_m: f64,
+        depth_m: f64,
+        median_depth_m: f64,
+    ) -> bool {
         if !(depth_m > 0.0) {
             self.depth_not_positive += 1;
             self.example(ping, Some(beam), || format!("depth {} m", short(depth_m)));
@@ -157,7 +169,8 @@ impl Screened {
         let reach = REACH_PER_DEPTH * median_depth_m + REACH_MARGIN_M;
         if !(across_m.abs() <= reach && along_m.abs() <= reach) {
             self.beyond_reach += 1;
-            let (field, value) = if across_m.abs() <= reach { ("along-track", along_m) } else { ("across-track", across_m) };
+            let (field, value) =
+                if across_m.abs() <= reach { ("along-track", along_m) } else { ("across-track", across_m) };
             self.example(ping, Some(beam), || {
                 format!("{field} {} m where the ping reaches {} m", short(value), short(reach))
             });

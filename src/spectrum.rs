@@ -206,8 +206,7 @@ pub fn diagnose(
     };
     let (pe, re) = (effect(pitch_period_s), effect(roll_period_s));
     let strongest = pr.max(rr);
-    let present =
-        |x: f64, e: f64| x > PEAK_TO_FLOOR && x >= SECONDARY_SHARE * strongest && e >= MIN_EFFECT_PCT_DEPTH;
+    let present = |x: f64, e: f64| x > PEAK_TO_FLOOR && x >= SECONDARY_SHARE * strongest && e >= MIN_EFFECT_PCT_DEPTH;
     // Where the roll and pitch periods are too close to tell apart, the bands overlap: the
     // stronger regression signature (decided by the caller) must settle it.
     let d = match (present(pr, pe), present(rr, re)) {
@@ -331,6 +330,10 @@ mod tests {
         // The band's RMS: a sine of amplitude 1e-6 (of depth), half of it a side, is
         // 1e-4 · 0.5 / √2 % of depth; the band holds most of it.
         let want = 1e-4 * 0.5 / 2f64.sqrt();
-        assert!((ev.pitch_band_effect_pct_depth / want - 1.0).abs() < 0.2, "{} against {want}", ev.pitch_band_effect_pct_depth);
+        assert!(
+            (ev.pitch_band_effect_pct_depth / want - 1.0).abs() < 0.2,
+            "{} against {want}",
+            ev.pitch_band_effect_pct_depth
+        );
     }
 }

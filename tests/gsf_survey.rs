@@ -27,7 +27,8 @@ fn several_simulated_gsf_lines_give_one_pooled_alpha() {
     assert_eq!(e["pings"], 3600);
     // Before the lines' disagreement is counted, the survey's error is the larger of its
     // bootstrap's and its segments'; the Birge ratio then scales it where above 1.
-    let own_se = e["alpha_stderr_bootstrap_deg"].as_f64().unwrap().max(e["alpha_stderr_segments_deg"].as_f64().unwrap());
+    let own_se =
+        e["alpha_stderr_bootstrap_deg"].as_f64().unwrap().max(e["alpha_stderr_segments_deg"].as_f64().unwrap());
     let between = &e["between_lines"];
     let (chi2, birge) = (between["chi2"].as_f64().unwrap(), between["birge_ratio"].as_f64().unwrap());
     assert_eq!(between["dof"], 2);

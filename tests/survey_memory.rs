@@ -61,7 +61,11 @@ fn peak_memory_does_not_grow_with_the_lines() {
     // 24 lines and 32 MiB from 4 to 24, so that a peak that grows with the lines fails and
     // the allocator's moods do not.
     let bound = |added: usize| 0.5 * added as f64 * kept_per_line_mib;
-    assert!(all - twelve < bound(12), "peak {twelve:.1} MiB for 12 lines, {all:.1} MiB for 24 (bound {:.1})", bound(12));
+    assert!(
+        all - twelve < bound(12),
+        "peak {twelve:.1} MiB for 12 lines, {all:.1} MiB for 24 (bound {:.1})",
+        bound(12)
+    );
     assert!(all - four < bound(20), "peak {four:.1} MiB for 4 lines, {all:.1} MiB for 24 (bound {:.1})", bound(20));
 }
 

@@ -18,7 +18,12 @@ fn simulated(dir: &Path, name: &str, pings: usize) -> PathBuf {
 
 /// The text line at `from` written to `to` with `edit` applied to the cells of every row
 /// (the header's column names given), rows filtered by `keep`.
-fn edited(from: &Path, to: &Path, mut edit: impl FnMut(&[&str], &mut Vec<String>), keep: impl Fn(&[String], &[&str]) -> bool) {
+fn edited(
+    from: &Path,
+    to: &Path,
+    mut edit: impl FnMut(&[&str], &mut Vec<String>),
+    keep: impl Fn(&[String], &[&str]) -> bool,
+) {
     let text = std::fs::read_to_string(from).unwrap();
     let mut out = String::new();
     let mut header: Option<Vec<String>> = None;
@@ -168,7 +173,11 @@ fn lines_that_cannot_tell_say_why_exit_0_and_are_not_applied() {
         let e = json(&j);
         if e["parameters"].is_null() {
             // A regression singular from the start: the answer is that the lines cannot tell.
-            assert_eq!((e["identifiable"].clone(), e["converged"].clone()), (Value::Bool(false), Value::Bool(false)), "{e}");
+            assert_eq!(
+                (e["identifiable"].clone(), e["converged"].clone()),
+                (Value::Bool(false), Value::Bool(false)),
+                "{e}"
+            );
             assert!(!e["why"].as_array().unwrap().is_empty());
             let refused = fails(&["correct", s(file), "--from", s(&j), "--out", s(&dir.path().join("fixed.csv"))]);
             assert!(refused.contains("cannot tell α"), "{refused}");
@@ -305,10 +314,26 @@ fn a_partial_file_that_does_not_fit_together_is_refused_with_the_field_named() {
     let text = std::fs::read_to_string(&stats).unwrap();
     let good: Value = serde_json::from_str(&text).unwrap();
     let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
-        ("short side", Box::new(|v| { v["lines"][0]["side"].as_array_mut().unwrap().pop(); }), "`side` holds 599 entries where `pings` says 600"),
-        ("short moments", Box::new(|v| { v["lines"][0]["moments"].as_array_mut().unwrap().pop(); }), "`moments` holds"),
+        (
+            "short side",
+            Box::new(|v| {
+                v["lines"][0]["side"].as_array_mut().unwrap().pop();
+            }),
+            "`side` holds 599 entries where `pings` says 600",
+        ),
+        (
+            "short moments",
+            Box::new(|v| {
+                v["lines"][0]["moments"].as_array_mut().unwrap().pop();
+            }),
+            "`moments` holds",
+        ),
         ("huge pings", Box::new(|v| v["lines"][0]["pings"] = serde_json::json!(1e18 as u64)), "where `pings` says"),
-        ("huge bootstrap", Box::new(|v| v["config"]["bootstrap_replicates"] = serde_json::json!(1_000_000_000_000u64)), "bootstrap_replicates"),
+        (
+            "huge bootstrap",
+            Box::new(|v| v["config"]["bootstrap_replicates"] = serde_json::json!(1_000_000_000_000u64)),
+            "bootstrap_replicates",
+        ),
         ("no blocks", Box::new(|v| v["lines"][0]["block_pings"] = serde_json::json!(0)), "`block_pings` 0"),
         ("negative z", Box::new(|v| v["config"]["significance_z"] = serde_json::json!(-3.0)), "significance_z"),
         ("coverage 2", Box::new(|v| v["config"]["min_coverage"] = serde_json::json!(2.0)), "min_coverage"),
@@ -417,7 +442,9 @@ fn special_files_are_refused_and_errors_are_said_once_on_one_line() {
         special.push(fifo);
     }
     for f in &special {
-        for args in [vec!["estimate", s(f)], vec!["dump", s(f)], vec!["correct", s(f), "--alpha-deg", "1", "--out", "x.csv"]] {
+        for args in
+            [vec!["estimate", s(f)], vec!["dump", s(f)], vec!["correct", s(f), "--alpha-deg", "1", "--out", "x.csv"]]
+        {
             let err = fails(&args);
             assert!(err.contains("not a regular file"), "{args:?}: {err}");
         }
@@ -482,7 +509,10 @@ fn probing_for_a_gpu_prints_nothing_of_the_desktop_it_lacks() {
     // "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice per probe.
     let dir = tempfile::tempdir().unwrap();
     let line = simulated(dir.path(), "line.csv", 300);
-    for args in [vec!["estimate", s(&line), "--joint", "--bootstrap", "20"], vec!["bench", "--pings", "50", "--beams", "8", "--candidates", "5"]] {
+    for args in [
+        vec!["estimate", s(&line), "--joint", "--bootstrap", "20"],
+        vec!["bench", "--pings", "50", "--beams", "8", "--candidates", "5"],
+    ] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrualign"))
             .args(&args)
             .env_remove("XDG_RUNTIME_DIR")

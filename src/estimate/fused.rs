@@ -452,8 +452,7 @@ mod tests {
             }
         }
         let g = LineGeometry::new(&line, None).unwrap();
-        let cfg =
-            DetrendConfig {
+        let cfg = DetrendConfig {
             wavelet: Wavelet::Db4,
             level: 5,
             min_coverage: EstimateConfig::default().min_coverage,

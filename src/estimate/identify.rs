@@ -216,7 +216,8 @@ mod tests {
         assert!(ok.reasons().is_empty());
         let flat = LineMotion { pitch_rms_deg: 0.0, ..ok.clone() };
         assert!(flat.reasons()[0].contains("pitch barely varies"));
-        let short = LineMotion { pings: 50, duration_s: 294.0, ping_interval_s: 6.0, pitch_period_s: Some(70.4), ..ok.clone() };
+        let short =
+            LineMotion { pings: 50, duration_s: 294.0, ping_interval_s: 6.0, pitch_period_s: Some(70.4), ..ok.clone() };
         assert!(short.reasons()[0].contains("spans 4.2 of its 70.4 s wave periods"), "{:?}", short.reasons());
         let capped = LineMotion { wavelet_level: 2, ..ok };
         assert!(capped.reasons()[0].contains("needs wavelet level 5"));

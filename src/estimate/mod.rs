@@ -23,13 +23,13 @@ use crate::screen::Screened;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
+use identify::{Identifiability, LineMotion};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
-use identify::{Identifiability, LineMotion};
 use window::{LineSource, WindowPlan};
 
 pub mod footprint;
@@ -258,7 +258,8 @@ impl<'a> LineGeometry<'a> {
             .enumerate()
             .map(|(p, i)| !screened.check_ping(p, line.pings.roll[i], line.pings.pitch[i], line.pings.heave_m[i]))
             .collect();
-        let mut roll_pitch: Vec<(f64, f64)> = pings.clone().map(|i| (line.pings.roll[i], line.pings.pitch[i])).collect();
+        let mut roll_pitch: Vec<(f64, f64)> =
+            pings.clone().map(|i| (line.pings.roll[i], line.pings.pitch[i])).collect();
         if screened.pings_bad_attitude > 0 {
             crate::screen::bridge_bad_pings(&mut roll_pitch, &bad_ping);
         }
@@ -300,13 +301,20 @@ impl<'a> LineGeometry<'a> {
                 let recorded = |j: usize, x: &[f64], y: &[f64], z: &[f64], ok: &[bool]| {
                     if from_line {
                         let g = j + b0 + first_beam;
-                        (BeamPosition { along_m: b.along_m[g], across_m: b.across_m[g], depth_m: b.depth_m[g] }, b.valid[g])
+                        (
+                            BeamPosition { along_m: b.along_m[g], across_m: b.across_m[g], depth_m: b.depth_m[g] },
+                            b.valid[g],
+                        )
                     } else {
                         (BeamPosition { along_m: x[j], across_m: y[j], depth_m: z[j] }, ok[j])
                     }
                 };
                 let median_depth = crate::screen::median_depth_m(
-                    beams.clone().map(|j| recorded(j, x, y, z, ok)).filter(|(_, flag)| *flag).map(|(beam, _)| beam.depth_m),
+                    beams
+                        .clone()
+                        .map(|j| recorded(j, x, y, z, ok))
+                        .filter(|(_, flag)| *flag)
+                        .map(|(beam, _)| beam.depth_m),
                     &mut vertical,
                 );
                 for j in beams {
@@ -515,7 +523,9 @@ impl<'a> LineGeometry<'a> {
                                 let along = track.along_track_m(p, along, geo.across[j]);
                                 let distance = (b - a) as f64 * track.spacing_m[p];
                                 match (ta, tb) {
-                                    (Some((ta, _)), Some((tb, _))) => footprint::at_footprint(t0, ta, tb, distance, along),
+                                    (Some((ta, _)), Some((tb, _))) => {
+                                        footprint::at_footprint(t0, ta, tb, distance, along)
+                                    }
                                     _ => t0,
                                 }
                             }
@@ -1051,7 +1061,8 @@ impl Detrending {
         let lowest_attitude_hz = if f_a.is_finite() { f_a } else { 1.0 / pmax };
         let (auto_level, _) = detrend::wavelet_level(ping_rate_hz, lowest_attitude_hz, measured.len(), cfg.wavelet);
         // A level given is held to what the line's length allows, as eq. 11–12's is.
-        let level = cfg.level.map_or(auto_level, |l| l.min(crate::wavelet::max_level(measured.len(), cfg.wavelet).max(1)));
+        let level =
+            cfg.level.map_or(auto_level, |l| l.min(crate::wavelet::max_level(measured.len(), cfg.wavelet).max(1)));
         Detrending {
             main: 0,
             roll_spectrum,
@@ -1765,7 +1776,9 @@ impl EstimateParts<'_> {
             .map(|(m, f)| {
                 let mut why = m.motion.reasons();
                 match f.alpha {
-                    Some(_) => why.extend(identify::fit_reasons(f.gain, f.signature_rms, f.stderr().unwrap_or(f64::NAN))),
+                    Some(_) => {
+                        why.extend(identify::fit_reasons(f.gain, f.signature_rms, f.stderr().unwrap_or(f64::NAN)))
+                    }
                     None => why.push("its own regression is singular at the crossing".to_string()),
                 }
                 LineEstimate {
@@ -2160,7 +2173,13 @@ impl ProbeBlocks {
     }
 
     /// The crossing and its standard errors over `blocks` cut into `segments`.
-    fn crossing_fit(&self, blocks: std::ops::Range<usize>, segments: &[std::ops::Range<usize>], cfg: &EstimateConfig, seed: u64) -> (CrossingFit, f64, f64) {
+    fn crossing_fit(
+        &self,
+        blocks: std::ops::Range<usize>,
+        segments: &[std::ops::Range<usize>],
+        cfg: &EstimateConfig,
+        seed: u64,
+    ) -> (CrossingFit, f64, f64) {
         let s = self.total(blocks.clone());
         let Some(f) = Self::fit_sums(&s) else { return (CrossingFit::default(), f64::NAN, f64::NAN) };
         let r = s[1].0;

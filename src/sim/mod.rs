@@ -265,7 +265,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     };
     let floor = Seafloor::new(cfg.terrain, cfg.depth_m, &cfg.features);
     // A reciprocal line runs from the end of the line of this course back to its start.
-    let (dir, start_m) = if cfg.reciprocal { (-1.0, cfg.speed_m_s * times.last().copied().unwrap_or(0.0)) } else { (1.0, 0.0) };
+    let (dir, start_m) =
+        if cfg.reciprocal { (-1.0, cfg.speed_m_s * times.last().copied().unwrap_or(0.0)) } else { (1.0, 0.0) };
     let spike = rand_distr::Uniform::new(0.05, 0.30);
     let fill_every = if cfg.fill_pings > 0 { (p / (cfg.fill_pings + 1)).max(1) } else { usize::MAX };
 

@@ -152,7 +152,11 @@ mod tests {
         let s = Seafloor::new(Terrain::Flat, 64.0, &Features { bedforms: Some(b), ..Default::default() });
         assert!((s.depth_m(17.0 / 4.0, 0.0) - 64.12).abs() < 1e-9);
         assert!((s.depth_m(17.0 / 4.0, 55.0) - 64.12).abs() < 1e-9);
-        let along = Seafloor::new(Terrain::Flat, 64.0, &Features { bedforms: Some(Bedforms { crest_deg: 0.0, ..b }), ..Default::default() });
+        let along = Seafloor::new(
+            Terrain::Flat,
+            64.0,
+            &Features { bedforms: Some(Bedforms { crest_deg: 0.0, ..b }), ..Default::default() },
+        );
         assert!((along.depth_m(3.0, 0.0) - 64.0).abs() < 1e-12 && (along.depth_m(90.0, 0.0) - 64.0).abs() < 1e-12);
         assert!((along.depth_m(0.0, -17.0 / 4.0) - 64.12).abs() < 1e-9);
     }

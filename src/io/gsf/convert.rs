@@ -105,14 +105,20 @@ impl LineParams {
 
 /// Whether a ping header's roll, pitch or heave holds a fill value.
 pub(crate) fn attitude_is_fill(roll_deg: f64, pitch_deg: f64, heave_m: f64) -> bool {
-    is_fill(roll_deg, fill::ROLL) || is_fill(pitch_deg, fill::PITCH) || is_fill(heave_m, fill::HEAVE)
+    is_fill(roll_deg, fill::ROLL)
+        || is_fill(pitch_deg, fill::PITCH)
+        || is_fill(heave_m, fill::HEAVE)
         || attitude_impossible(roll_deg, pitch_deg, heave_m).is_some()
 }
 
 /// A header roll or pitch beyond ±90° (the 2-byte fields reach ±327.67°) or a heave beyond
 /// ±50 m (screen.rs): the field and its value. Such a ping is used as a fill one is, and its
 /// attitude must be judged here, before the applied α turns it into angles that look real.
-pub(crate) fn attitude_impossible(roll_deg: f64, pitch_deg: f64, heave_m: f64) -> Option<(&'static str, f64, &'static str)> {
+pub(crate) fn attitude_impossible(
+    roll_deg: f64,
+    pitch_deg: f64,
+    heave_m: f64,
+) -> Option<(&'static str, f64, &'static str)> {
     use crate::screen::{MAX_ATTITUDE_DEG, MAX_HEAVE_M};
     if !(roll_deg.abs() <= MAX_ATTITUDE_DEG) {
         Some(("roll", roll_deg, "°"))

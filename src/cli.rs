@@ -669,6 +669,11 @@ pub struct BenchArgs {
     /// With --coverage: the joint model too.
     #[arg(long)]
     pub joint: bool,
+    /// The estimates instead: least squares, the joint model and the robust metric timed on
+    /// the default simulated line (α 1.5°, roll scale 0.02, latency 0.05 s, seed 21), the
+    /// robust metric and its least-squares twin on its first 600 pings.
+    #[arg(long, conflicts_with = "coverage")]
+    pub estimates: bool,
     /// With --coverage: the draws' seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -1487,6 +1492,55 @@ struct BenchRow {
 }
 
 /// The median of `repeat` timings of `f`.
+/// `bench --estimates`: the three estimates a careful user runs, timed in one run (the
+/// median of `--repeat`), each with the ratio to least squares on the same line.
+fn bench_estimates(a: &BenchArgs) -> Result<()> {
+    let sim = |pings: usize| {
+        crate::sim::simulate(&crate::sim::SimConfig {
+            alpha_deg: 1.5,
+            roll_scale: 0.02,
+            latency_s: 0.05,
+            pings,
+            seed: 21,
+            ..Default::default()
+        })
+        .recorded
+    };
+    let long = [sim(2400)];
+    let short = [sim(600)];
+    let moments = crate::engine::moments::MomentsEngine::default();
+    let chosen = a.backend.choose(true)?;
+    let ls = EstimateConfig::default();
+    let robust = EstimateConfig { metric: Metric::Robust, ..EstimateConfig::default() };
+    let quiet = |_: &str, _: usize, _: usize| {};
+    let t_ls = median_time(a.repeat, || Ok(estimate::estimate(&long, &ls, &moments, &quiet)?))?;
+    let jcfg = crate::joint::JointConfig::default();
+    let t_joint = median_time(a.repeat, || Ok(crate::joint::estimate_joint(&long, &jcfg, chosen.engine(), &quiet)?))?;
+    let t_ls_short = median_time(a.repeat, || Ok(estimate::estimate(&short, &ls, &moments, &quiet)?))?;
+    let t_robust = median_time(a.repeat, || Ok(estimate::estimate(&short, &robust, chosen.engine(), &quiet)?))?;
+    let beams = |l: &[Line]| l.iter().map(|l| l.beams.depth_m.len()).sum::<usize>();
+    say!("least squares, {} pings ({} beams): {t_ls:.3} s", long[0].ping_count(), beams(&long));
+    say!("joint model, same line, {}: {t_joint:.3} s ({:.1}× least squares)", chosen.engine().name(), t_joint / t_ls);
+    say!("least squares, {} pings: {t_ls_short:.3} s", short[0].ping_count());
+    say!(
+        "robust metric, same line, {}: {t_robust:.3} s ({:.0}× least squares)",
+        chosen.engine().name(),
+        t_robust / t_ls_short
+    );
+    if let Some(j) = &a.json {
+        write_json(
+            j,
+            &serde_json::json!({
+                "least_squares_s": t_ls, "joint_s": t_joint, "joint_ratio": t_joint / t_ls,
+                "least_squares_600_pings_s": t_ls_short, "robust_600_pings_s": t_robust,
+                "robust_ratio": t_robust / t_ls_short, "engine": chosen.engine().name(),
+                "pings": long[0].ping_count(), "repeat": a.repeat,
+            }),
+        )?;
+    }
+    Ok(())
+}
+
 fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64> {
     let pb = progress_bar(repeat as u64, "benchmarking");
     let mut times = Vec::new();
@@ -1559,6 +1613,9 @@ fn coverage_cmd(a: &BenchArgs) -> Result<()> {
 fn bench_cmd(a: &BenchArgs) -> Result<()> {
     if a.coverage {
         return coverage_cmd(a);
+    }
+    if a.estimates {
+        return bench_estimates(a);
     }
     let chosen = a.backend.choose(true)?;
     let input = crate::bench::synthetic_input(a.pings, a.beams);

@@ -218,13 +218,12 @@ impl PartialConfig {
     pub fn difference(&self, other: &PartialConfig) -> Option<String> {
         let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
         let (a, b) = (a.as_object()?, b.as_object()?);
-        a.iter()
-            .find(|(k, v)| b.get(*k) != Some(v))
-            .map(|(k, v)| {
-                let theirs = b.get(k).unwrap_or(&serde_json::Value::Null).to_string();
-                let (k, v, theirs) = (crate::io::shorten(k), crate::io::shorten(&v.to_string()), crate::io::shorten(&theirs));
-                format!("{k}: {v} against {theirs}")
-            })
+        a.iter().find(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| {
+            let theirs = b.get(k).unwrap_or(&serde_json::Value::Null).to_string();
+            let (k, v, theirs) =
+                (crate::io::shorten(k), crate::io::shorten(&v.to_string()), crate::io::shorten(&theirs));
+            format!("{k}: {v} against {theirs}")
+        })
     }
 }
 

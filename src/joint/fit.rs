@@ -9,7 +9,7 @@
 //! factorised form of engine/moments.rs with six regressors), so it costs nothing per beam.
 //! Then the trend is recomputed under θ̂ and the solve repeated until θ̂ settles.
 
-use super::model::{AttitudeSeries, Params, PARAMS};
+use super::model::{AttitudeSeries, Delayed, Params, PARAMS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
 use crate::estimate::{Detrending, Georeferenced, LineGeometry, SwathFrame};
@@ -255,7 +255,12 @@ impl JointLine {
 
     /// Sums under `params` per block of `block_pings` pings.
     pub fn block_sums(&self, params: &Params, block_pings: usize) -> Vec<JointSums> {
-        let coefs = self.series.coefficients(params);
+        self.block_sums_delayed(&self.series.delayed(params.latency_s), params, block_pings)
+    }
+
+    /// [`Self::block_sums`] with the attitude read late already (`delayed`, at `params`'s latency).
+    pub fn block_sums_delayed(&self, delayed: &Delayed, params: &Params, block_pings: usize) -> Vec<JointSums> {
+        let coefs = self.series.coefficients_delayed(delayed, params);
         let block_pings = block_pings.max(1);
         self.moments
             .chunks(block_pings)
@@ -394,7 +399,19 @@ pub fn solve(lines: &[JointLine], start: Params, free: &Free, bounds: &Bounds) -
     let mut lambda = 0.0f64;
     let mut small_step = false;
     for _ in 0..40 {
-        let sh = shifted(&theta).map(|p| total_sums(lines, &p));
+        // Five of the six shifted points share θ's latency: its attitude read late once.
+        let delayed: Vec<Delayed> = lines.iter().map(|l| l.series.delayed(theta.latency_s)).collect();
+        let sh = shifted(&theta).map(|p| {
+            let mut s = JointSums::default();
+            for (l, d) in lines.iter().zip(&delayed) {
+                s += if p.latency_s == theta.latency_s {
+                    l.block_sums_delayed(d, &p, usize::MAX).pop().unwrap_or_default()
+                } else {
+                    l.sums(&p)
+                };
+            }
+            s
+        });
         let (jac, b) = jacobian(&at, &sh, &idx)?;
         let r = regress(&at)?;
         // Scaled by the slopes' standard errors: the merit is Σ t².

@@ -149,7 +149,8 @@ impl Default for JointConfig {
         Self {
             estimate: EstimateConfig::default(),
             max_iterations: 8,
-            grid_points: 21,
+            // ±4σ in steps of one σ: enough to see a solution off the minimum.
+            grid_points: 9,
             free: fit::ALL_FREE,
             bounds: fit::Bounds::default(),
         }
@@ -383,9 +384,9 @@ fn estimate_joint_free(
     // pitch, no roll) is an answer: the lines cannot tell.
     let full = match fit_lines(&geoms, &d, cfg, &cfg.free, progress) {
         Err(EstimateError::NoBeams(m)) if m.contains("singular") => {
-            let mut why = vec![
-                "the joint regression is singular: one of its six signatures does not vary on these lines".to_string()
-            ];
+            let mut why =
+                vec!["the joint regression is singular: one of its six signatures does not vary on these lines"
+                    .to_string()];
             let main = (0..motions.len()).max_by_key(|&i| motions[i].pings).unwrap_or(0);
             why.extend(motions[main].reasons());
             return Err(EstimateError::CannotTell { why });
@@ -397,7 +398,11 @@ fn estimate_joint_free(
         (full, cfg.free, None)
     } else {
         let why = full.why_not.clone().unwrap_or_default();
-        (fit_lines(&geoms, &d, cfg, &alpha_only, progress)?, alpha_only, Some(format!("the joint fit did not converge ({why}): α alone was fitted")))
+        (
+            fit_lines(&geoms, &d, cfg, &alpha_only, progress)?,
+            alpha_only,
+            Some(format!("the joint fit did not converge ({why}): α alone was fitted")),
+        )
     };
     let Fit { prepared, theta, converged, why_not, history, first_estimate, first_side } = chosen;
 
@@ -502,7 +507,11 @@ fn estimate_joint_free(
             .iter()
             .map(|l| {
                 let ok = l.converged;
-                (l.file.clone(), if ok { l.alpha_deg } else { f64::NAN }, if ok { l.alpha_stderr_deg } else { f64::NAN })
+                (
+                    l.file.clone(),
+                    if ok { l.alpha_deg } else { f64::NAN },
+                    if ok { l.alpha_stderr_deg } else { f64::NAN },
+                )
             })
             .collect::<Vec<_>>(),
         ecfg.significance_z,
@@ -590,6 +599,9 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
     let half: [f64; 3] = std::array::from_fn(|k| (4.0 * stderr[k]).max(min_half[k]));
     let t = theta.to_array();
     let axis = |k: usize, i: usize| t[k] - half[k] + 2.0 * half[k] * i as f64 / (n - 1) as f64;
+    // Each line's attitude read late, once per latency of the grid.
+    let delayed: Vec<Vec<model::Delayed>> =
+        (0..n).into_par_iter().map(|l| lines.iter().map(|line| line.series.delayed(axis(2, l))).collect()).collect();
     let best = (0..n * n * n)
         .into_par_iter()
         .filter_map(|idx| {
@@ -598,7 +610,12 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
             a[0] = axis(0, i);
             a[1] = axis(1, j);
             a[2] = axis(2, l);
-            let r = fit::regress(&fit::total_sums(lines, &Params::from_array(a)))?;
+            let p = Params::from_array(a);
+            let mut sums = fit::JointSums::default();
+            for (line, d) in lines.iter().zip(&delayed[l]) {
+                sums += line.block_sums_delayed(d, &p, usize::MAX).pop().unwrap_or_default();
+            }
+            let r = fit::regress(&sums)?;
             let q: f64 = (0..3).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum();
             Some((q, [a[0], a[1], a[2]]))
         })
@@ -639,6 +656,7 @@ fn engine_grid(
         let base = line.series.coefficients(theta);
         let prepared = geom.prepare_with_base(base.clone(), detrend);
         let count = prepared.input.beam_count() as f64;
+        let delayed: Vec<model::Delayed> = (0..n).into_par_iter().map(|l| line.series.delayed(axis(2, l))).collect();
         // One α slice of the grid at a time keeps the coefficient differences small.
         for i in 0..n {
             let deltas: Vec<Vec<[f64; BASIS]>> = (0..n * n)
@@ -648,7 +666,7 @@ fn engine_grid(
                     a[0] = axis(0, i);
                     a[1] = axis(1, jl / n);
                     a[2] = axis(2, jl % n);
-                    let coef = line.series.coefficients(&Params::from_array(a));
+                    let coef = line.series.coefficients_delayed(&delayed[jl % n], &Params::from_array(a));
                     coef.iter().zip(&base).map(|(c, b)| std::array::from_fn(|k| c[k] - b[k])).collect()
                 })
                 .collect();

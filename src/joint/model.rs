@@ -36,34 +36,40 @@ impl Params {
 /// every 0.5 s is read between pings to about 1e-5 of its amplitude, well below what a
 /// latency of milliseconds changes.
 pub fn interpolate(times: &[f64], values: &[f64], t: f64) -> f64 {
+    interpolate_pair(times, values, values, t).0
+}
+
+/// [`interpolate`] of two series sampled at the same times, the weights found once.
+pub fn interpolate_pair(times: &[f64], a: &[f64], b: &[f64], t: f64) -> (f64, f64) {
     let n = times.len();
     if n == 0 {
-        return f64::NAN;
+        return (f64::NAN, f64::NAN);
     }
     if n == 1 || t <= times[0] {
-        return values[0];
+        return (a[0], b[0]);
     }
     if t >= times[n - 1] {
-        return values[n - 1];
+        return (a[n - 1], b[n - 1]);
     }
     let i = times.partition_point(|&x| x <= t); // times[i-1] <= t < times[i]
     let lo = i.saturating_sub(3).min(n.saturating_sub(6));
     let hi = (lo + 6).min(n);
-    let mut sum = 0.0;
-    for a in lo..hi {
+    let (mut sa, mut sb) = (0.0, 0.0);
+    for k in lo..hi {
         let mut w = 1.0;
-        for b in lo..hi {
-            if b != a {
-                let den = times[a] - times[b];
+        for l in lo..hi {
+            if l != k {
+                let den = times[k] - times[l];
                 if den == 0.0 {
-                    return values[i - 1];
+                    return (a[i - 1], b[i - 1]);
                 }
-                w *= (t - times[b]) / den;
+                w *= (t - times[l]) / den;
             }
         }
-        sum += w * values[a];
+        sa += w * a[k];
+        sb += w * b[k];
     }
-    sum
+    (sa, sb)
 }
 
 /// The MRU's attitude series of a line, with what the model needs of it.
@@ -76,6 +82,17 @@ pub struct AttitudeSeries {
     pub lever_arm_m: [f64; 3],
 }
 
+/// The MRU's roll and pitch of every ping read `latency_s` late: what a latency candidate
+/// changes, computed once for every candidate that shares it (the refinement grid holds many
+/// α and s at one τ; the interpolation is most of a candidate's cost otherwise).
+#[derive(Debug, Clone)]
+pub struct Delayed {
+    pub latency_s: f64,
+    pub roll: Vec<f64>,
+    /// (sin p′, cos p′) of the pitch read late.
+    pub pitch_sin_cos: Vec<(f64, f64)>,
+}
+
 impl AttitudeSeries {
     /// The vessel's attitude at ping `i` under `params`.
     pub fn vessel(&self, i: usize, params: &Params) -> RollPitch {
@@ -83,10 +100,24 @@ impl AttitudeSeries {
         let (roll, pitch) = if params.latency_s == 0.0 {
             (self.roll[i], self.pitch[i])
         } else {
-            (interpolate(&self.time_s, &self.roll, t), interpolate(&self.time_s, &self.pitch, t))
+            interpolate_pair(&self.time_s, &self.roll, &self.pitch, t)
         };
+        Self::vessel_from(roll, pitch, params)
+    }
+
+    fn vessel_from(roll: f64, pitch: f64, params: &Params) -> RollPitch {
         let mru = RollPitch::new((1.0 + params.roll_scale) * roll, pitch);
         geometry::vessel_from_mru(mru, params.alpha_deg.to_radians())
+    }
+
+    /// The attitude of every ping read `latency_s` late.
+    pub fn delayed(&self, latency_s: f64) -> Delayed {
+        let (roll, pitch): (Vec<f64>, Vec<f64>) = if latency_s == 0.0 {
+            (self.roll.clone(), self.pitch.clone())
+        } else {
+            self.time_s.iter().map(|&t| interpolate_pair(&self.time_s, &self.roll, &self.pitch, t + latency_s)).unzip()
+        };
+        Delayed { latency_s, roll, pitch_sin_cos: pitch.iter().map(|p| p.sin_cos()).collect() }
     }
 
     /// The lever arm to re-georeference with under `params`.
@@ -96,8 +127,27 @@ impl AttitudeSeries {
 
     /// Per-ping coefficients under `params`.
     pub fn coefficients(&self, params: &Params) -> Vec<[f64; 6]> {
+        self.coefficients_delayed(&self.delayed(params.latency_s), params)
+    }
+
+    /// Per-ping coefficients under `params`, the attitude read late as `delayed` holds it
+    /// (its latency is `params`'s).
+    pub fn coefficients_delayed(&self, delayed: &Delayed, params: &Params) -> Vec<[f64; 6]> {
+        debug_assert_eq!(delayed.latency_s, params.latency_s);
         let lever = self.lever_arm(params);
-        (0..self.time_s.len()).map(|i| PingCoefficients::new(self.vessel(i, params), lever).flatten()).collect()
+        let (sa, ca) = params.alpha_deg.to_radians().sin_cos();
+        let scale = 1.0 + params.roll_scale;
+        // The last row of A(p′, (1 + s)·r′)·Rz(−α), as geometry::vessel_from_mru_fast makes it.
+        delayed
+            .roll
+            .iter()
+            .zip(&delayed.pitch_sin_cos)
+            .map(|(&r, &(sp, cp))| {
+                let (sr, cr) = (scale * r).sin_cos();
+                let (a, b) = (-sp, cp * sr);
+                PingCoefficients::from_last_row(a * ca - b * sa, a * sa + b * ca, cp * cr, lever).flatten()
+            })
+            .collect()
     }
 
     /// The roll rate of the MRU at each ping, rad/s (central differences).
@@ -145,6 +195,34 @@ mod tests {
             .map(|x| (interpolate(&t, &v, x) - (2.0 * std::f64::consts::PI * x / 10.0).sin()).abs())
             .fold(0.0, f64::max);
         assert!(worst < 3e-5, "{worst}");
+    }
+
+    #[test]
+    fn coefficients_of_a_delayed_attitude_are_those_of_each_ping() {
+        // The sweep's trig-free form against the vessel attitude of each ping, with a latency
+        // (interpolated) and without.
+        let t: Vec<f64> = (0..80).map(|i| i as f64 * 0.5).collect();
+        let series = AttitudeSeries {
+            roll: t.iter().map(|&x| 0.09 * (x / 1.6).sin()).collect(),
+            pitch: t.iter().map(|&x| 0.05 * (x / 3.1).cos()).collect(),
+            time_s: t,
+            lever_arm_m: [6.0, -3.0, 4.0],
+        };
+        for latency_s in [0.0, 0.07, -0.2] {
+            let p = Params { alpha_deg: 1.7, roll_scale: 0.02, latency_s, lever_delta_m: [0.1, 0.0, -0.3] };
+            let fast = series.coefficients(&p);
+            for (i, f) in fast.iter().enumerate() {
+                let slow = PingCoefficients::new(series.vessel(i, &p), series.lever_arm(&p)).flatten();
+                for k in 0..6 {
+                    assert!(
+                        (f[k] - slow[k]).abs() < 1e-13,
+                        "τ {latency_s}, ping {i}, entry {k}: {} against {}",
+                        f[k],
+                        slow[k]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

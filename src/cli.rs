@@ -669,9 +669,10 @@ pub struct BenchArgs {
     /// With --coverage: the joint model too.
     #[arg(long)]
     pub joint: bool,
-    /// The estimates instead: least squares, the joint model and the robust metric timed on
-    /// the default simulated line (α 1.5°, roll scale 0.02, latency 0.05 s, seed 21), the
-    /// robust metric and its least-squares twin on its first 600 pings.
+    /// The estimates instead: least squares, the joint model and the robust metric (as
+    /// weighted moments) timed on the default simulated line (α 1.5°, roll scale 0.02, latency
+    /// 0.05 s, seed 21); the exact per-candidate Huber fit on a per-beam engine and least
+    /// squares on a line of 600 pings.
     #[arg(long, conflicts_with = "coverage")]
     pub estimates: bool,
     /// With --coverage: the draws' seed.
@@ -1137,7 +1138,8 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         return print_joint(&e);
     }
     if cfg.metric == Metric::Robust {
-        // The robust metric weighs every beam: no moments, the lines are evaluated together.
+        // The robust metric's weights come from the fit to all the lines: they are detrended
+        // and weighed together, and a partial of one line cannot hold them.
         let lines = read_lines(&a.files)?;
         if a.partial.is_some() {
             bail!("--partial holds least-squares moments: it does not go with --metric robust");
@@ -1516,24 +1518,33 @@ fn bench_estimates(a: &BenchArgs) -> Result<()> {
     let t_ls = median_time(a.repeat, || Ok(estimate::estimate(&long, &ls, &moments, &quiet)?))?;
     let jcfg = crate::joint::JointConfig::default();
     let t_joint = median_time(a.repeat, || Ok(crate::joint::estimate_joint(&long, &jcfg, chosen.engine(), &quiet)?))?;
+    let t_robust = median_time(a.repeat, || Ok(estimate::estimate(&long, &robust, &moments, &quiet)?))?;
     let t_ls_short = median_time(a.repeat, || Ok(estimate::estimate(&short, &ls, &moments, &quiet)?))?;
-    let t_robust = median_time(a.repeat, || Ok(estimate::estimate(&short, &robust, chosen.engine(), &quiet)?))?;
+    // The exact per-candidate Huber fit: every beam under every candidate, on a per-beam engine.
+    let per_beam: &dyn crate::engine::Engine = match &chosen {
+        ChosenEngine::Moments(_) => &crate::engine::cpu::CpuEngine,
+        other => other.engine(),
+    };
+    let t_exact = median_time(a.repeat, || Ok(estimate::estimate(&short, &robust, per_beam, &quiet)?))?;
     let beams = |l: &[Line]| l.iter().map(|l| l.beams.depth_m.len()).sum::<usize>();
     say!("least squares, {} pings ({} beams): {t_ls:.3} s", long[0].ping_count(), beams(&long));
     say!("joint model, same line, {}: {t_joint:.3} s ({:.1}× least squares)", chosen.engine().name(), t_joint / t_ls);
+    say!("robust metric as weighted moments, same line: {t_robust:.3} s ({:.1}× least squares)", t_robust / t_ls);
     say!("least squares, {} pings: {t_ls_short:.3} s", short[0].ping_count());
     say!(
-        "robust metric, same line, {}: {t_robust:.3} s ({:.0}× least squares)",
-        chosen.engine().name(),
-        t_robust / t_ls_short
+        "robust metric, exact per-candidate Huber fit on {}, same 600 pings: {t_exact:.3} s ({:.0}× least squares)",
+        per_beam.name(),
+        t_exact / t_ls_short
     );
     if let Some(j) = &a.json {
         write_json(
             j,
             &serde_json::json!({
                 "least_squares_s": t_ls, "joint_s": t_joint, "joint_ratio": t_joint / t_ls,
-                "least_squares_600_pings_s": t_ls_short, "robust_600_pings_s": t_robust,
-                "robust_ratio": t_robust / t_ls_short, "engine": chosen.engine().name(),
+                "robust_s": t_robust, "robust_ratio": t_robust / t_ls,
+                "least_squares_600_pings_s": t_ls_short, "robust_exact_600_pings_s": t_exact,
+                "robust_exact_ratio": t_exact / t_ls_short, "per_beam_engine": per_beam.name(),
+                "engine": chosen.engine().name(),
                 "pings": long[0].ping_count(), "repeat": a.repeat,
             }),
         )?;

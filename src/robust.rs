@@ -6,8 +6,23 @@
 //! proposal 2, s² = Σ min(r², (k·s)²) / ((n − 3)·β), with β = E[min(Z², k²)] for a standard
 //! normal Z so that s is the standard deviation for normal residuals. Huber's loss is convex:
 //! the fit does not depend on where the iteration starts.
+//!
+//! **As weighted moments** ([`weighted_sweep`], the factorised engine's robust path): IRLS whose
+//! weights are fixed within a step is a weighted least-squares sweep, and a weighted sum over
+//! a ping's beams is a combination of that ping's weighted beam moments, as the unweighted
+//! ones are (engine/moments.rs). So: the Huber fit at the current α̂ alone (every beam, one
+//! candidate), its weights on every beam, the weighted moments once, every candidate's
+//! weighted slope from them, the zero crossing, and again from the new α̂ until it settles.
+//! At the fixed point the weights are those of the Huber fit at α̂, whose pitch slope is then
+//! zero: the exact per-candidate fit crosses zero at the same α̂. Near it the two slopes
+//! differ (the exact one's weights move with the candidate), so the gain, and with it the
+//! error bar, can differ by a little (tests/trust.rs holds them together).
 
-use crate::engine::{regressor_sums, CandidateSums, Engine, EngineError, EngineInput, HuberFit, RegressorSums};
+use crate::engine::moments::{sweep_moments, PingMoments};
+use crate::engine::{
+    candidate_coefficients, measured_sin_cos, regressor_sums, CandidateSums, Engine, EngineError, EngineInput,
+    HuberFit, RegressorSums, BASIS, LANES,
+};
 use crate::estimate::regress;
 
 /// Huber's tuning constant: 95% efficiency at the normal.
@@ -17,6 +32,9 @@ pub const HUBER_BETA: f64 = 0.710_165;
 /// Steps of reweighting at most, and the change of every slope below which it stops.
 pub const MAX_STEPS: usize = 30;
 pub const SLOPE_TOLERANCE: f64 = 1e-8;
+/// The change of α̂ (°) below which the weighted-moments iteration stops: a thousandth of the
+/// smallest standard errors seen on a line.
+pub const ALPHA_TOLERANCE_DEG: f64 = 1e-5;
 
 /// The fit of every candidate after the reweighting has settled, over all the inputs (the
 /// lines of a survey), and the weighted sums it was computed from.
@@ -68,6 +86,78 @@ pub fn huber_fits(
         }
     }
     Ok((fits, sums))
+}
+
+/// An input's beams weighed by a Huber fit at one candidate: per ping the weighted beam
+/// moments and the weighted regressor sums (Σw in place of the count).
+pub struct Weighted {
+    pub moments: Vec<PingMoments>,
+    pub regressors: Vec<RegressorSums>,
+}
+
+/// The weights of `fit` (at candidate `alpha`, radians) on every beam of `input`, as moments.
+pub fn weigh(input: &EngineInput, alpha: f64, fit: &HuberFit) -> Weighted {
+    use rayon::prelude::*;
+    let sc = measured_sin_cos(&input.measured);
+    let (sa, ca) = alpha.sin_cos();
+    let (moments, regressors) = (0..input.ping_count())
+        .into_par_iter()
+        .map(|p| {
+            let c = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
+            let d: [f64; BASIS] = std::array::from_fn(|k| c[k] - input.base[p][k]);
+            let beams = input.ping_offsets[p + 1] - input.ping_offsets[p];
+            let mut m = PingMoments::default();
+            let mut r = RegressorSums::default();
+            for (gi, g) in input.groups[input.group_offsets[p]..input.group_offsets[p + 1]].iter().enumerate() {
+                // Padding lanes are not beams.
+                for l in 0..LANES.min(beams - gi * LANES) {
+                    let u: [f64; BASIS] = std::array::from_fn(|k| g.u[k][l]);
+                    let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
+                    let eps = e0 + (0..BASIS).map(|k| d[k] * u[k]).sum::<f64>();
+                    let (w, _) = fit.weigh(eps, gp, gr);
+                    m.add_weighted_beam(w, e0, &u, gp, gr);
+                    r.n += w;
+                    r.gp += w * gp;
+                    r.gr += w * gr;
+                    r.gp2 += w * gp * gp;
+                    r.gr2 += w * gr * gr;
+                    r.gpgr += w * gp * gr;
+                }
+            }
+            (m, r)
+        })
+        .unzip();
+    Weighted { moments, regressors }
+}
+
+/// Every candidate's weighted regression sums per block of `block_pings` pings, from the
+/// weighted moments: `out[candidate * blocks + block]`, as the engines order them.
+pub fn weighted_sweep(
+    input: &EngineInput,
+    w: &Weighted,
+    alphas: &[f64],
+    block_pings: usize,
+) -> Vec<(RegressorSums, CandidateSums)> {
+    let sc = measured_sin_cos(&input.measured);
+    let sums = sweep_moments(&w.moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings);
+    let bp = block_pings.max(1);
+    let blocks: Vec<RegressorSums> = w
+        .regressors
+        .chunks(bp)
+        .map(|c| {
+            let mut s = RegressorSums::default();
+            for r in c {
+                s += *r;
+            }
+            s
+        })
+        .collect();
+    sums.iter().enumerate().map(|(i, s)| (blocks[i % blocks.len().max(1)], *s)).collect()
+}
+
+/// The Huber fit at one candidate over all the inputs, by IRLS on every beam.
+pub fn huber_fit_at(engine: &dyn Engine, inputs: &[&EngineInput], alpha: f64) -> Result<HuberFit, EngineError> {
+    Ok(huber_fits(engine, inputs, &[alpha])?.0[0])
 }
 
 fn fit_of(f: Option<&crate::estimate::Regression>, scale: f64) -> HuberFit {

@@ -39,18 +39,28 @@ impl PingMoments {
     /// Adds one beam: base residual `e0`, basis values `u`, detrended regressors `gp`, `gr`.
     #[inline]
     pub fn add_beam(&mut self, e0: f64, u: &[f64; BASIS], gp: f64, gr: f64) {
-        self.e0 += e0;
-        self.e0e0 += e0 * e0;
-        self.e0gp += e0 * gp;
-        self.e0gr += e0 * gr;
+        // A weight of 1 multiplies exactly: the same bits as the unweighted sums.
+        self.add_weighted_beam(1.0, e0, u, gp, gr);
+    }
+
+    /// Adds one beam with weight `w`: every sum weighed by it (the robust metric's fixed
+    /// weights, robust.rs).
+    #[inline]
+    pub fn add_weighted_beam(&mut self, w: f64, e0: f64, u: &[f64; BASIS], gp: f64, gr: f64) {
+        let we0 = w * e0;
+        self.e0 += we0;
+        self.e0e0 += we0 * e0;
+        self.e0gp += we0 * gp;
+        self.e0gr += we0 * gr;
         let mut i = 0;
         for k in 0..BASIS {
-            self.u[k] += u[k];
-            self.e0u[k] += e0 * u[k];
-            self.ugp[k] += u[k] * gp;
-            self.ugr[k] += u[k] * gr;
+            let wu = w * u[k];
+            self.u[k] += wu;
+            self.e0u[k] += we0 * u[k];
+            self.ugp[k] += wu * gp;
+            self.ugr[k] += wu * gr;
             for ul in &u[k..] {
-                self.uu[i] += u[k] * ul;
+                self.uu[i] += wu * ul;
                 i += 1;
             }
         }
@@ -573,8 +583,10 @@ impl Engine for MomentsEngine {
         Ok(sweep_moments(&moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings))
     }
 
-    /// The robust metric weighs every beam: there are no moments for it, so the per-beam
-    /// CPU engine evaluates it.
+    /// The exact per-candidate Huber fit weighs every beam by each candidate's own fit: no
+    /// moments hold it, so the per-beam CPU engine evaluates it (the estimate takes the
+    /// robust metric as weighted moments on this engine instead: robust.rs; this is the
+    /// Huber fit at one candidate that it needs).
     fn sweep_huber(
         &self,
         input: &EngineInput,

@@ -1918,6 +1918,13 @@ fn estimate_per_beam(
     let mut history = Vec::new();
     let mut no_crossing = None;
     let mut prepared: Vec<PreparedLine>;
+    // The factorised engine takes the robust metric as weighted moments; the per-beam
+    // engines fit every candidate (the reference).
+    let fast_robust = cfg.metric == Metric::Robust && engine.sweeps_moments();
+    let mut weighing = match cfg.metric {
+        Metric::Ls => Weighing::None,
+        Metric::Robust => Weighing::PerCandidate,
+    };
     loop {
         progress("detrending", history.len(), cfg.max_iterations);
         prepared = geoms.iter().map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg)).collect();
@@ -1929,15 +1936,38 @@ fn estimate_per_beam(
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
         let whole = vec![usize::MAX; prepared.len()];
-        let mut totals = vec![(RegressorSums::default(), CandidateSums::default()); alphas.len()];
-        for line in blocked_sums(engine, &prepared, &alphas, cfg.metric, &whole)? {
-            for (t, s) in totals.iter_mut().zip(&line) {
-                t.0 += s.0;
-                t.1 += s.1;
+        let slopes = |w: &Weighing| -> Result<Vec<f64>, EstimateError> {
+            let mut totals = vec![(RegressorSums::default(), CandidateSums::default()); alphas.len()];
+            for line in blocked_sums(engine, &prepared, &alphas, w, &whole)? {
+                for (t, s) in totals.iter_mut().zip(&line) {
+                    t.0 += s.0;
+                    t.1 += s.1;
+                }
+            }
+            Ok(totals.iter().map(|(r, s)| regress(r, s).map_or(f64::NAN, |r| r.slope_pitch)).collect())
+        };
+        let first = if fast_robust { Weighing::None } else { weighing.clone() };
+        let (mut alpha_hat, mut reason) = crossing_or_reason(&alphas_deg, &slopes(&first)?, cfg)?;
+        if fast_robust && reason.is_none() {
+            // IRLS as weighted moments (robust.rs): the Huber fit's weights at α̂, every
+            // candidate's weighted slope, the crossing, until α̂ settles.
+            let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
+            for _ in 0..robust::MAX_STEPS {
+                let at = alpha_hat.to_radians();
+                let w = Weighing::At(at, robust::huber_fit_at(engine, &inputs, at)?);
+                let (next, r) = crossing_or_reason(&alphas_deg, &slopes(&w)?, cfg)?;
+                weighing = w;
+                if r.is_some() {
+                    reason = r;
+                    break;
+                }
+                let moved = (next - alpha_hat).abs();
+                alpha_hat = next;
+                if moved < robust::ALPHA_TOLERANCE_DEG {
+                    break;
+                }
             }
         }
-        let slopes: Vec<f64> = totals.iter().map(|(r, s)| regress(r, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
-        let (alpha_hat, reason) = crossing_or_reason(&alphas_deg, &slopes, cfg)?;
         if reason.is_some() {
             no_crossing = reason;
             base_deg = 0.0;
@@ -1962,7 +1992,7 @@ fn estimate_per_beam(
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let block_pings: Vec<usize> =
         prepared.iter().map(|p| d.block_pings(p.ping_rate_hz, p.input.ping_count())).collect();
-    for line in blocked_sums(engine, &prepared, &probe, cfg.metric, &block_pings)? {
+    for line in blocked_sums(engine, &prepared, &probe, &weighing, &block_pings)? {
         let nb = line.len() / probe.len();
         let first = block_sums.len();
         for b in 0..nb {
@@ -2010,6 +2040,16 @@ fn estimate_per_beam(
     .finish(cfg)
 }
 
+/// How beams are weighed: not (least squares), by each candidate's own Huber fit (the
+/// robust metric on the per-beam engines), or by the Huber fit at one candidate (radians),
+/// fixed for every candidate (the robust metric as weighted moments).
+#[derive(Debug, Clone)]
+enum Weighing {
+    None,
+    PerCandidate,
+    At(f64, engine::HuberFit),
+}
+
 /// Per line, per block of `block_pings[line]` pings, each candidate's regression sums under
 /// the metric: `out[line][candidate * blocks + block]`. Under the robust metric the weights
 /// are those of each candidate's fit to all the lines.
@@ -2017,14 +2057,21 @@ fn blocked_sums(
     engine: &dyn Engine,
     prepared: &[PreparedLine],
     alphas: &[f64],
-    metric: Metric,
+    weighing: &Weighing,
     block_pings: &[usize],
 ) -> Result<Vec<Vec<(RegressorSums, CandidateSums)>>, EngineError> {
-    let fits = match metric {
-        Metric::Ls => None,
-        Metric::Robust => {
+    let fits = match weighing {
+        Weighing::None => None,
+        Weighing::PerCandidate => {
             let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
             Some(robust::huber_fits(engine, &inputs, alphas)?.0)
+        }
+        Weighing::At(alpha, fit) => {
+            return Ok(prepared
+                .iter()
+                .zip(block_pings)
+                .map(|(p, &bp)| robust::weighted_sweep(&p.input, &robust::weigh(&p.input, *alpha, fit), alphas, bp))
+                .collect())
         }
     };
     prepared

@@ -43,8 +43,23 @@ pub fn huber_fits(
     inputs: &[&EngineInput],
     alphas: &[f64],
 ) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+    huber_fits_from(engine, inputs, alphas, None)
+}
+
+/// [`huber_fits`] from given fits (one per candidate) instead of least squares: the loss is
+/// convex, so the start changes how many steps it takes, not where it ends (to within
+/// [`SLOPE_TOLERANCE`]).
+pub fn huber_fits_from(
+    engine: &dyn Engine,
+    inputs: &[&EngineInput],
+    alphas: &[f64],
+    start: Option<&[HuberFit]>,
+) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
     let k = alphas.len();
     let beams: f64 = inputs.iter().map(|i| i.beam_count() as f64).sum();
+    if let Some(fits) = start.filter(|f| f.len() == k) {
+        return iterate(engine, inputs, alphas, fits.to_vec(), vec![Default::default(); k], beams);
+    }
     // Start from least squares.
     let mut sums = vec![(RegressorSums::default(), CandidateSums::default()); k];
     for input in inputs {
@@ -57,7 +72,7 @@ pub fn huber_fits(
             }
         }
     }
-    let mut fits: Vec<HuberFit> = sums
+    let fits: Vec<HuberFit> = sums
         .iter()
         .map(|(r, s)| {
             let f = regress(r, s);
@@ -65,6 +80,19 @@ pub fn huber_fits(
             fit_of(f.as_ref(), scale)
         })
         .collect();
+    iterate(engine, inputs, alphas, fits, sums, beams)
+}
+
+/// The reweighting steps from `fits` until no slope moves by [`SLOPE_TOLERANCE`].
+fn iterate(
+    engine: &dyn Engine,
+    inputs: &[&EngineInput],
+    alphas: &[f64],
+    mut fits: Vec<HuberFit>,
+    mut sums: Vec<(RegressorSums, CandidateSums)>,
+    beams: f64,
+) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+    let k = alphas.len();
     for _ in 0..MAX_STEPS {
         let mut ws = vec![crate::engine::WeightedSums::default(); k];
         for input in inputs {
@@ -155,9 +183,16 @@ pub fn weighted_sweep(
     sums.iter().enumerate().map(|(i, s)| (blocks[i % blocks.len().max(1)], *s)).collect()
 }
 
-/// The Huber fit at one candidate over all the inputs, by IRLS on every beam.
-pub fn huber_fit_at(engine: &dyn Engine, inputs: &[&EngineInput], alpha: f64) -> Result<HuberFit, EngineError> {
-    Ok(huber_fits(engine, inputs, &[alpha])?.0[0])
+/// The Huber fit at one candidate over all the inputs, by IRLS on every beam, from `start`
+/// (the fit at a nearby candidate) where there is one.
+pub fn huber_fit_at(
+    engine: &dyn Engine,
+    inputs: &[&EngineInput],
+    alpha: f64,
+    start: Option<HuberFit>,
+) -> Result<HuberFit, EngineError> {
+    let start = start.map(|f| [f]);
+    Ok(huber_fits_from(engine, inputs, &[alpha], start.as_ref().map(|f| &f[..]))?.0[0])
 }
 
 fn fit_of(f: Option<&crate::estimate::Regression>, scale: f64) -> HuberFit {
@@ -195,6 +230,23 @@ mod tests {
             input.end_ping(RollPitch::new(0.0, 0.0), [0.0; BASIS]);
         }
         input
+    }
+
+    #[test]
+    fn a_warm_start_ends_where_least_squares_does() {
+        // Huber's loss is convex: from a poor start (a slope 10× off, a wide clip) the fit
+        // ends where the one from least squares does.
+        let spiky = spiky_input(true);
+        let cold = huber_fit_at(&CpuEngine, &[&spiky], 0.0, None).unwrap();
+        let poor = HuberFit { slope_pitch: 0.1, clip: 1.0, ..cold };
+        let warm = huber_fit_at(&CpuEngine, &[&spiky], 0.0, Some(poor)).unwrap();
+        assert!(
+            (warm.slope_pitch - cold.slope_pitch).abs() < 1e-7,
+            "{} against {}",
+            warm.slope_pitch,
+            cold.slope_pitch
+        );
+        assert!((warm.clip / cold.clip - 1.0).abs() < 1e-4, "{} against {}", warm.clip, cold.clip);
     }
 
     #[test]

@@ -1954,7 +1954,12 @@ fn estimate_per_beam(
             let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
             for _ in 0..robust::MAX_STEPS {
                 let at = alpha_hat.to_radians();
-                let w = Weighing::At(at, robust::huber_fit_at(engine, &inputs, at)?);
+                // From the last fit (the previous α̂'s, or the previous trend's).
+                let last = match &weighing {
+                    Weighing::At(_, f) => Some(*f),
+                    _ => None,
+                };
+                let w = Weighing::At(at, robust::huber_fit_at(engine, &inputs, at, last)?);
                 let (next, r) = crossing_or_reason(&alphas_deg, &slopes(&w)?, cfg)?;
                 weighing = w;
                 if r.is_some() {

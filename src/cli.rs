@@ -74,6 +74,39 @@ fn parse_triplet(s: &str) -> Result<[f64; 3], String> {
     v.try_into().map_err(|_| format!("`{s}`: expected three numbers DX,DY,DZ"))
 }
 
+/// A lever arm "dx,dy,dz", metres: finite, each component within ±200 m (a ship's length).
+fn parse_lever(s: &str) -> Result<[f64; 3], String> {
+    let v = parse_triplet(s)?;
+    if !v.iter().all(|x| x.is_finite() && x.abs() <= 200.0) {
+        return Err(format!("`{s}`: each component must be a number within ±200 m"));
+    }
+    Ok(v)
+}
+
+/// A number within `[lo, hi]` (finite), for an option of that physical range.
+fn bounded(s: &str, lo: f64, hi: f64, what: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !(v >= lo && v <= hi) {
+        return Err(format!("{v}: {what} from {lo} to {hi}"));
+    }
+    Ok(v)
+}
+
+/// A misalignment to apply or inject: within the ±45° the candidates may span.
+fn parse_alpha_deg(s: &str) -> Result<f64, String> {
+    bounded(s, -45.0, 45.0, "a misalignment in degrees")
+}
+
+/// A roll scale error s (the vessel's roll is (1 + s) times the MRU's).
+fn parse_roll_scale(s: &str) -> Result<f64, String> {
+    bounded(s, -0.9, 10.0, "a roll scale")
+}
+
+/// A latency, seconds.
+fn parse_latency_s(s: &str) -> Result<f64, String> {
+    bounded(s, -10.0, 10.0, "a latency in seconds")
+}
+
 /// Parses "min:max:step" (degrees).
 fn parse_range(s: &str) -> Result<[f64; 3], String> {
     let v: Vec<f64> =
@@ -127,7 +160,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub latency_s: f64,
     /// Lever arm MRU → transducer, x forward, y starboard, z down (m).
-    #[arg(long, default_value = "6,-3,4", value_parser = parse_triplet, allow_hyphen_values = true)]
+    #[arg(long, default_value = "6,-3,4", value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever: [f64; 3],
     #[arg(long, default_value_t = 2400)]
     pub pings: usize,
@@ -201,7 +234,7 @@ pub struct SimulateArgs {
     pub fill_pings: usize,
     /// The true lever arm less the applied one (--lever), x forward, y starboard, z down (m):
     /// a lever arm error for the joint model to find.
-    #[arg(long, default_value = "0,0,0", value_parser = parse_triplet, allow_hyphen_values = true)]
+    #[arg(long, default_value = "0,0,0", value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever_error: [f64; 3],
 }
 
@@ -367,7 +400,7 @@ const IN_MEMORY_GSF_BYTES: u64 = 256 << 20;
 #[derive(Args, Debug)]
 pub struct EstimateOptions {
     /// Lever arm to re-georeference with (default: what each line says its sonar applied).
-    #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
     /// Candidates, degrees.
     #[arg(long, default_value = "-5:5:0.01", value_parser = parse_range, allow_hyphen_values = true)]
@@ -406,7 +439,7 @@ pub struct ReportArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Correct with this α instead of estimating it.
-    #[arg(long, allow_hyphen_values = true, conflicts_with = "from")]
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "from", value_parser = parse_alpha_deg)]
     pub alpha_deg: Option<f64>,
     /// Correct with the α of an estimate written by `estimate --json`.
     #[arg(long, value_name = "ESTIMATE.json")]
@@ -500,16 +533,16 @@ pub struct CorrectArgs {
     pub files: Vec<PathBuf>,
     /// The misalignment to remove, degrees (or from --from; for GSF rounded to the 0.01°
     /// that APPLIED_MRU_HEADING records).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_alpha_deg)]
     pub alpha_deg: Option<f64>,
     /// Roll scale s to remove: the vessel's roll is (1 + s) times the MRU's.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_roll_scale)]
     pub roll_scale: Option<f64>,
     /// Latency to remove: each ping takes the MRU's attitude of this many seconds later.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_latency_s)]
     pub latency_s: Option<f64>,
     /// Lever arm to re-georeference with (default: what the line says its sonar applied).
-    #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
     /// Take the parameters from an `estimate --json` file (plain or --joint); where it groups
     /// the lines, each line's group gives its α. Flags given as well take precedence.
@@ -532,10 +565,10 @@ pub struct InjectArgs {
     /// The line to treat as truth (.gsf or .csv).
     pub file: PathBuf,
     /// The MRU's turn about z to inject, degrees.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_alpha_deg)]
     pub alpha_deg: f64,
     /// Lever arm MRU → transducer that the sonar of the new line applies (default: the line's).
-    #[arg(long, value_parser = parse_triplet, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
     /// Output line (.gsf from a .gsf input, or .csv).
     #[arg(long)]
@@ -689,7 +722,7 @@ pub struct DemoArgs {
     /// Folder for the simulated, truth and corrected lines and the estimate.
     #[arg(long, default_value = "mrualign-demo")]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true, value_parser = parse_alpha_deg)]
     pub alpha_deg: f64,
     #[arg(long, value_enum, default_value_t = Terrain::Sandwaves)]
     pub terrain: Terrain,

@@ -524,3 +524,50 @@ fn probing_for_a_gpu_prints_nothing_of_the_desktop_it_lacks() {
         assert!(!err.contains("XDG_RUNTIME_DIR"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn options_beyond_their_range_are_refused_by_name_before_anything_runs() {
+    // Each as a hostile user gave it: refused by the parser (exit 2) or the command (exit
+    // 1), the option named with its limit, never a panic (101) or an abort (134), and
+    // nothing written.
+    let dir = tempfile::tempdir().unwrap();
+    let line = simulated(dir.path(), "line.csv", 200);
+    let out = dir.path().join("out.csv");
+    let l = s(&line);
+    let o = s(&out);
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["estimate", l, "--alpha-range=-5:5:1e-9"], "--alpha-range"),
+        (vec!["estimate", l, "--alpha-range=-90:90:0.1"], "--alpha-range"),
+        (vec!["estimate", l, "--bootstrap", "1000000000"], "--bootstrap"),
+        (vec!["estimate", l, "--bootstrap", "18446744073709551615"], "--bootstrap"),
+        (vec!["estimate", l, "--bootstrap", "0"], "--bootstrap"),
+        (vec!["estimate", l, "--level", "0"], "--level"),
+        (vec!["estimate", l, "--level", "50"], "--level"),
+        (vec!["estimate", l, "--level", "18446744073709551615"], "--level"),
+        (vec!["estimate", l, "--lever", "nan,0,0"], "--lever"),
+        (vec!["simulate", "--out", o, "--pings", "1000000000"], "--pings"),
+        (vec!["simulate", "--out", o, "--alpha-deg", "nan"], "--alpha-deg"),
+        (vec!["simulate", "--out", o, "--roll-scale", "nan"], "--roll-scale"),
+        (vec!["simulate", "--out", o, "--lever", "nan,0,0"], "--lever"),
+        (vec!["simulate", "--out", o, "--latency-s", "1e9"], "--latency-s"),
+        (vec!["correct", l, "--alpha-deg", "nan", "--out", o], "--alpha-deg"),
+        (vec!["correct", l, "--alpha-deg", "1e9", "--out", o], "--alpha-deg"),
+        (vec!["correct", l, "--roll-scale", "inf", "--out", o], "--roll-scale"),
+        (vec!["correct", l, "--latency-s", "1e9", "--out", o], "--latency-s"),
+        (vec!["correct", l, "--lever", "1e308,0,0", "--out", o], "--lever"),
+        (vec!["inject", l, "--alpha-deg", "inf", "--out", o], "--alpha-deg"),
+        (vec!["report", l, "--alpha-deg", "nan", "--out", o], "--alpha-deg"),
+    ];
+    for (args, option) in cases {
+        let run = mrualign(&args);
+        let err = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert!(
+            matches!(run.status.code(), Some(1) | Some(2)),
+            "mrualign {args:?}: exit {:?}: {err}",
+            run.status.code()
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains(option), "mrualign {args:?}: the error does not name {option}: {err}");
+        assert!(!out.exists(), "mrualign {args:?} wrote {}", out.display());
+    }
+}

@@ -2,7 +2,7 @@
 //! Huber fit's weights at α̂, every candidate from weighted per-ping moments, until α̂
 //! settles) and as the exact per-candidate Huber fit on the per-beam CPU engine, the
 //! reference. On lines with 1% range spikes they agree to a small part of a standard error,
-//! and both resist the spikes that move least squares.
+//! far closer than either is to least squares.
 
 use mrualign::engine::cpu::CpuEngine;
 use mrualign::engine::moments::MomentsEngine;
@@ -43,12 +43,15 @@ fn weighted_moments_agree_with_the_exact_huber_fit_on_spiky_lines() {
             "seed {seed}: standard errors {} against {sigma}",
             fast.alpha_stderr_deg
         );
-        // And the weights do something: least squares, dragged by the spikes, has a larger
-        // error bar than either.
+        // And the weights do something: the range spikes the screen leaves (screen.rs sets
+        // isolated ones aside) still move least squares by far more than the two robust
+        // paths differ.
         assert!(
-            ls.alpha_stderr_deg > 1.5 * sigma,
-            "seed {seed}: least squares ± {} against ± {sigma}",
-            ls.alpha_stderr_deg
+            (fast.alpha_deg - ls.alpha_deg).abs() > 10.0 * (fast.alpha_deg - exact.alpha_deg).abs(),
+            "seed {seed}: least squares {} against {} and {}",
+            ls.alpha_deg,
+            fast.alpha_deg,
+            exact.alpha_deg
         );
     }
 }

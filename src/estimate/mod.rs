@@ -317,10 +317,35 @@ impl<'a> LineGeometry<'a> {
                         .map(|(beam, _)| beam.depth_m),
                     &mut vertical,
                 );
+                // Range spikes among the beams the other checks would keep.
+                let candidates: Vec<(usize, (f64, f64))> = beams
+                    .clone()
+                    .filter_map(|j| {
+                        let (beam, flag) = recorded(j, x, y, z, ok);
+                        let fine = flag
+                            && !bad_ping[p]
+                            && crate::screen::possible(beam.along_m, beam.across_m, beam.depth_m, median_depth);
+                        fine.then_some((j, (beam.across_m, beam.depth_m)))
+                    })
+                    .collect();
+                let depths: Vec<(f64, f64)> = candidates.iter().map(|c| c.1).collect();
+                let mut spikes = crate::screen::depth_spikes(&depths, median_depth).into_iter();
+                let mut spike_of = candidates.iter().map(|c| (c.0, spikes.next().flatten())).peekable();
                 for j in beams {
                     let (beam, flag) = recorded(j, x, y, z, ok);
                     (x[j], y[j], z[j], ok[j]) = (f64::NAN, f64::NAN, f64::NAN, false);
+                    let spike = match spike_of.peek() {
+                        Some(&(k, s)) if k == j => {
+                            spike_of.next();
+                            s
+                        }
+                        _ => None,
+                    };
                     if !(flag && beam.depth_m.is_finite() && beam.across_m.is_finite() && beam.along_m.is_finite()) {
+                        continue;
+                    }
+                    if let (Some(m), false) = (spike, bad_ping[p]) {
+                        screened.spike(p, j - (ping_offsets[p] - b0), beam.depth_m, m);
                         continue;
                     }
                     if bad_ping[p] {

@@ -19,8 +19,19 @@ use std::path::{Path, PathBuf};
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        writeln!(std::io::stdout(), $($arg)*)?
+        if !QUIET.load(std::sync::atomic::Ordering::Relaxed) {
+            writeln!(std::io::stdout(), $($arg)*)?
+        }
     }};
+}
+
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Keeps [`run`] from writing its results to standard output (they still go to the files
+/// asked for; warnings still go to standard error): for callers that run commands in
+/// process, as the test suite's fuzz harness runs thousands.
+pub fn set_quiet(quiet: bool) {
+    QUIET.store(quiet, std::sync::atomic::Ordering::Relaxed);
 }
 
 #[derive(Parser, Debug)]

@@ -495,6 +495,8 @@ struct Ran {
 }
 
 fn run(args: &[&str]) -> Ran {
+    // Thousands of runs: their results go to their files, not to the test's output.
+    mrualign::cli::set_quiet(true);
     let cli = match mrualign::cli::Cli::try_parse_from(std::iter::once("mrualign").chain(args.iter().copied())) {
         Ok(c) => c,
         Err(e) => panic!("the harness's own arguments {args:?} do not parse: {e}"),

@@ -214,20 +214,6 @@ impl PingCoefficients {
         }
     }
 
-    /// The same from the last row (m20, m21, m22) = (−sin p, cos p sin r, cos p cos r) of the
-    /// vessel's rotation, without a trigonometric function: the depth row is that row, the
-    /// across row (cos r, −sin r) = (m22, −m21)/cos p, and eq. 5's induced heave
-    /// −dx·m20 − dy·m21 + dz·(1 − m22). What a candidate sweep computes for every ping.
-    pub fn from_last_row(m20: f64, m21: f64, m22: f64, lever_arm_m: [f64; 3]) -> Self {
-        let cp = (m21 * m21 + m22 * m22).sqrt();
-        let [dx, dy, dz] = lever_arm_m;
-        Self {
-            depth_row: [m20, m21, m22],
-            across_row: [m22 / cp, -m21 / cp],
-            induced_heave_m: -dx * m20 - dy * m21 + dz * (1.0 - m22),
-        }
-    }
-
     /// (depth row, across row, induced heave) in one array: the engines' order.
     pub fn flatten(&self) -> [f64; 6] {
         let (d, a) = (self.depth_row, self.across_row);
@@ -240,28 +226,6 @@ mod tests {
     use super::*;
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
-
-    #[test]
-    fn coefficients_from_the_last_row_are_those_of_the_angles() {
-        let lever = [1.2, -0.4, 2.5];
-        for (r, p, a) in [(8.0, 5.0, 1.7), (-12.0, 3.0, -2.5), (0.0, 0.0, 0.0), (30.0, -20.0, 7.0)] {
-            let mru = RollPitch::from_deg(r, p);
-            let (sa, ca) = (a * DEG).sin_cos();
-            let (sr, cr) = mru.roll.sin_cos();
-            let (sp, cp) = mru.pitch.sin_cos();
-            let (m20, m21, m22) = (-sp * ca - cp * sr * sa, -sp * sa + cp * sr * ca, cp * cr);
-            let fast = PingCoefficients::from_last_row(m20, m21, m22, lever).flatten();
-            let slow = PingCoefficients::new(vessel_from_mru(mru, a * DEG), lever).flatten();
-            for k in 0..6 {
-                assert!(
-                    (fast[k] - slow[k]).abs() < 1e-14,
-                    "({r}, {p}, {a}) entry {k}: {} against {}",
-                    fast[k],
-                    slow[k]
-                );
-            }
-        }
-    }
 
     #[test]
     fn one_turn_per_ping_is_back_computing_then_georeferencing() {

@@ -278,7 +278,12 @@ impl JointLine {
     }
 
     pub fn sums(&self, params: &Params) -> JointSums {
-        self.block_sums(params, usize::MAX).pop().unwrap_or_default()
+        self.sums_delayed(&self.series.delayed(params.latency_s), params)
+    }
+
+    /// [`Self::sums`] with the attitude read late already (`delayed`, at `params`'s latency).
+    pub fn sums_delayed(&self, delayed: &Delayed, params: &Params) -> JointSums {
+        self.block_sums_delayed(delayed, params, usize::MAX).pop().unwrap_or_default()
     }
 
     pub fn beams_used(&self) -> usize {
@@ -404,11 +409,7 @@ pub fn solve(lines: &[JointLine], start: Params, free: &Free, bounds: &Bounds) -
         let sh = shifted(&theta).map(|p| {
             let mut s = JointSums::default();
             for (l, d) in lines.iter().zip(&delayed) {
-                s += if p.latency_s == theta.latency_s {
-                    l.block_sums_delayed(d, &p, usize::MAX).pop().unwrap_or_default()
-                } else {
-                    l.sums(&p)
-                };
+                s += if p.latency_s == theta.latency_s { l.sums_delayed(d, &p) } else { l.sums(&p) };
             }
             s
         });

@@ -613,7 +613,7 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
             let p = Params::from_array(a);
             let mut sums = fit::JointSums::default();
             for (line, d) in lines.iter().zip(&delayed[l]) {
-                sums += line.block_sums_delayed(d, &p, usize::MAX).pop().unwrap_or_default();
+                sums += line.sums_delayed(d, &p);
             }
             let r = fit::regress(&sums)?;
             let q: f64 = (0..3).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum();

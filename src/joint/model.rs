@@ -4,7 +4,7 @@
 //! per-ping coefficients of the engines' linear residual model (engine/mod.rs), so every
 //! engine evaluates them as it evaluates α.
 
-use crate::geometry::{self, PingCoefficients, RollPitch};
+use crate::geometry::{self, RollPitch};
 use serde::{Deserialize, Serialize};
 
 /// Number of joint parameters.
@@ -137,15 +137,14 @@ impl AttitudeSeries {
         let lever = self.lever_arm(params);
         let (sa, ca) = params.alpha_deg.to_radians().sin_cos();
         let scale = 1.0 + params.roll_scale;
-        // The last row of A(p′, (1 + s)·r′)·Rz(−α), as geometry::vessel_from_mru_fast makes it.
+        // The engines' trig-free coefficients of the MRU's (1 + s)·r′ and p′ under α.
         delayed
             .roll
             .iter()
             .zip(&delayed.pitch_sin_cos)
             .map(|(&r, &(sp, cp))| {
                 let (sr, cr) = (scale * r).sin_cos();
-                let (a, b) = (-sp, cp * sr);
-                PingCoefficients::from_last_row(a * ca - b * sa, a * sa + b * ca, cp * cr, lever).flatten()
+                crate::engine::candidate_coefficients([sr, cr, sp, cp], sa, ca, lever)
             })
             .collect()
     }
@@ -170,6 +169,7 @@ impl AttitudeSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::PingCoefficients;
 
     #[test]
     fn interpolation_is_exact_for_quintics_inside_and_holds_at_the_ends() {

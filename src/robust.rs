@@ -16,7 +16,7 @@
 //! At the fixed point the weights are those of the Huber fit at α̂, whose pitch slope is then
 //! zero: the exact per-candidate fit crosses zero at the same α̂. Near it the two slopes
 //! differ (the exact one's weights move with the candidate), so the gain, and with it the
-//! error bar, can differ by a little (tests/trust.rs holds them together).
+//! error bar, can differ by a little (tests/robust.rs holds them together).
 
 use crate::engine::moments::{sweep_moments, PingMoments};
 use crate::engine::{
@@ -121,6 +121,8 @@ fn iterate(
 pub struct Weighted {
     pub moments: Vec<PingMoments>,
     pub regressors: Vec<RegressorSums>,
+    /// (sin r′, cos r′, sin p′, cos p′) of each ping, for the sweep.
+    measured_sc: Vec<[f64; 4]>,
 }
 
 /// The weights of `fit` (at candidate `alpha`, radians) on every beam of `input`, as moments.
@@ -145,17 +147,13 @@ pub fn weigh(input: &EngineInput, alpha: f64, fit: &HuberFit) -> Weighted {
                     let (w, _) = fit.weigh(eps, gp, gr);
                     m.add_weighted_beam(w, e0, &u, gp, gr);
                     r.n += w;
-                    r.gp += w * gp;
-                    r.gr += w * gr;
-                    r.gp2 += w * gp * gp;
-                    r.gr2 += w * gr * gr;
-                    r.gpgr += w * gp * gr;
+                    r.add_weighted_regressors(w, gp, gr);
                 }
             }
             (m, r)
         })
         .unzip();
-    Weighted { moments, regressors }
+    Weighted { moments, regressors, measured_sc: sc }
 }
 
 /// Every candidate's weighted regression sums per block of `block_pings` pings, from the
@@ -166,8 +164,7 @@ pub fn weighted_sweep(
     alphas: &[f64],
     block_pings: usize,
 ) -> Vec<(RegressorSums, CandidateSums)> {
-    let sc = measured_sin_cos(&input.measured);
-    let sums = sweep_moments(&w.moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings);
+    let sums = sweep_moments(&w.moments, &w.measured_sc, &input.base, input.lever_arm_m, alphas, block_pings);
     let bp = block_pings.max(1);
     let blocks: Vec<RegressorSums> = w
         .regressors

@@ -234,11 +234,19 @@ impl RegressorSums {
     /// Adds one beam's detrended regressors to the sums (not to the count).
     #[inline]
     pub fn add_regressors(&mut self, gp: f64, gr: f64) {
-        self.gp += gp;
-        self.gr += gr;
-        self.gp2 += gp * gp;
-        self.gr2 += gr * gr;
-        self.gpgr += gp * gr;
+        // A weight of 1 multiplies exactly: the same bits as unweighted sums.
+        self.add_weighted_regressors(1.0, gp, gr);
+    }
+
+    /// Adds one beam's regressors with weight `w` (not to the count).
+    #[inline]
+    pub fn add_weighted_regressors(&mut self, w: f64, gp: f64, gr: f64) {
+        let (wgp, wgr) = (w * gp, w * gr);
+        self.gp += wgp;
+        self.gr += wgr;
+        self.gp2 += wgp * gp;
+        self.gr2 += wgr * gr;
+        self.gpgr += wgp * gr;
     }
 }
 

@@ -301,9 +301,9 @@ pub fn depth_spikes(beams: &[(f64, f64)], median_depth_m: f64) -> Vec<Option<f64
         return vec![None; n];
     }
     let none = vec![false; n];
-    let predicted: Vec<f64> = (0..n).map(|j| predicted_depth(beams, j, &none)).collect();
-    let mut spread: Vec<f64> =
-        beams.iter().zip(&predicted).map(|(b, m)| (b.1 - m).abs()).filter(|d| d.is_finite()).collect();
+    let mut predicted: Vec<f64> = (0..n).map(|j| predicted_depth(beams, j, &none)).collect();
+    let mut dev: Vec<f64> = beams.iter().zip(&predicted).map(|(b, m)| (b.1 - m).abs()).collect();
+    let mut spread: Vec<f64> = dev.iter().copied().filter(|d| d.is_finite()).collect();
     if spread.is_empty() {
         return vec![None; n];
     }
@@ -313,8 +313,6 @@ pub fn depth_spikes(beams: &[(f64, f64)], median_depth_m: f64) -> Vec<Option<f64
     // The largest spike first: set aside, its neighbours judged again without it (a large
     // spike moves their predictions too), until no beam stands out; at most a quarter of the
     // ping.
-    let mut dev: Vec<f64> = beams.iter().zip(&predicted).map(|(b, m)| (b.1 - m).abs()).collect();
-    let mut predicted = predicted;
     let mut excluded = vec![false; n];
     let mut out = vec![None; n];
     for _ in 0..n / 4 {

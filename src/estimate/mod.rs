@@ -329,30 +329,27 @@ impl<'a> LineGeometry<'a> {
                     })
                     .collect();
                 let depths: Vec<(f64, f64)> = candidates.iter().map(|c| c.1).collect();
-                let mut spikes = crate::screen::depth_spikes(&depths, median_depth).into_iter();
-                let mut spike_of = candidates.iter().map(|c| (c.0, spikes.next().flatten())).peekable();
+                let mut spike = vec![None; beams.len()];
+                for (c, s) in candidates.iter().zip(crate::screen::depth_spikes(&depths, median_depth)) {
+                    spike[c.0 - beams.start] = s;
+                }
+                let first_in_ping = beams.start;
                 for j in beams {
                     let (beam, flag) = recorded(j, x, y, z, ok);
                     (x[j], y[j], z[j], ok[j]) = (f64::NAN, f64::NAN, f64::NAN, false);
-                    let spike = match spike_of.peek() {
-                        Some(&(k, s)) if k == j => {
-                            spike_of.next();
-                            s
-                        }
-                        _ => None,
-                    };
                     if !(flag && beam.depth_m.is_finite() && beam.across_m.is_finite() && beam.along_m.is_finite()) {
                         continue;
                     }
-                    if let (Some(m), false) = (spike, bad_ping[p]) {
-                        screened.spike(p, j - (ping_offsets[p] - b0), beam.depth_m, m);
+                    let in_ping = j - first_in_ping;
+                    // (A spike was judged only among the beams of a sound ping.)
+                    if let Some(m) = spike[in_ping] {
+                        screened.spike(p, in_ping, beam.depth_m, m);
                         continue;
                     }
                     if bad_ping[p] {
                         screened.beams_of_bad_pings += 1;
                         continue;
                     }
-                    let in_ping = j - (ping_offsets[p] - b0);
                     if !screened.check_beam(p, in_ping, beam.along_m, beam.across_m, beam.depth_m, median_depth) {
                         continue;
                     }

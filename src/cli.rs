@@ -162,13 +162,13 @@ pub struct SimulateArgs {
     /// Also write the same line without the misalignment.
     #[arg(long)]
     pub truth: Option<PathBuf>,
-    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true, value_parser = parse_alpha_deg)]
     pub alpha_deg: f64,
     /// Roll scale error s of the MRU: the vessel's roll is (1 + s) times the reported one.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_roll_scale)]
     pub roll_scale: f64,
     /// Latency: the sonar applies the attitude of this many seconds earlier.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_latency_s)]
     pub latency_s: f64,
     /// Lever arm MRU → transducer, x forward, y starboard, z down (m).
     #[arg(long, default_value = "6,-3,4", value_parser = parse_lever, allow_hyphen_values = true)]
@@ -254,10 +254,8 @@ impl SimulateArgs {
         if !(self.ping_interval > 0.0 && self.ping_interval.is_finite()) {
             bail!("--ping-interval must be a finite number above zero");
         }
-        let checks: [(&str, f64, f64, f64); 17] = [
-            ("--alpha-deg", self.alpha_deg, -45.0, 45.0),
-            ("--roll-scale", self.roll_scale, -0.9, 10.0),
-            ("--latency-s", self.latency_s, -10.0, 10.0),
+        // α, roll scale, latency and the lever arms are bounded by their parsers.
+        let checks: [(&str, f64, f64, f64); 14] = [
             ("--depth", self.depth, 0.5, 1e8),
             ("--motion-gain", self.motion_gain, 0.0, 10.0),
             ("--roll-period-s", self.roll_period_s, 1.0, 200.0),
@@ -285,9 +283,6 @@ impl SimulateArgs {
         }
         if !(self.ridge_width_m > 0.0 && self.ridge_width_m.is_finite()) || !self.ridge_offset_m.is_finite() {
             bail!("--ridge-width-m must be above zero and --ridge-offset-m finite");
-        }
-        if !(self.lever.iter().chain(&self.lever_error).all(|v| v.is_finite() && v.abs() <= 200.0)) {
-            bail!("--lever and --lever-error: each component must be a number within ±200 m");
         }
         // The recorded and the truth line are held in memory, some 80 bytes a beam.
         if self.pings < 2 || self.beams < 2 || self.beams > 4096 || self.pings.saturating_mul(self.beams) > 100_000_000

@@ -40,19 +40,7 @@ fn message(e: &anyhow::Error) -> String {
             text = format!("{text}: {c}");
         }
     }
-    let mut out = String::new();
-    for (i, c) in text.chars().enumerate() {
-        if i == MAX_MESSAGE_CHARS {
-            out.push('…');
-            break;
-        }
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    out
+    mrualign::io::shorten_to(&text, MAX_MESSAGE_CHARS)
 }
 
 /// The longest error line.

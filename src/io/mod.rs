@@ -13,9 +13,14 @@ use std::path::{Path, PathBuf};
 /// not colour the terminal), at most [`QUOTE_CHARS`] characters (a 10 MB cell is not a
 /// message).
 pub fn shorten(s: &str) -> String {
+    shorten_to(s, QUOTE_CHARS)
+}
+
+/// `s` with control characters escaped, cut to `max_chars` characters (an ellipsis where cut).
+pub fn shorten_to(s: &str, max_chars: usize) -> String {
     let mut out = String::new();
     for (i, c) in s.chars().enumerate() {
-        if i == QUOTE_CHARS {
+        if i == max_chars {
             out.push('…');
             break;
         }

@@ -3,7 +3,7 @@
 #
 # Run from the repository root:
 #     pip install PyWavelets numpy && python3 scripts/fixtures_pywt.py
-# It rewrites tests/fixtures/pywt.json, read by tests/wavelet_pywt.rs.
+# It rewrites tests/fixtures/pywt.json, read by tests/suite/wavelet_pywt.rs.
 # The output is deterministic (seeded numpy RNG, fixed case list); re-running
 # with the same PyWavelets/numpy versions reproduces the file byte for byte.
 #

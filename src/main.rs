@@ -49,7 +49,7 @@ const MAX_MESSAGE_CHARS: usize = 600;
 /// An estimate allocates and frees buffers of megabytes for every window of every line.
 /// glibc raises its mmap threshold each time such a block is freed (up to 32 MiB), after
 /// which those buffers come from the heap, which fragments and keeps what it held: the peak
-/// then grew with the number of lines (tests/survey_memory.rs). A fixed threshold of 1 MiB
+/// then grew with the number of lines (tests/suite/survey_memory.rs). A fixed threshold of 1 MiB
 /// keeps the buffers mmapped and gives them back whole when they are freed.
 ///
 /// A fixed mmap threshold also leaves the trim threshold at 128 KiB, so the heap gave its

@@ -16,7 +16,7 @@
 //! At the fixed point the weights are those of the Huber fit at α̂, whose pitch slope is then
 //! zero: the exact per-candidate fit crosses zero at the same α̂. Near it the two slopes
 //! differ (the exact one's weights move with the candidate), so the gain, and with it the
-//! error bar, can differ by a little (tests/robust.rs holds them together).
+//! error bar, can differ by a little (tests/suite/robust.rs holds them together).
 
 use crate::engine::moments::{sweep_moments, PingMoments};
 use crate::engine::{

@@ -6,7 +6,7 @@
 //! Written by hand, std only: no maintained Rust crate reproduces PyWavelets'
 //! `symmetric` signal extension and its coefficient lengths exactly, and the
 //! detrending of the bathymetry must match the reference tool, which uses PyWavelets.
-//! `tests/wavelet_pywt.rs` checks this module against fixtures computed by PyWavelets
+//! `tests/suite/wavelet_pywt.rs` checks this module against fixtures computed by PyWavelets
 //! itself (`scripts/fixtures_pywt.py`, `tests/fixtures/pywt.json`).
 //!
 //! Conventions copied from PyWavelets (checked against pywt 1.9.0):

@@ -4,9 +4,8 @@
 //! no parameters record, parameters without the keys a correction sets); and a failing
 //! correction leaves no output behind and an existing one as it was.
 
-mod gsf_common;
 
-use gsf_common::*;
+use crate::common::*;
 use mrualign::correct::Correction;
 use mrualign::io::gsf::{self, GsfError, StreamedCorrection};
 use mrualign::sim::{simulate, SimConfig};

@@ -3,17 +3,9 @@
 //! GSF file in small windows gives the α of the line read into memory in one piece.
 
 use std::path::Path;
-use std::process::Command;
+use crate::common::{json, ok};
 
-fn mrualign(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_mrualign")).args(args).output().expect("run mrualign");
-    assert!(out.status.success(), "mrualign {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 #[test]
 fn peak_memory_does_not_grow_with_the_lines() {
@@ -23,7 +15,7 @@ fn peak_memory_does_not_grow_with_the_lines() {
     for seed in 1..=24 {
         let name = p(&format!("line{seed:02}.gsf"));
         let seed = seed.to_string();
-        mrualign(&[
+        ok(&[
             "simulate",
             "--out",
             &name,
@@ -43,7 +35,7 @@ fn peak_memory_does_not_grow_with_the_lines() {
         let out = p(json_name);
         args.push(&out);
         args.extend(files.iter().map(|s| s.as_str()));
-        mrualign(&args);
+        ok(&args);
         let e = json(Path::new(&out));
         (e["peak_resident_mib"].as_f64().expect("peak_resident_mib"), e["alpha_deg"].as_f64().unwrap())
     };
@@ -73,9 +65,9 @@ fn peak_memory_does_not_grow_with_the_lines() {
 fn a_streamed_line_in_small_windows_gives_the_line_in_memory() {
     let dir = tempfile::tempdir().unwrap();
     let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    mrualign(&["simulate", "--out", &p("line.gsf"), "--pings", "4000", "--alpha-deg", "-0.8", "--seed", "5"]);
-    mrualign(&["estimate", &p("line.gsf"), "--bootstrap", "50", "--json", &p("memory.json")]);
-    let text = mrualign(&[
+    ok(&["simulate", "--out", &p("line.gsf"), "--pings", "4000", "--alpha-deg", "-0.8", "--seed", "5"]);
+    ok(&["estimate", &p("line.gsf"), "--bootstrap", "50", "--json", &p("memory.json")]);
+    let text = ok(&[
         "estimate",
         &p("line.gsf"),
         "--bootstrap",

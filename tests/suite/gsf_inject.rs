@@ -1,9 +1,8 @@
 //! `inject` on real GSF files: the known α comes back out of the estimator, the measured
 //! attitude is in the ping headers and the attitude records, and nothing else changes.
 
-mod gsf_common;
 
-use gsf_common::*;
+use crate::common::*;
 use mrualign::correct::Correction;
 use mrualign::engine::cpu::CpuEngine;
 use mrualign::estimate::{estimate, Estimate, EstimateConfig};

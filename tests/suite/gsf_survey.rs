@@ -1,9 +1,8 @@
 //! Surveys of several GSF lines: one pooled α from a folder, each line's own α beside it,
 //! every line corrected into another folder; and the simulator replaying real ship motion.
 
-mod gsf_common;
 
-use gsf_common::*;
+use crate::common::*;
 use mrualign::io::gsf;
 
 #[test]

@@ -1,6 +1,6 @@
-//! What the GSF tests share: the real files in ../shared/data (each test prints a notice and
-//! checks nothing where that folder is absent: the data are not part of the repository), the
-//! command line, and libgsf through `scripts/check_gsfpy.py`.
+//! What the integration tests share: the real files in ../shared/data (each test that needs
+//! them prints a notice and checks nothing where that folder is absent: the data are not part
+//! of the repository), the command line, and libgsf through `scripts/check_gsfpy.py`.
 #![allow(dead_code)]
 
 use serde_json::Value;

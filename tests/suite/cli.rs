@@ -1,21 +1,10 @@
 //! The command line as scripts use it: names, JSON fields, exit codes and error messages.
 
 use std::path::Path;
-use std::process::Command;
+use crate::common::{json, mrualign, ok};
 
-fn mrualign(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mrualign")).args(args).output().expect("run mrualign")
-}
 
-fn ok(args: &[&str]) -> String {
-    let out = mrualign(args);
-    assert!(out.status.success(), "mrualign {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 #[test]
 fn simulate_estimate_correct_diff() {

@@ -2,9 +2,8 @@
 //! run past their record, fill values. Each is a clear error or a warning naming the record,
 //! never a panic, and never an output file half written.
 
-mod gsf_common;
 
-use gsf_common::*;
+use crate::common::*;
 use mrualign::io::gsf;
 use std::path::Path;
 

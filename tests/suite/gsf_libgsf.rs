@@ -3,14 +3,13 @@
 //! without checking anything when that folder is absent (the data are not part of the
 //! repository).
 
-use gsf_common::data_dir;
+use crate::common::data_dir;
 use mrualign::io::gsf::{
     self, dump_json, encode_with_edits, format_angle_param, frame_record, parse, GsfError, GsfFile, PingEdit,
 };
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-mod gsf_common;
 
 /// (path, bytes) of every .gsf file in the data folder, sorted by name.
 fn gsf_files() -> Vec<(PathBuf, Vec<u8>)> {

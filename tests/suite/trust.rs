@@ -3,9 +3,8 @@
 //! inside its bounds, the same line given twice counts once, and a corrected line's
 //! diagnosis is `none`.
 
-mod gsf_common;
 
-use gsf_common::*;
+use crate::common::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 

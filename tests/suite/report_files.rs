@@ -4,11 +4,8 @@
 use mrualign::io::{asc, text};
 use mrualign::sim::{simulate, SimConfig};
 use std::path::Path;
-use std::process::Command;
+use crate::common::{json, mrualign};
 
-fn mrualign(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mrualign")).args(args).output().expect("run mrualign")
-}
 
 fn ok(args: &[&str]) -> std::process::Output {
     let out = mrualign(args);
@@ -16,9 +13,6 @@ fn ok(args: &[&str]) -> std::process::Output {
     out
 }
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 fn png_size(path: &Path) -> (u32, u32) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));

@@ -1,6 +1,5 @@
 //! The command line as scripts use it: names, JSON fields, exit codes and error messages.
 
-use std::path::Path;
 use crate::common::{json, mrualign, ok};
 
 

@@ -33,7 +33,7 @@ struct GeoreferenceParams {
 @group(0) @binding(3) var<storage, read> beam_ping: array<u32>;
 @group(0) @binding(4) var<storage, read_write> moved: array<vec4<f32>>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn georeference(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n: vec3<u32>) {
     let j = gid.x + gid.y * n.x * 64u;
     if j >= params.beams {

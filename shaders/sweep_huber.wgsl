@@ -33,7 +33,7 @@ struct WeightedSums {
 // Beams of each ping of the chunk: lanes past them are padding and weigh nothing.
 @group(0) @binding(7) var<storage, read> ping_beams: array<u32>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn sweep_huber(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = gid.x;
     if b >= params.blocks {

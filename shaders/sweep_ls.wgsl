@@ -19,7 +19,7 @@ struct DeltaSums {
 
 @group(0) @binding(5) var<storage, read_write> partials: array<DeltaSums>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn sweep_ls(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = gid.x;
     if b >= params.blocks {

@@ -14,7 +14,8 @@
 // all. On llvmpipe a load whose address is not a constant costs a scalar loop over the SIMD
 // lanes, so the fewer loads per evaluation the better, but more candidates spill registers:
 // 2, 4, 8, 16 ran at 2.1, 3.8, 3.6 and 3.3 ×10⁸ evaluations/s there.
-const CANDIDATES_PER_INVOCATION: u32 = 4u;
+// CANDIDATES_PER_INVOCATION (and WORKGROUP_SIZE) are set by the host, from the Rust constants
+// (src/engine/gpu/shaders.rs, `host_constants`).
 
 fn ping_deltas(ping: u32, candidate: u32) -> array<f32, 6> {
     let row = ping * 6u;

@@ -2,9 +2,6 @@
 
 use crate::common::{json, mrualign, ok};
 
-
-
-
 #[test]
 fn simulate_estimate_correct_diff() {
     let dir = tempfile::tempdir().unwrap();

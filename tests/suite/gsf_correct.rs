@@ -1,7 +1,6 @@
 //! `correct` on real GSF files: α = 0 changes nothing a reader can see, a non-zero α is
 //! recorded in APPLIED_MRU_HEADING and guarded against, and libgsf reads what was written.
 
-
 use crate::common::*;
 use mrualign::io::gsf::{self, GsfFile};
 use serde_json::Value;

@@ -2,7 +2,6 @@
 //! run past their record, fill values. Each is a clear error or a warning naming the record,
 //! never a panic, and never an output file half written.
 
-
 use crate::common::*;
 use mrualign::io::gsf;
 use std::path::Path;

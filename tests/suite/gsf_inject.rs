@@ -1,7 +1,6 @@
 //! `inject` on real GSF files: the known α comes back out of the estimator, the measured
 //! attitude is in the ping headers and the attitude records, and nothing else changes.
 
-
 use crate::common::*;
 use mrualign::correct::Correction;
 use mrualign::engine::cpu::CpuEngine;

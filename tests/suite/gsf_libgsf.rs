@@ -10,7 +10,6 @@ use mrualign::io::gsf::{
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-
 /// (path, bytes) of every .gsf file in the data folder, sorted by name.
 fn gsf_files() -> Vec<(PathBuf, Vec<u8>)> {
     let Some(dir) = data_dir() else {

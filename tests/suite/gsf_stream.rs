@@ -4,7 +4,6 @@
 //! (`gsf::read_whole`) gives what a stream after a full first pass gives: the same line, the
 //! same findings in the same order, the same error.
 
-
 use crate::common::*;
 use mrualign::io::gsf::{self, GsfError, GsfLineStream, LineChunk};
 use mrualign::sim::{simulate, SimConfig};

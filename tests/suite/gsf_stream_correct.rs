@@ -4,7 +4,6 @@
 //! no parameters record, parameters without the keys a correction sets); and a failing
 //! correction leaves no output behind and an existing one as it was.
 
-
 use crate::common::*;
 use mrualign::correct::Correction;
 use mrualign::io::gsf::{self, GsfError, StreamedCorrection};

@@ -1,7 +1,6 @@
 //! Surveys of several GSF lines: one pooled α from a folder, each line's own α beside it,
 //! every line corrected into another folder; and the simulator replaying real ship motion.
 
-
 use crate::common::*;
 use mrualign::io::gsf;
 

@@ -112,7 +112,9 @@ fn no_module_uses_a_later_stage() {
         let text = std::fs::read_to_string(f).unwrap();
         for m in crate_modules(&library_code(&text)) {
             match stage(&m) {
-                Some(s) if s > own => wrong.push(format!("{} (stage {own}) uses crate::{m} (stage {s})", rel.display())),
+                Some(s) if s > own => {
+                    wrong.push(format!("{} (stage {own}) uses crate::{m} (stage {s})", rel.display()))
+                }
                 Some(_) => {}
                 None => {
                     unknown.insert(m);

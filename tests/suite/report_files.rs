@@ -1,18 +1,16 @@
 //! `mrualign report` as a user runs it: the files it writes, a self-contained page, the map
 //! of a multi-line survey, α from an estimate file, and quiet output when not on a terminal.
 
+use crate::common::{json, mrualign};
 use mrualign::io::{asc, text};
 use mrualign::sim::{simulate, SimConfig};
 use std::path::Path;
-use crate::common::{json, mrualign};
-
 
 fn ok(args: &[&str]) -> std::process::Output {
     let out = mrualign(args);
     assert!(out.status.success(), "mrualign {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
     out
 }
-
 
 fn png_size(path: &Path) -> (u32, u32) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));

@@ -2,10 +2,8 @@
 //! line's data and one line's partial are in memory at a time), and a line streamed from its
 //! GSF file in small windows gives the α of the line read into memory in one piece.
 
-use std::path::Path;
 use crate::common::{json, ok};
-
-
+use std::path::Path;
 
 #[test]
 fn peak_memory_does_not_grow_with_the_lines() {
@@ -15,19 +13,7 @@ fn peak_memory_does_not_grow_with_the_lines() {
     for seed in 1..=24 {
         let name = p(&format!("line{seed:02}.gsf"));
         let seed = seed.to_string();
-        ok(&[
-            "simulate",
-            "--out",
-            &name,
-            "--pings",
-            "6000",
-            "--beams",
-            "40",
-            "--alpha-deg",
-            "1.2",
-            "--seed",
-            &seed,
-        ]);
+        ok(&["simulate", "--out", &name, "--pings", "6000", "--beams", "40", "--alpha-deg", "1.2", "--seed", &seed]);
         lines.push(name);
     }
     let peak = |files: &[String], json_name: &str| -> (f64, f64) {

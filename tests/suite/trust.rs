@@ -3,7 +3,6 @@
 //! inside its bounds, the same line given twice counts once, and a corrected line's
 //! diagnosis is `none`.
 
-
 use crate::common::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -3,7 +3,6 @@
 //! engine, with flagged beams and a swath that narrows; and a GSF file read again for every
 //! pass gives what the line read from it into memory gives.
 
-
 use mrualign::engine::cpu::CpuEngine;
 use mrualign::engine::moments::MomentsEngine;
 use mrualign::engine::Engine;

@@ -13,7 +13,8 @@ use rayon::prelude::*;
 /// Pings one partial sum covers at most: long enough to amortise a partial's write, short
 /// enough to keep f32 sums of a block short (the CPU adds blocks in f64).
 pub const GPU_BLOCK_PINGS: usize = 64;
-/// Invocations per workgroup of every shader (`@workgroup_size(64)`).
+/// Invocations per workgroup of every shader (`@workgroup_size(WORKGROUP_SIZE)`: the
+/// shaders' source is given this constant, shaders.rs).
 pub const WORKGROUP_SIZE: usize = 64;
 /// Candidates are cut into chunks of this many (whole rows of workgroups).
 pub const WORKGROUP_CANDIDATES: usize = 64;

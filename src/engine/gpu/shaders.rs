@@ -2,6 +2,11 @@
 //! put together by concatenation when a pipeline is made (WGSL declarations may come in any
 //! order). Every shader is parsed and validated by naga here, so that a broken shader is a
 //! typed error (and a failing test on any machine) rather than a driver's complaint.
+//!
+//! The constants the host and the shaders share (the workgroup size, the candidates an
+//! invocation holds) have one source, the Rust constant: they are written at the head of
+//! every shader's source ([`host_constants`]), and the tests read them back from naga's
+//! module.
 
 use super::GpuError;
 
@@ -36,9 +41,10 @@ impl Shader {
         }
     }
 
-    /// The whole WGSL source: the shared files, then the entry point's file.
+    /// The whole WGSL source: the host's constants, the shared files, then the entry point's
+    /// file.
     pub fn source(self) -> String {
-        self.parts().join("\n")
+        std::iter::once(host_constants().as_str()).chain(self.parts().iter().copied()).collect::<Vec<_>>().join("\n")
     }
 
     /// Parses and validates the source with naga.
@@ -54,6 +60,16 @@ impl Shader {
     }
 }
 
+/// The WGSL declarations of the constants the shaders share with the host, from the Rust
+/// constants.
+pub fn host_constants() -> String {
+    format!(
+        "const WORKGROUP_SIZE: u32 = {}u;\nconst CANDIDATES_PER_INVOCATION: u32 = {}u;\n",
+        super::plan::WORKGROUP_SIZE,
+        super::twins::CANDIDATES_PER_INVOCATION
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::layout::*;
@@ -65,6 +81,28 @@ mod tests {
             let (module, _) = s.module().unwrap_or_else(|e| panic!("{e}"));
             let entries: Vec<&str> = module.entry_points.iter().map(|e| e.name.as_str()).collect();
             assert_eq!(entries, [s.entry_point()], "one entry point per file, named as the file");
+        }
+    }
+
+    #[test]
+    fn the_shaders_run_with_the_hosts_workgroup_size_and_candidates() {
+        use super::super::{plan::WORKGROUP_SIZE, twins::CANDIDATES_PER_INVOCATION};
+        for s in Shader::ALL {
+            let (module, _) = s.module().unwrap();
+            assert_eq!(module.entry_points[0].workgroup_size, [WORKGROUP_SIZE as u32, 1, 1], "{}", s.entry_point());
+            let held = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some("CANDIDATES_PER_INVOCATION"));
+            let (_, c) = held.expect("CANDIDATES_PER_INVOCATION in every shader's source");
+            match module.global_expressions[c.init] {
+                naga::Expression::Literal(naga::Literal::U32(n)) => assert_eq!(n, CANDIDATES_PER_INVOCATION),
+                ref other => panic!("CANDIDATES_PER_INVOCATION is {other:?}"),
+            }
+        }
+        // The files themselves do not set them.
+        for file in [BEAMS, SWEEP_INPUTS] {
+            assert!(!file.contains("const CANDIDATES_PER_INVOCATION") && !file.contains("const WORKGROUP_SIZE"));
+        }
+        for s in Shader::ALL {
+            assert!(s.parts().iter().all(|p| !p.contains("@workgroup_size(6") && !p.contains("const WORKGROUP_SIZE")));
         }
     }
 

@@ -8,7 +8,8 @@ use super::layout::{
 };
 use crate::engine::BASIS;
 
-/// shared/sweep_inputs.wgsl `CANDIDATES_PER_INVOCATION`.
+/// Candidates one invocation of a sweep shader holds in registers (the shaders are given this
+/// constant: shaders.rs, `host_constants`).
 pub const CANDIDATES_PER_INVOCATION: u32 = 4;
 
 type V4 = [f32; 4];

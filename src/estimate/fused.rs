@@ -401,7 +401,8 @@ impl LineGeometry<'_> {
 mod tests {
     use super::*;
     use crate::engine::moments::ping_moments;
-    use crate::estimate::{side_moments, EstimateConfig, PreparedLine};
+    use crate::estimate::line_partial::side_moments;
+    use crate::estimate::{EstimateConfig, PreparedLine};
     use crate::sim::{simulate, SimConfig, Terrain};
     use crate::wavelet::Wavelet;
 

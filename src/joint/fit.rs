@@ -522,7 +522,7 @@ impl BlockSums {
     }
 
     /// The delete-one-segment jackknife standard errors: each line's blocks cut into
-    /// contiguous segments (as the α estimate cuts them, estimate/mod.rs), θ* = θ̂ + the Newton
+    /// contiguous segments (as the α estimate cuts them, estimate/probe.rs), θ* = θ̂ + the Newton
     /// step of the sums without one segment. None with fewer than three segments.
     pub fn jackknife(&self, theta: &Params, free: &Free) -> Option<[f64; PARAMS]> {
         let segments: Vec<std::ops::Range<usize>> =

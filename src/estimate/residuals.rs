@@ -1,0 +1,363 @@
+//! Stage 2: a line's residuals under a base candidate. Every valid beam re-georeferenced
+//! (eq. 5–7 with the per-ping coefficients), the trend surface over (ping, across-track
+//! position) and each beam's residual ε0 = (z − t)/t from it, as a fraction of depth, with
+//! its basis values u (engine/mod.rs: under a candidate ε = ε0 + d·u). The signature
+//! regressors g_p = tanθ·sin p′ and g_r = tanθ·sin r′ go through the same detrending
+//! (Frisch–Waugh–Lovell), so the trend stays fixed while the candidates are swept. Also the
+//! mid-outer beams of the §2.2 diagnosis, and their per-ping series.
+
+use super::footprint;
+use super::line_geometry::{blocks_of, georeference_beam, ping_blocks, split_beams, LineGeometry, SwathFrame};
+use crate::detrend::{DetrendConfig, Resampler};
+use crate::engine::{self, BeamValues, EngineInput, BASIS};
+use rayon::prelude::*;
+
+/// What one line contributes, prepared for the engine under one base candidate.
+pub struct PreparedLine {
+    pub input: EngineInput,
+    /// Per used beam: +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
+    pub diagnosis_side: Vec<f64>,
+    pub ping_rate_hz: f64,
+}
+
+impl LineGeometry<'_> {
+    /// Every valid beam re-georeferenced with per-ping coefficients `coefs`
+    /// ([`geometry::PingCoefficients`](crate::geometry::PingCoefficients) flattened: depth row, across row, induced heave).
+    pub fn georeference_all(&self, coefs: &[[f64; BASIS]]) -> Georeferenced {
+        let (n, vectors) = (self.valid.len(), self.vectors());
+        let mut g = Georeferenced { depth: vec![f64::NAN; n], across: vec![f64::NAN; n], vertical: vec![f64::NAN; n] };
+        let blocks = ping_blocks(&self.ping_offsets);
+        let pieces = split_beams(&mut g.depth, &self.ping_offsets, &blocks)
+            .into_iter()
+            .zip(split_beams(&mut g.across, &self.ping_offsets, &blocks))
+            .zip(split_beams(&mut g.vertical, &self.ping_offsets, &blocks))
+            .zip(blocks.iter().cloned());
+        pieces.collect::<Vec<_>>().into_par_iter().for_each(|(((depth, across), vertical), pings)| {
+            let b0 = self.ping_offsets[pings.start];
+            for p in pings {
+                let c = &coefs[p];
+                let heave = self.heave_m(p);
+                for j in self.beam_range(p) {
+                    if !self.valid[j] {
+                        continue;
+                    }
+                    let b = georeference_beam(c, vectors.at(j), heave);
+                    vertical[j - b0] = b.vertical_m;
+                    depth[j - b0] = b.depth_m;
+                    across[j - b0] = b.across_m;
+                }
+            }
+        });
+        g
+    }
+
+    /// The residuals of the beams of pings `interior` that have a trend, under base
+    /// coefficients `coefs` (one per ping of the geometry), with the raw regressors that
+    /// `regressors` makes from the georeferenced beams passed through the same detrending as
+    /// the depths. The trend runs over every ping of the geometry: a window of a line
+    /// detrends as the whole line does in its interior (see `window`).
+    pub fn residuals(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+    ) -> Residuals {
+        let pieces = self.residual_blocks(coefs, regressors, detrend_cfg, frame, interior, &|r| r);
+        let mut out = Residuals { ping_offsets: vec![0], ..Default::default() };
+        for piece in &pieces {
+            out.append(piece);
+        }
+        out
+    }
+
+    /// [`residuals`](Self::residuals) in blocks of consecutive pings, each handed to `finish`
+    /// in the task that made it (while it is in cache), in ping order.
+    pub fn residual_blocks<T: Send>(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        finish: &(dyn Fn(Residuals) -> T + Sync),
+    ) -> Vec<T> {
+        let geo = self.georeference_all(coefs);
+        let raw = regressors(&geo);
+        let Some(frame) = frame else {
+            let empty = Residuals {
+                first_ping: interior.start,
+                ping_offsets: vec![0; interior.len() + 1],
+                regressors: vec![vec![]; raw.len()],
+                ..Default::default()
+            };
+            return vec![finish(empty)];
+        };
+        let usable = &frame.columns.usable;
+        let resampler = Resampler::new(frame.columns.grid, &self.ping_offsets, &geo.across, &self.valid);
+        let mut series: Vec<&[f64]> = vec![&geo.depth];
+        series.extend(raw.iter().map(|r| &r[..]));
+        let mut trends = resampler.trends(&series, detrend_cfg, usable);
+        let trend = trends.remove(0);
+        let (tan_lo, tan_hi) = frame.mid_outer_tan();
+        let vectors = self.vectors();
+        let out = blocks_of(interior)
+            .into_par_iter()
+            .map(|pings| {
+                let beams = self.ping_offsets[pings.end] - self.ping_offsets[pings.start];
+                let mut out = Residuals::with_capacity(pings.start, pings.len(), beams, raw.len());
+                let mut detrended = vec![0.0; raw.len()];
+                for p in pings {
+                    'beams: for j in self.beam_range(p) {
+                        if !self.valid[j] {
+                            continue;
+                        }
+                        let Some((t0, slope)) = trend.at(p, geo.across[j]) else { continue };
+                        if !(t0 > 0.0) {
+                            continue;
+                        }
+                        // The trend where the beam lands along the track (footprint.rs).
+                        let track = self.track.as_ref().filter(|_| detrend_cfg.footprint);
+                        let t0 = match (track, footprint::neighbours(p, self.ping_count())) {
+                            (Some(track), Some((a, b))) => {
+                                let (ta, tb) = (trend.at(a, geo.across[j]), trend.at(b, geo.across[j]));
+                                let along = footprint::along_m(&coefs[p], vectors.at(j));
+                                let along = track.along_track_m(p, along, geo.across[j]);
+                                let distance = (b - a) as f64 * track.spacing_m[p];
+                                match (ta, tb) {
+                                    (Some((ta, _)), Some((tb, _))) => {
+                                        footprint::at_footprint(t0, ta, tb, distance, along)
+                                    }
+                                    _ => t0,
+                                }
+                            }
+                            _ => t0,
+                        };
+                        for (k, t) in trends.iter().enumerate() {
+                            let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
+                            detrended[k] = raw[k][j] - tk;
+                        }
+                        let (eps0, u) = beam_terms(vectors.at(j), geo.depth[j], t0, slope);
+                        out.beam.push(j);
+                        out.eps0.push(eps0);
+                        out.u.push(u);
+                        for (k, d) in detrended.iter().enumerate() {
+                            out.regressors[k].push(*d);
+                        }
+                        out.side.push(diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi));
+                    }
+                    out.ping_offsets.push(out.beam.len());
+                }
+                finish(out)
+            })
+            .collect();
+        out
+    }
+
+    /// Everything the engine needs under base candidate `base_alpha` (radians).
+    pub fn prepare(&self, base_alpha: f64, detrend_cfg: &DetrendConfig) -> PreparedLine {
+        self.prepare_with_base(self.alpha_coefficients(base_alpha), detrend_cfg)
+    }
+
+    /// Everything the engine needs under base coefficients of any attitude model, the whole
+    /// line in its own frame.
+    pub fn prepare_with_base(&self, base: Vec<[f64; BASIS]>, detrend_cfg: &DetrendConfig) -> PreparedLine {
+        let frame = SwathFrame::from_extents(&self.extents(), detrend_cfg.min_coverage);
+        self.prepare_window(&base, detrend_cfg, frame.as_ref(), 0..self.ping_count())
+    }
+
+    /// Everything the engine needs of pings `interior`, detrended over every ping of the
+    /// geometry in `frame` (the line's), under base coefficients `base` (one per ping).
+    pub fn prepare_window(
+        &self,
+        base: &[[f64; BASIS]],
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+    ) -> PreparedLine {
+        let pieces = self.prepared_blocks(base, detrend_cfg, frame, interior, &|p| p);
+        let mut out = PreparedLine {
+            input: EngineInput::new(self.lever_arm_m),
+            diagnosis_side: Vec::new(),
+            ping_rate_hz: self.ping_rate_hz,
+        };
+        for piece in &pieces {
+            out.input.append(&piece.input);
+            out.diagnosis_side.extend_from_slice(&piece.diagnosis_side);
+        }
+        out
+    }
+
+    /// [`prepare_window`](Self::prepare_window) in blocks of consecutive pings, each handed to
+    /// `finish` in the task that made it, in ping order.
+    pub fn prepared_blocks<T: Send>(
+        &self,
+        base: &[[f64; BASIS]],
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        finish: &(dyn Fn(PreparedLine) -> T + Sync),
+    ) -> Vec<T> {
+        let signatures = |geo: &Georeferenced| -> Vec<Vec<f64>> {
+            let n = geo.depth.len();
+            let (mut g_p, mut g_r) = (vec![0.0; n], vec![0.0; n]);
+            let blocks = ping_blocks(&self.ping_offsets);
+            let pieces: Vec<_> = split_beams(&mut g_p, &self.ping_offsets, &blocks)
+                .into_iter()
+                .zip(split_beams(&mut g_r, &self.ping_offsets, &blocks))
+                .zip(blocks.iter().cloned())
+                .collect();
+            pieces.into_par_iter().for_each(|((gp, gr), pings)| {
+                let b0 = self.ping_offsets[pings.start];
+                for p in pings {
+                    let (sr, sp) = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
+                    for j in self.beam_range(p) {
+                        if self.valid[j] {
+                            gp[j - b0] = geo.tan_theta(j) * sp;
+                            gr[j - b0] = geo.tan_theta(j) * sr;
+                        }
+                    }
+                }
+            });
+            vec![g_p, g_r]
+        };
+        self.residual_blocks(base, &signatures, detrend_cfg, frame, interior, &|r: Residuals| {
+            let (p0, pings) = (r.first_ping, r.ping_offsets.len() - 1);
+            let mut input = EngineInput::new(self.lever_arm_m);
+            input.reserve(pings, r.beam.len());
+            for k in 0..pings {
+                for i in r.ping_offsets[k]..r.ping_offsets[k + 1] {
+                    input.push_beam(BeamValues {
+                        eps0: r.eps0[i],
+                        u: r.u[i],
+                        g_pitch: r.regressors[0][i],
+                        g_roll: r.regressors[1][i],
+                    });
+                }
+                input.end_ping(self.measured[p0 + k], base[p0 + k]);
+            }
+            finish(PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz })
+        })
+    }
+}
+
+/// A beam's base residual ε0 = (z − t)/t as a fraction of the trend t, and its basis values u
+/// (engine/mod.rs): under a candidate ε = ε0 + d·u, the trend moving with the across-track
+/// position by its slope.
+#[inline]
+pub fn beam_terms(v: [f64; 3], depth_m: f64, trend_m: f64, slope: f64) -> (f64, [f64; BASIS]) {
+    let inv = 1.0 / trend_m;
+    ((depth_m - trend_m) * inv, [v[0] * inv, v[1] * inv, v[2] * inv, -slope * v[1] * inv, -slope * v[2] * inv, -inv])
+}
+
+/// +1 / −1 for a mid-outer beam (|tanθ| within `tan_lo..=tan_hi`) of the starboard / port
+/// side, 0 otherwise.
+#[inline]
+pub fn diagnosis_side(across_m: f64, tan_theta: f64, tan_lo: f64, tan_hi: f64) -> f64 {
+    let tan = tan_theta.abs();
+    if tan >= tan_lo && tan <= tan_hi {
+        across_m.signum()
+    } else {
+        0.0
+    }
+}
+
+/// Every beam of a line re-georeferenced: depth, across-track distance, and vertical below
+/// the transducer (NaN for beams not used).
+#[derive(Debug, Clone, Default)]
+pub struct Georeferenced {
+    pub depth: Vec<f64>,
+    pub across: Vec<f64>,
+    pub vertical: Vec<f64>,
+}
+
+impl Georeferenced {
+    /// tanθ of beam `j`: across-track over vertical, θ from the vertical in the level frame.
+    pub fn tan_theta(&self, j: usize) -> f64 {
+        self.across[j] / self.vertical[j]
+    }
+}
+
+/// The beams of a line that have a trend, in ping order, with their residual under the base
+/// candidate, basis values (engine/mod.rs) and detrended regressors.
+#[derive(Debug, Clone, Default)]
+pub struct Residuals {
+    /// The geometry's index of the first ping.
+    pub first_ping: usize,
+    /// Entries of its ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`.
+    pub ping_offsets: Vec<usize>,
+    /// The line's beam index of each entry.
+    pub beam: Vec<usize>,
+    pub eps0: Vec<f64>,
+    pub u: Vec<[f64; BASIS]>,
+    pub regressors: Vec<Vec<f64>>,
+    /// +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
+    pub side: Vec<f64>,
+}
+
+impl Residuals {
+    fn with_capacity(first_ping: usize, pings: usize, beams: usize, regressors: usize) -> Residuals {
+        let mut ping_offsets = Vec::with_capacity(pings + 1);
+        ping_offsets.push(0);
+        Residuals {
+            first_ping,
+            ping_offsets,
+            beam: Vec::with_capacity(beams),
+            eps0: Vec::with_capacity(beams),
+            u: Vec::with_capacity(beams),
+            regressors: vec![Vec::with_capacity(beams); regressors],
+            side: Vec::with_capacity(beams),
+        }
+    }
+
+    /// Appends the entries of the next pings.
+    fn append(&mut self, o: &Residuals) {
+        if self.ping_offsets.len() == 1 {
+            self.first_ping = o.first_ping;
+        }
+        if self.regressors.is_empty() {
+            self.regressors = vec![vec![]; o.regressors.len()];
+        }
+        let n = self.beam.len();
+        self.ping_offsets.extend(o.ping_offsets[1..].iter().map(|x| x + n));
+        self.beam.extend_from_slice(&o.beam);
+        self.eps0.extend_from_slice(&o.eps0);
+        self.u.extend_from_slice(&o.u);
+        for (r, q) in self.regressors.iter_mut().zip(&o.regressors) {
+            r.extend_from_slice(q);
+        }
+        self.side.extend_from_slice(&o.side);
+    }
+}
+
+/// Per ping, the mean residual of the mid-outer beams under candidate `alpha`, starboard
+/// minus port (a roll-like error has opposite signs on the two sides).
+pub fn side_series(p: &PreparedLine, alpha: f64) -> Vec<f64> {
+    let inp = &p.input;
+    let sc = engine::measured_sin_cos(&inp.measured);
+    (0..inp.ping_count())
+        .map(|i| {
+            let coef = engine::candidate_coefficients(sc[i], alpha.sin(), alpha.cos(), inp.lever_arm_m);
+            let (mut sum, mut n) = (0.0, 0usize);
+            for b in 0..inp.beams_in_ping(i) {
+                let side = p.diagnosis_side[inp.ping_offsets[i] + b];
+                if side == 0.0 {
+                    continue;
+                }
+                let v = inp.beam(i, b);
+                let mut e = v.eps0;
+                for k in 0..BASIS {
+                    e += (coef[k] - inp.base[i][k]) * v.u[k];
+                }
+                sum += side * e;
+                n += 1;
+            }
+            if n > 0 {
+                sum / n as f64
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}

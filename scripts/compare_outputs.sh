@@ -28,33 +28,39 @@ step() {
 }
 
 run() {
-    local bin=$1
-    OUT=$2
-    local data
-    data="$(cd "$(dirname "$0")/.." && pwd)/../shared/data"
-    mkdir -p "$OUT"
+    local bin data
+    bin=$(realpath "$1")
+    data=$(realpath -q "$(dirname "$0")/../../shared/data")
+    mkdir -p "$2"
+    OUT=$(realpath "$2")
     rm -rf "${OUT:?}"/*
-    local w="$OUT/work"
+    # Relative paths from the output folder: the files named in the outputs are the same
+    # whichever folder the run writes to.
+    cd "$OUT" || exit 1
+    OUT=.
+    local w=work
     mkdir -p "$w"
     step simulate "$bin" simulate --out "$w/line.gsf" --alpha-deg 1.5 --roll-scale 0.02 --latency-s 0.05 --seed 21
     step simulate_short "$bin" simulate --out "$w/short.csv" --alpha-deg -1 --pings 600 --seed 3
     step simulate_second "$bin" simulate --out "$w/second.gsf" --alpha-deg 1.5 --seed 22
-    step estimate "$bin" estimate "$w/line.gsf" --json "$OUT/estimate.json" --partial "$w/line.partial"
-    step estimate_joint "$bin" estimate "$w/line.gsf" --joint --json "$OUT/estimate_joint.json"
-    step estimate_robust "$bin" estimate "$w/short.csv" --metric robust --json "$OUT/estimate_robust.json"
-    step estimate_survey "$bin" estimate "$w/line.gsf" "$w/second.gsf" --json "$OUT/estimate_survey.json"
+    step estimate "$bin" estimate "$w/line.gsf" --json estimate.json --partial "$w/line.partial"
+    step estimate_joint "$bin" estimate "$w/line.gsf" --joint --json estimate_joint.json
+    step estimate_robust "$bin" estimate "$w/short.csv" --metric robust --json estimate_robust.json
+    step estimate_survey "$bin" estimate "$w/line.gsf" "$w/second.gsf" --json estimate_survey.json
     step partial_second "$bin" estimate "$w/second.gsf" --partial "$w/second.partial"
-    step merge "$bin" merge "$w/line.partial" "$w/second.partial" --json "$OUT/merge.json"
-    step correct "$bin" correct "$w/line.gsf" --from "$OUT/estimate.json" --out "$w/corrected.gsf"
+    step merge "$bin" merge "$w/line.partial" "$w/second.partial" --json merge.json
+    step correct "$bin" correct "$w/line.gsf" --from estimate.json --out "$w/corrected.gsf"
     step report "$bin" report "$w/short.csv" --out "$w/report"
-    [ -f "$w/report/summary.json" ] && cp "$w/report/summary.json" "$OUT/report_summary.json"
-    [ -f "$w/corrected.gsf" ] && sha256sum <"$w/corrected.gsf" >"$OUT/corrected.sha256"
-    if [ -d "$data" ]; then
+    [ -f "$w/report/summary.json" ] && cp "$w/report/summary.json" report_summary.json
+    [ -f "$w/corrected.gsf" ] && sha256sum <"$w/corrected.gsf" >corrected.sha256
+    if [ -n "$data" ] && [ -d "$data" ]; then
         local f base
         for f in "$data"/*.gsf; do
             base=$(basename "$f" .gsf)
-            step "shared_${base}" "$bin" estimate "$f" --json "$OUT/shared_${base}.json"
-            step "shared_${base}_joint" "$bin" estimate "$f" --joint --json "$OUT/shared_${base}_joint.json"
+            step "shared_${base}" "$bin" estimate "$f" --json "shared_${base}.json"
+            step "shared_${base}_joint" "$bin" estimate "$f" --joint --json "shared_${base}_joint.json"
+            step "shared_${base}_injected" "$bin" inject "$f" --alpha-deg 2 --out "$w/injected.gsf"
+            step "shared_${base}_injected_estimate" "$bin" estimate "$w/injected.gsf" --json "shared_${base}_injected.json"
         done
     fi
     rm -rf "$w"

@@ -2,9 +2,11 @@
 //! parses and calls [`run`].
 
 use crate::correct::{self, Correction};
-use crate::engine::{cpu::CpuEngine, gpu::GpuEngine, moments::MomentsEngine, Engine};
+use crate::engine::choice::{self, Backend, ChosenEngine};
+use crate::engine::{cpu::CpuEngine, moments::MomentsEngine, Engine};
 use crate::estimate::{self, Estimate, EstimateConfig, Metric};
 use crate::io::{self, gsf};
+use crate::pipeline;
 use crate::report;
 use crate::sim::{self, AttitudeSource, SimConfig, Terrain};
 use crate::survey::Line;
@@ -398,10 +400,6 @@ pub struct EstimateArgs {
     pub backend: BackendArgs,
 }
 
-/// GSF files up to this size are read once into memory for an estimate; larger ones are read
-/// from the file for every pass (an estimate of a 204 MB line in memory peaks at 320 MiB).
-const IN_MEMORY_GSF_BYTES: u64 = 256 << 20;
-
 /// How α is estimated: shared by `estimate` and `report`.
 #[derive(Args, Debug)]
 pub struct EstimateOptions {
@@ -480,55 +478,15 @@ pub struct BackendArgs {
     pub backend: Backend,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Backend {
-    Auto,
-    Cpu,
-    Moments,
-    Gpu,
-}
-
-/// The engine a command runs on.
-pub enum ChosenEngine {
-    Cpu(CpuEngine),
-    Moments(MomentsEngine),
-    Gpu(GpuEngine),
-}
-
-impl ChosenEngine {
-    pub fn engine(&self) -> &dyn Engine {
-        match self {
-            ChosenEngine::Cpu(e) => e,
-            ChosenEngine::Moments(e) => e,
-            ChosenEngine::Gpu(e) => e,
-        }
-    }
-}
-
 impl BackendArgs {
-    /// The engine asked for. `auto` says on stderr which adapter it took, or in one line
-    /// why it fell back to the CPU; `gpu` without an adapter is an error.
-    /// The engine for work that has beam moments (`per_beam` false: least squares, where
-    /// `auto` is the factorised engine, since every candidate then costs a few dozen
-    /// operations a ping on any device) or that weighs every beam (`per_beam`: the robust
-    /// metric, the joint model's grid; `auto` takes a hardware GPU where there is one).
+    /// The engine asked for (`engine::choice`); what `auto` chose is said on stderr, and
+    /// `gpu` without an adapter is an error.
     pub fn choose(&self, per_beam: bool) -> Result<ChosenEngine> {
-        match self.backend {
-            Backend::Cpu => Ok(ChosenEngine::Cpu(CpuEngine)),
-            Backend::Moments => Ok(ChosenEngine::Moments(MomentsEngine)),
-            Backend::Gpu => Ok(ChosenEngine::Gpu(GpuEngine::new().context("--backend gpu")?)),
-            Backend::Auto if !per_beam => Ok(ChosenEngine::Moments(MomentsEngine)),
-            Backend::Auto => match GpuEngine::new_hardware() {
-                Ok(g) => {
-                    eprintln!("mrualign: backend auto: {}", g.name());
-                    Ok(ChosenEngine::Gpu(g))
-                }
-                Err(e) => {
-                    eprintln!("mrualign: backend auto: {e}; using the factorised CPU engine");
-                    Ok(ChosenEngine::Moments(MomentsEngine))
-                }
-            },
+        let (chosen, said) = choice::choose(self.backend, per_beam).context("--backend gpu")?;
+        if let Some(said) = said {
+            eprintln!("mrualign: {said}");
         }
+        Ok(chosen)
     }
 }
 
@@ -751,23 +709,10 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// The formats lines are read from and written to, by file extension.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Format {
-    Text,
-    Gsf,
-}
-
-fn format_of(path: &Path) -> Option<Format> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
-        Some("csv") | Some("txt") => Some(Format::Text),
-        Some("gsf") => Some(Format::Gsf),
-        _ => None,
-    }
-}
+use crate::io::source::{self, Format};
 
 fn format_or_bail(path: &Path) -> Result<Format> {
-    format_of(path).with_context(|| format!("{}: unknown format (expected .csv or .gsf)", path.display()))
+    Ok(source::format(path)?)
 }
 
 /// Prints a reader's findings on stderr.
@@ -779,20 +724,15 @@ fn warn_all(warnings: &[String]) {
 
 /// A GSF file read as a line, its findings on stderr.
 fn read_gsf_line(path: &Path) -> Result<(gsf::GsfFile, gsf::GsfLine)> {
-    regular_file(path)?;
-    let file = gsf::read(path)?;
-    warn_all(&file.warnings);
-    let read = gsf::line_from_gsf(&file)?;
-    warn_all(&read.warnings);
-    Ok((file, read))
+    let (file, line, warnings) = source::read_gsf(path)?;
+    warn_all(&warnings);
+    Ok((file, line))
 }
 
 fn read_line(path: &Path) -> Result<Line> {
-    regular_file(path)?;
-    match format_or_bail(path)? {
-        Format::Text => Ok(io::text::read_line(path)?),
-        Format::Gsf => Ok(read_gsf_line(path)?.1.line),
-    }
+    let read = source::read_line(path)?;
+    warn_all(&read.warnings);
+    Ok(read.line)
 }
 
 /// Writes a line; as GSF, a new file holding it (`gsf::file_from_line`).
@@ -810,43 +750,12 @@ fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     io::write_atomic(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// Files, with folders expanded to the lines they hold (sorted by name).
 fn expand_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in paths {
-        if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("{}: cannot list the folder", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.is_file()
-                        && f.extension()
-                            .and_then(|e| e.to_str())
-                            .is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("gsf"))
-                })
-                .collect();
-            found.sort();
-            if found.is_empty() {
-                bail!("{}: the folder holds no line (.csv or .gsf)", p.display());
-            }
-            out.extend(found);
-        } else {
-            regular_file(p)?;
-            out.push(p.clone());
-        }
-    }
-    Ok(out)
+    Ok(source::expand(paths)?)
 }
 
-/// Inputs are regular files: a FIFO reads as a file that holds nothing (its length says 0)
-/// or blocks for ever with no writer, `/dev/zero` reads without end.
 fn regular_file(path: &Path) -> Result<()> {
-    match std::fs::metadata(path) {
-        Ok(m) if !m.is_file() && !m.is_dir() => {
-            bail!("{}: not a regular file (a FIFO, socket or device): give a file", path.display())
-        }
-        _ => Ok(()),
-    }
+    Ok(source::regular_file(path)?)
 }
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
@@ -1127,39 +1036,22 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         }
         guard_outputs(&inputs.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &outs)?;
     }
-    let cfg = estimate_config(&a.options)?;
+    let cfg = EstimateConfig { window_beams: a.window_beams, ..estimate_config(&a.options)? };
     let chosen = a.backend.choose(a.joint || cfg.metric == Metric::Robust)?;
-    let engine = chosen.engine();
-    if a.joint {
-        let lines = read_lines(&a.files)?;
-        let mut free = [false; crate::joint::model::PARAMS];
-        for name in &a.free {
-            let k = crate::joint::model::NAMES.iter().position(|n| n == name).with_context(|| {
-                format!("--free: unknown parameter `{name}` (one of {})", crate::joint::model::NAMES.join(", "))
-            })?;
-            free[k] = true;
-        }
-        let bounds = crate::joint::fit::Bounds {
-            alpha_deg: a.max_alpha_deg,
-            roll_scale: a.max_roll_scale,
-            latency_s: a.max_latency_s,
-            lever_m: a.max_lever_m,
-        };
-        let jcfg = crate::joint::JointConfig { estimate: cfg, free, bounds, ..Default::default() };
-        let pb = progress_bar(jcfg.max_iterations as u64, "joint fit");
-        let progress = |what: &str, done: usize, _total: usize| {
-            pb.set_message(what.to_string());
-            pb.set_position(done as u64);
-        };
-        let e = crate::joint::estimate_joint(&lines, &jcfg, engine, &progress);
-        pb.finish_and_clear();
-        let e = match e {
-            Err(crate::estimate::EstimateError::CannotTell { why }) => {
-                Err(crate::estimate::EstimateError::CannotTell { why })
+    let model = if a.joint { pipeline::Model::Joint(joint_config(a, cfg)?) } else { pipeline::Model::Alpha(cfg) };
+    let survey = pipeline::SurveyConfig { model, stream: a.stream, partial: a.partial.clone() };
+    let watch = BarWatch::new();
+    let e = pipeline::estimate_survey(&a.files, &survey, chosen.engine(), &watch);
+    watch.bar.finish_and_clear();
+    match e? {
+        pipeline::SurveyEstimate::Alpha(e) => report_estimate(&e, a.json.as_deref()),
+        pipeline::SurveyEstimate::Joint(e) => {
+            if let Some(j) = &a.json {
+                write_json(j, &e)?;
             }
-            other => Ok(other.with_context(|| these_lines(&a.files))?),
-        };
-        if let Err(crate::estimate::EstimateError::CannotTell { why }) = &e {
+            print_joint(&e)
+        }
+        pipeline::SurveyEstimate::JointCannotTell { why } => {
             // An answer: written as such, exit 0; `correct --from` refuses it.
             if let Some(j) = &a.json {
                 write_json(
@@ -1168,78 +1060,51 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
                 )?;
             }
             say!("the joint model cannot be fitted to these lines: {}.", why.join("; "));
-            return Ok(());
-        }
-        let e = e.expect("only CannotTell is left");
-        if let Some(j) = &a.json {
-            write_json(j, &e)?;
-        }
-        return print_joint(&e);
-    }
-    if cfg.metric == Metric::Robust {
-        // The robust metric's weights come from the fit to all the lines: they are detrended
-        // and weighed together, and a partial of one line cannot hold them.
-        let lines = read_lines(&a.files)?;
-        if a.partial.is_some() {
-            bail!("--partial holds least-squares moments: it does not go with --metric robust");
-        }
-        let e = run_estimate(&lines, &cfg, engine).with_context(|| these_lines(&a.files))?;
-        return report_estimate(&e, a.json.as_deref());
-    }
-    // One line at a time: read, reduce to its partial, spill it to disk, let go. Memory holds
-    // one line (or one window of a long one) and the combination's per-block sums.
-    let start = std::time::Instant::now();
-    let cfg = EstimateConfig { window_beams: a.window_beams.max(1), ..cfg };
-    let files = expand_inputs(&a.files)?;
-    let pb = progress_bar(files.len() as u64, "estimating");
-    let mut spill = crate::partial::Spill::new()?;
-    for f in &files {
-        pb.set_message(format!("estimating {}", f.display()));
-        let name = f.display().to_string();
-        let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
-        let partial = if format_or_bail(f)? == Format::Gsf && (a.stream || size > IN_MEMORY_GSF_BYTES) {
-            let source = estimate::window::GsfSource::new(f.clone());
-            let p = estimate::line_partial_from(&source, &cfg, engine, &|_, _, _| {});
-            warn_all(&source.take_warnings());
-            p.with_context(|| name.clone())?
-        } else {
-            let mut line = read_line_for_estimate(f)?;
-            line.name = name.clone();
-            estimate::line_partial_in_place(&mut line, &cfg, engine, &|_, _, _| {}).with_context(|| name.clone())?
-        };
-        spill.push(partial)?;
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    let source = |visit: &mut dyn FnMut(&estimate::LinePartial)| spill.visit(visit);
-    if let Some(p) = &a.partial {
-        crate::partial::write_from(p, &cfg, &source)?;
-    }
-    let e = estimate::combine_from(&source, &cfg, &engine.name(), start).with_context(|| these_lines(&files))?;
-    report_estimate(&e, a.json.as_deref())
-}
-
-/// The lines an estimate is of, for its errors: the file, or the first ones and how many.
-fn these_lines(files: &[PathBuf]) -> String {
-    match files {
-        [one] => one.display().to_string(),
-        _ => {
-            let first: Vec<String> = files.iter().take(3).map(|f| f.display().to_string()).collect();
-            let more = if files.len() > 3 { format!(" and {} more", files.len() - 3) } else { String::new() };
-            format!("the {} lines {}{more}", files.len(), first.join(", "))
+            Ok(())
         }
     }
 }
 
-/// A line for estimation: a GSF file through the streaming reader, in one pass where it can
-/// be (the line, not the file's records, in memory; beam angles are not read), text as usual.
-fn read_line_for_estimate(path: &Path) -> Result<Line> {
-    if format_or_bail(path)? != Format::Gsf {
-        return read_line(path);
+/// The joint model's settings from the command line.
+fn joint_config(a: &EstimateArgs, estimate: EstimateConfig) -> Result<crate::joint::JointConfig> {
+    let mut free = [false; crate::joint::model::PARAMS];
+    for name in &a.free {
+        let k = crate::joint::model::NAMES.iter().position(|n| n == name).with_context(|| {
+            format!("--free: unknown parameter `{name}` (one of {})", crate::joint::model::NAMES.join(", "))
+        })?;
+        free[k] = true;
     }
-    let (line, warnings) = gsf::read_whole(path, true)?;
-    warn_all(&warnings);
-    line.with_context(|| format!("{}: no pings", path.display()))
+    let bounds = crate::joint::fit::Bounds {
+        alpha_deg: a.max_alpha_deg,
+        roll_scale: a.max_roll_scale,
+        latency_s: a.max_latency_s,
+        lever_m: a.max_lever_m,
+    };
+    Ok(crate::joint::JointConfig { estimate, free, bounds, ..Default::default() })
+}
+
+/// A survey's progress on a bar (hidden when stderr is not a terminal), its warnings on
+/// stderr.
+struct BarWatch {
+    bar: ProgressBar,
+}
+
+impl BarWatch {
+    fn new() -> BarWatch {
+        BarWatch { bar: progress_bar(0, "estimating") }
+    }
+}
+
+impl pipeline::Watch for BarWatch {
+    fn progress(&self, what: &str, done: usize, total: usize) {
+        self.bar.set_length(total as u64);
+        self.bar.set_message(what.to_string());
+        self.bar.set_position(done as u64);
+    }
+
+    fn warn(&self, message: &str) {
+        self.bar.suspend(|| eprintln!("mrualign: warning: {message}"));
+    }
 }
 
 /// The JSON first (a closed stdout must not lose it), then the terminal.
@@ -1259,7 +1124,8 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
         a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
     let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
-    let e = estimate::combine(&lines, &cfg, "merge of partials", start).with_context(|| these_lines(&a.files))?;
+    let e =
+        estimate::combine(&lines, &cfg, "merge of partials", start).with_context(|| pipeline::these_lines(&a.files))?;
     report_estimate(&e, a.json.as_deref())
 }
 
@@ -1343,19 +1209,10 @@ fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) ->
 
 /// Reads the lines of files and folders, each named by its path.
 fn read_lines(paths: &[PathBuf]) -> Result<Vec<Line>> {
-    let files = expand_inputs(paths)?;
-    let pb = progress_bar(files.len() as u64, "reading");
-    let lines = files
-        .iter()
-        .map(|f| {
-            let mut l = read_line(f)?;
-            l.name = f.display().to_string();
-            pb.inc(1);
-            Ok(l)
-        })
-        .collect::<Result<Vec<_>>>();
-    pb.finish_and_clear();
-    lines
+    let watch = BarWatch::new();
+    let lines = pipeline::read_lines(paths, &watch);
+    watch.bar.finish_and_clear();
+    Ok(lines?)
 }
 
 /// The α (and standard error) of an estimate written by `estimate --json`, and the lever arm

@@ -13,6 +13,7 @@ pub mod groups;
 pub mod io;
 pub mod joint;
 pub mod partial;
+pub mod pipeline;
 pub mod report;
 pub mod robust;
 pub mod screen;

@@ -13,6 +13,7 @@
 //! Δε to a residual computed once in f64. The per-ping coefficients need no trigonometry:
 //! the depth row of A(p, r) is the last row of A(p′, r′)·Rz(−α) ([`geometry::vessel_from_mru_fast`]).
 
+pub mod choice;
 pub mod compare;
 pub mod cpu;
 pub mod gpu;

@@ -83,7 +83,22 @@ pub(super) fn crossing_or_reason(
         return Ok((a, None));
     }
     if let Some(at) = identify::crossing_outside(alphas_deg, slopes) {
-        return Err(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg, at });
+        if at.abs() <= identify::PLAUSIBLE_ALPHA_DEG {
+            return Err(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg, at });
+        }
+        // A crossing far beyond any mounting error says that something else (terrain, another
+        // sensor error) sets the slope: the line cannot tell α, and widening would give that
+        // something else as α.
+        let wide = (at.abs() + 5.0).ceil();
+        return Ok((
+            0.0,
+            Some(format!(
+                "the slope on tanθ·sin p′ does not cross zero between {}° and {}°, and its trend crosses at about {at:.1}°, beyond a plausible mounting error (±{}°): a slope this far from zero is more likely terrain or another error than a misalignment (if the MRU may be turned that far, --alpha-range -{wide}:{wide}:0.01 searches it)",
+                cfg.alpha_min_deg,
+                cfg.alpha_max_deg,
+                identify::PLAUSIBLE_ALPHA_DEG
+            )),
+        ));
     }
     let why = if slopes.iter().all(|b| !b.is_finite()) {
         "the regression on tanθ·sin p′ and tanθ·sin r′ is singular at every candidate: one of the signatures does not vary".to_string()

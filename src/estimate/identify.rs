@@ -158,6 +158,11 @@ pub fn fit_reasons(gain_per_rad: f64, signature_rms: f64, stderr_deg: f64) -> Ve
     why
 }
 
+/// The largest mounting error taken as plausible, degrees: an MRU turned further off the
+/// vessel's axis is a gross installation error, and a slope whose trend crosses zero beyond it
+/// is set by something else (the joint model's default bound on α is the same).
+pub const PLAUSIBLE_ALPHA_DEG: f64 = 10.0;
+
 /// Where the candidates' slopes do not cross zero: the crossing their trend points to, in
 /// degrees, if the trend behaves as eq. 16 says (slope ≈ a + g·sin α_c with g near −1) and its
 /// zero lies within ±30°, else None (then the range is not what is wrong).

@@ -3,6 +3,7 @@
 
 pub mod asc;
 pub mod gsf;
+pub mod source;
 pub mod text;
 
 use std::fs::{File, OpenOptions};

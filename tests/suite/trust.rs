@@ -203,6 +203,29 @@ fn lines_that_cannot_tell_say_why_exit_0_and_are_not_applied() {
 }
 
 #[test]
+fn a_crossing_beyond_a_plausible_mounting_is_an_answer_that_says_how_to_search_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = dir.path().join("turned.csv");
+    ok(&["simulate", "--out", s(&line), "--alpha-deg", "15", "--pings", "600", "--seed", "3"]);
+    let j = dir.path().join("e.json");
+    let said = ok(&["estimate", s(&line), "--json", s(&j)]);
+    let e = json(&j);
+    assert_eq!(e["identifiable"], false, "{said}");
+    let why = e["why"].to_string();
+    assert!(
+        why.contains("beyond a plausible mounting error (±10°)") && why.contains("--alpha-range -20:20:0.01"),
+        "{why}"
+    );
+    assert!(!said.contains("widen"), "{said}");
+    // The search it names finds the 15°.
+    ok(&["estimate", s(&line), "--alpha-range=-20:20:0.01", "--json", s(&j)]);
+    let e = json(&j);
+    assert_eq!(e["identifiable"], true);
+    let (a, se) = (e["alpha_deg"].as_f64().unwrap(), e["alpha_stderr_deg"].as_f64().unwrap());
+    assert!((a - 15.0).abs() < 3.0 * se + 0.05, "{a} ± {se}");
+}
+
+#[test]
 fn a_crossing_beyond_the_range_asks_for_a_wider_one() {
     let dir = tempfile::tempdir().unwrap();
     let line = simulated(dir.path(), "line.csv", 600);

@@ -1,3 +1,6 @@
+//! Unit tests of the stages: the geometry made with its extents or in the line's own arrays,
+//! the zero crossing, the regression, and the candidate grid.
+
 use super::*;
 use crate::detrend::PingExtent;
 use crate::engine::{CandidateSums, RegressorSums};

@@ -63,6 +63,29 @@ pub struct Survey {
     pub lines: Vec<Line>,
 }
 
+/// How a line's arrays fail to fit together ([`Line::validate_shape`]): an array of the
+/// wrong length, or ping offsets that do not divide the beams into pings.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShapeError {
+    /// A per-ping array (`roll`, `heave_m`, `latitude_deg`, …) of another length than the
+    /// line's pings.
+    #[error("{array} has {values} values for {pings} pings")]
+    PerPing { array: &'static str, values: usize, pings: usize },
+    /// `ping_offsets` does not hold one entry more than there are pings.
+    #[error("ping_offsets has {entries} entries for {pings} pings")]
+    OffsetCount { entries: usize, pings: usize },
+    /// The offsets do not run from 0 to the number of beams.
+    #[error("ping_offsets do not span the beams (they run from {first} to {last}, for {beams} beams)")]
+    OffsetSpan { first: usize, last: usize, beams: usize },
+    /// Ping `ping + 1` starts before ping `ping`.
+    #[error("ping_offsets decrease (after ping {ping})")]
+    OffsetsDecrease { ping: usize },
+    /// A per-beam array (`depth_m`, `valid`, `travel_time_s`, …) of another length than the
+    /// line's beams.
+    #[error("{array} has {values} values for {beams} beams")]
+    PerBeam { array: &'static str, values: usize, beams: usize },
+}
+
 impl Line {
     pub fn ping_count(&self) -> usize {
         self.pings.time_s.len()
@@ -82,58 +105,48 @@ impl Line {
     }
 
     /// Checks that every array has the length its counts say. Returns the first mismatch.
-    pub fn check_shape(&self) -> Result<(), String> {
+    pub fn validate_shape(&self) -> Result<(), ShapeError> {
         let p = self.ping_count();
         let b = self.beam_count();
-        let per_ping: [(&str, usize); 4] = [
-            ("roll", self.pings.roll.len()),
-            ("pitch", self.pings.pitch.len()),
-            ("heave_m", self.pings.heave_m.len()),
-            ("heading", self.pings.heading.len()),
+        let per_ping: [(&'static str, Option<usize>); 6] = [
+            ("roll", Some(self.pings.roll.len())),
+            ("pitch", Some(self.pings.pitch.len())),
+            ("heave_m", Some(self.pings.heave_m.len())),
+            ("heading", Some(self.pings.heading.len())),
+            ("latitude_deg", self.pings.latitude_deg.as_ref().map(Vec::len)),
+            ("longitude_deg", self.pings.longitude_deg.as_ref().map(Vec::len)),
         ];
-        for (name, len) in per_ping {
-            if len != p {
-                return Err(format!("{name} has {len} values for {p} pings"));
-            }
-        }
-        for (name, v) in [("latitude_deg", &self.pings.latitude_deg), ("longitude_deg", &self.pings.longitude_deg)] {
-            if let Some(v) = v {
-                if v.len() != p {
-                    return Err(format!("{name} has {} values for {p} pings", v.len()));
-                }
-            }
+        if let Some((array, Some(values))) = per_ping.into_iter().find(|&(_, len)| len.is_some_and(|n| n != p)) {
+            return Err(ShapeError::PerPing { array, values, pings: p });
         }
         if self.ping_offsets.len() != p + 1 {
-            return Err(format!("ping_offsets has {} entries for {p} pings", self.ping_offsets.len()));
+            return Err(ShapeError::OffsetCount { entries: self.ping_offsets.len(), pings: p });
         }
-        if self.ping_offsets.first() != Some(&0) || self.ping_offsets.last() != Some(&b) {
-            return Err("ping_offsets do not span the beams".into());
+        let (first, last) = (self.ping_offsets[0], self.ping_offsets[p]);
+        if first != 0 || last != b {
+            return Err(ShapeError::OffsetSpan { first, last, beams: b });
         }
-        if self.ping_offsets.windows(2).any(|w| w[1] < w[0]) {
-            return Err("ping_offsets decrease".into());
+        if let Some(ping) = self.ping_offsets.windows(2).position(|w| w[1] < w[0]) {
+            return Err(ShapeError::OffsetsDecrease { ping });
         }
-        let per_beam: [(&str, usize); 3] = [
-            ("across_m", self.beams.across_m.len()),
-            ("depth_m", self.beams.depth_m.len()),
-            ("valid", self.beams.valid.len()),
+        let per_beam: [(&'static str, Option<usize>); 6] = [
+            ("across_m", Some(self.beams.across_m.len())),
+            ("depth_m", Some(self.beams.depth_m.len())),
+            ("valid", Some(self.beams.valid.len())),
+            ("beam_angle_deg", self.beams.beam_angle_deg.as_ref().map(Vec::len)),
+            ("travel_time_s", self.beams.travel_time_s.as_ref().map(Vec::len)),
+            ("along_m", Some(self.beams.along_m.len())),
         ];
-        for (name, len) in per_beam {
-            if len != b {
-                return Err(format!("{name} has {len} values for {b} beams"));
-            }
-        }
-        for (name, v) in [("beam_angle_deg", &self.beams.beam_angle_deg), ("travel_time_s", &self.beams.travel_time_s)]
-        {
-            if let Some(v) = v {
-                if v.len() != b {
-                    return Err(format!("{name} has {} values for {b} beams", v.len()));
-                }
-            }
-        }
-        if self.beams.along_m.len() != b {
-            return Err(format!("along_m has {} values for {b} beams", self.beams.along_m.len()));
+        if let Some((array, Some(values))) = per_beam.into_iter().find(|&(_, len)| len.is_some_and(|n| n != b)) {
+            return Err(ShapeError::PerBeam { array, values, beams: b });
         }
         Ok(())
+    }
+
+    /// [`validate_shape`](Self::validate_shape)'s mismatch as text, for callers that keep
+    /// it as a message (the estimate module's `EstimateError::BadLine`).
+    pub fn check_shape(&self) -> Result<(), String> {
+        self.validate_shape().map_err(|e| e.to_string())
     }
 
     /// A copy of pings `pings` (with their beams) as a line of its own: same name and lever arm.
@@ -256,7 +269,30 @@ pub fn ping_rate_hz(t: &[f64]) -> Option<f64> {
 
 #[cfg(test)]
 mod tests {
+    use super::ShapeError;
     use crate::sim::{simulate, SimConfig};
+
+    /// Each mismatch is named by the array and the counts, as the messages always said.
+    #[test]
+    fn a_shape_error_names_the_array_and_the_counts() {
+        let line = simulate(&SimConfig { pings: 4, beams: 3, ..Default::default() }).recorded;
+        let mut short = line.clone();
+        short.pings.pitch.pop();
+        let e = short.validate_shape().unwrap_err();
+        assert_eq!(e, ShapeError::PerPing { array: "pitch", values: 3, pings: 4 });
+        assert_eq!(e.to_string(), "pitch has 3 values for 4 pings");
+        assert_eq!(short.check_shape(), Err(e.to_string()));
+        let mut long = line.clone();
+        long.beams.travel_time_s = Some(vec![0.1; 13]);
+        assert_eq!(long.validate_shape(), Err(ShapeError::PerBeam { array: "travel_time_s", values: 13, beams: 12 }));
+        let mut back = line.clone();
+        back.ping_offsets.swap(1, 2);
+        assert_eq!(back.validate_shape(), Err(ShapeError::OffsetsDecrease { ping: 1 }));
+        let mut cut = line;
+        cut.ping_offsets[4] = 11;
+        let e = cut.validate_shape().unwrap_err();
+        assert_eq!(e.to_string(), "ping_offsets do not span the beams (they run from 0 to 11, for 12 beams)");
+    }
 
     /// A buffer read from the front and filled at the back holds the line's pings after
     /// those dropped, with every per-ping and per-beam array, the optional ones included.
@@ -275,7 +311,7 @@ mod tests {
             buffer.drop_first_pings(n);
             dropped += n;
             assert_eq!(buffer, line.ping_slice(dropped..40), "after dropping {dropped} pings");
-            buffer.check_shape().unwrap();
+            buffer.validate_shape().unwrap();
         }
         buffer.append(&line.ping_slice(0..3));
         let mut expected = line.ping_slice(dropped..40);
@@ -297,6 +333,6 @@ mod tests {
         assert_eq!(piece.ping_count(), 10);
         assert_eq!(piece.beam_count(), 90);
         assert_eq!(piece.beams.depth_m[..], line.beams.depth_m[90..180]);
-        piece.check_shape().unwrap();
+        piece.validate_shape().unwrap();
     }
 }

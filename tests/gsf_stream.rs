@@ -57,7 +57,7 @@ fn read_all(path: &Path, max_pings: usize) -> Result<(LineChunk, GsfLineStream),
     while let Some(c) = s.next_chunk(max_pings)? {
         assert_eq!(c.first_ping, next);
         assert!(c.line.ping_count() >= 1 && c.line.ping_count() <= max_pings);
-        c.line.check_shape().unwrap();
+        c.line.validate_shape().unwrap();
         next += c.line.ping_count();
         match all.as_mut() {
             None => all = Some(c),

@@ -379,8 +379,8 @@ mod tests {
         assert!(a.recorded == b.recorded, "the same seed gave two surveys");
         let c = simulate(&SimConfig { seed: 7, ..small(2.0) });
         assert_ne!(a.recorded.beams.depth_m, c.recorded.beams.depth_m);
-        a.recorded.check_shape().unwrap();
-        a.truth.check_shape().unwrap();
+        a.recorded.validate_shape().unwrap();
+        a.truth.validate_shape().unwrap();
     }
 
     #[test]

@@ -73,7 +73,7 @@ pub fn apply_changes(line: &Line, c: &Correction, index: &[usize], moved: &[[f32
 impl GpuEngine {
     /// [`crate::correct::correct_line`] on the device.
     pub fn correct_line(&self, line: &Line, c: &Correction) -> Result<Line, GpuError> {
-        line.check_shape().map_err(GpuError::BadLine)?;
+        line.validate_shape().map_err(GpuError::LineShape)?;
         let ctx = &self.ctx;
         let pings = ping_corrections(line, c);
         let (beams, beam_ping, index) = valid_beams(line);

@@ -46,6 +46,9 @@ pub enum GpuError {
     TooManyWorkgroups { columns: usize, rows: usize },
     #[error("the line: {0}")]
     BadLine(String),
+    /// The line's arrays do not fit together.
+    #[error("the line: {0}")]
+    LineShape(#[source] crate::survey::ShapeError),
     #[error("the only adapter is a software one ({adapter}), slower than the CPU engine")]
     SoftwareOnly { adapter: String },
 }

@@ -106,7 +106,7 @@ fn subrecord(out: &mut Vec<u8>, id: u8, content: &[u8]) {
 /// A new GSF file holding `line` (see the module comment); `file` names it in errors. A value
 /// that does not fit its field is a [`GsfError::ValueOutOfRange`] naming the ping and beam.
 pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
-    line.check_shape().map_err(|detail| GsfError::Edit { file: file.to_string(), detail })?;
+    line.validate_shape().map_err(|source| GsfError::LineShape { file: file.to_string(), source })?;
     let mut out = frame_record(record_id::HEADER, VERSION.as_bytes(), false);
     // A line that says an α was applied keeps saying it (to the 0.01° of the parameter): its
     // headers hold the MRU's attitude, which the reader turns back into the line's.

@@ -290,7 +290,7 @@ impl LineBuilder {
         };
         let ping_ok = p.ping_flags & PING_IGNORE == 0 && !att_fill;
         // Decoded arrays hold one value per beam; a shorter one (a hand-made ping) leaves
-        // the line out of shape, which `Line::check_shape` reports.
+        // the line out of shape, which `Line::validate_shape` reports.
         let n = usize::from(p.number_beams);
         beams.depth_m.extend(depth.iter().take(n).map(|d| d - offset));
         beams.across_m.extend(across.iter().take(n));

@@ -122,7 +122,7 @@ pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
         ping_offsets: built.ping_offsets,
         beams,
     };
-    line.check_shape().map_err(|detail| GsfError::Edit { file: name.clone(), detail })?;
+    line.validate_shape().map_err(|source| GsfError::LineShape { file: name.clone(), source })?;
     Ok(GsfLine {
         line,
         vertical_offset_m: built.vertical_offset_m,

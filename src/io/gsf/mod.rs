@@ -192,6 +192,13 @@ pub enum GsfError {
     ValueOutOfRange { file: String, ping: usize, record: usize, beam: usize, field: String, detail: String },
     #[error("{file}: edit: {detail}")]
     Edit { file: String, detail: String },
+    /// The line read from or written to `file` does not hold together.
+    #[error("{file}: the line's arrays do not fit together: {source}")]
+    LineShape {
+        file: String,
+        #[source]
+        source: crate::survey::ShapeError,
+    },
     #[error(
         "{file}: APPLIED_MRU_HEADING={applied}: an MRU heading offset has already been applied to this file's beams; \
          applying {requested}° as well needs --force-reapply (the file then records the sum)"
@@ -209,7 +216,10 @@ impl GsfError {
             | GsfError::UnknownScaleEncoding { loc, .. }
             | GsfError::Invalid { loc, .. } => Some(loc.record),
             GsfError::ValueOutOfRange { record, .. } => Some(*record),
-            GsfError::Io { .. } | GsfError::Edit { .. } | GsfError::AlreadyApplied { .. } => None,
+            GsfError::Io { .. }
+            | GsfError::Edit { .. }
+            | GsfError::LineShape { .. }
+            | GsfError::AlreadyApplied { .. } => None,
         }
     }
 }

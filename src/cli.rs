@@ -1327,7 +1327,7 @@ fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) ->
             );
         }
         let applied = line.applied_alpha_deg + c.alpha_deg;
-        let fixed = correct::correct_line(&line, c).map_err(|m| anyhow::anyhow!("{}: {m}", input.display()))?;
+        let fixed = correct::correct_line(&line, c).with_context(|| input.display().to_string())?;
         let fixed = Line { applied_alpha_deg: applied, ..fixed };
         write_line(out, &fixed)?;
         (fixed.valid_beam_count(), fixed.ping_count(), format!("α = {}°", c.alpha_deg))
@@ -1460,8 +1460,7 @@ fn inject_cmd(a: &InjectArgs) -> Result<()> {
             bail!("{}: a GSF output needs a GSF input (simulate writes new GSF lines)", a.out.display());
         }
         let line = read_line(&a.file)?;
-        let turned =
-            sim::inject_line(&line, a.alpha_deg, a.lever).map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+        let turned = sim::inject_line(&line, a.alpha_deg, a.lever).with_context(|| a.file.display().to_string())?;
         write_line(&a.out, &turned)?;
         turned
     };
@@ -1502,8 +1501,7 @@ fn diff_cmd(a: &DiffArgs) -> Result<()> {
         guard_outputs(&[&a.file_a, &a.file_b], &[("--json", j)])?;
     }
     let (x, y) = (read_line(&a.file_a)?, read_line(&a.file_b)?);
-    let d = correct::diff_lines(&x, &y)
-        .map_err(|m| anyhow::anyhow!("{} vs {}: {m}", a.file_a.display(), a.file_b.display()))?;
+    let d = correct::diff_lines(&x, &y).with_context(|| format!("{} vs {}", a.file_a.display(), a.file_b.display()))?;
     say!(
         "{} beams compared: RMS {:.4} m, max {:.4} m, RMS {:.4}% of depth",
         d.beams_compared,
@@ -1740,10 +1738,10 @@ fn demo(a: &DemoArgs) -> Result<()> {
     let e = run_estimate(std::slice::from_ref(&s.recorded), &est_cfg, &CpuEngine)?;
     print_estimate(&e)?;
     write_json(&a.out.join("estimate.json"), &e)?;
-    let fixed = correct::correct_line(&s.recorded, &Correction::alpha(e.alpha_deg)).map_err(anyhow::Error::msg)?;
+    let fixed = correct::correct_line(&s.recorded, &Correction::alpha(e.alpha_deg))?;
     write_line(&fixed_path, &fixed)?;
-    let before = correct::diff_lines(&s.recorded, &s.truth).map_err(anyhow::Error::msg)?;
-    let after = correct::diff_lines(&fixed, &s.truth).map_err(anyhow::Error::msg)?;
+    let before = correct::diff_lines(&s.recorded, &s.truth)?;
+    let after = correct::diff_lines(&fixed, &s.truth)?;
     say!(
         "against the truth: RMS depth error {:.4} m ({:.3}% of depth) before, {:.4} m ({:.3}%) after: {:.1}% lower",
         before.rms_m,

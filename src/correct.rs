@@ -8,7 +8,21 @@
 
 use crate::geometry::{BeamPosition, PingFrame, RollPitch};
 use crate::joint::model::{AttitudeSeries, Params};
-use crate::survey::Line;
+use crate::survey::{Line, ShapeError};
+
+/// Why a line cannot be corrected, or two lines compared.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CorrectError {
+    /// The line's arrays do not fit together.
+    #[error("{0}")]
+    Shape(#[from] ShapeError),
+    /// A part of a line reaches past the end of the line's attitude series.
+    #[error("pings {first_ping}..{end_ping} of a line whose attitude series has {series_pings} pings")]
+    BeyondAttitude { first_ping: usize, end_ping: usize, series_pings: usize },
+    /// [`diff_lines`] of two lines whose pings do not hold the same beams.
+    #[error("the lines do not have the same pings and beams ({pings_a} pings / {beams_a} beams against {pings_b} / {beams_b})")]
+    NotTheSameBeams { pings_a: usize, beams_a: usize, pings_b: usize, beams_b: usize },
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Correction {
@@ -28,12 +42,12 @@ impl Correction {
 }
 
 /// The corrected copy of a line.
-pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, String> {
+pub fn correct_line(line: &Line, c: &Correction) -> Result<Line, CorrectError> {
     correct_owned(line.clone(), c)
 }
 
 /// [`correct_line`] in place.
-pub fn correct_owned(line: Line, c: &Correction) -> Result<Line, String> {
+pub fn correct_owned(line: Line, c: &Correction) -> Result<Line, CorrectError> {
     let series = AttitudeSeries {
         time_s: line.pings.time_s.clone(),
         roll: line.pings.roll.clone(),
@@ -45,17 +59,22 @@ pub fn correct_owned(line: Line, c: &Correction) -> Result<Line, String> {
 
 /// [`correct_line`] in place for `line`, pings `first_ping..` of a longer line whose MRU
 /// attitude is `series` (a latency reads the attitude between pings, beyond the part's own).
-pub fn correct_part(line: Line, series: &AttitudeSeries, first_ping: usize, c: &Correction) -> Result<Line, String> {
+pub fn correct_part(
+    line: Line,
+    series: &AttitudeSeries,
+    first_ping: usize,
+    c: &Correction,
+) -> Result<Line, CorrectError> {
     if first_ping + line.ping_count() > series.time_s.len() {
-        return Err(format!(
-            "pings {first_ping}..{} of a line whose attitude series has {} pings",
-            first_ping + line.ping_count(),
-            series.time_s.len()
-        ));
+        return Err(CorrectError::BeyondAttitude {
+            first_ping,
+            end_ping: first_ping + line.ping_count(),
+            series_pings: series.time_s.len(),
+        });
     }
     let params =
         Params { alpha_deg: c.alpha_deg, roll_scale: c.roll_scale, latency_s: c.latency_s, ..Default::default() };
-    regeoreference_in_place(line, &|p, _| series.vessel(first_ping + p, &params), c.lever_arm_m)
+    Ok(regeoreference_in_place(line, &|p, _| series.vessel(first_ping + p, &params), c.lever_arm_m)?)
 }
 
 /// A copy of `line` whose pings carry the attitude `new_attitude` makes of theirs (given the
@@ -68,7 +87,7 @@ pub fn regeoreference(
     line: &Line,
     new_attitude: &dyn Fn(usize, RollPitch) -> RollPitch,
     lever_arm_m: Option<[f64; 3]>,
-) -> Result<Line, String> {
+) -> Result<Line, ShapeError> {
     regeoreference_in_place(line.clone(), new_attitude, lever_arm_m)
 }
 
@@ -77,8 +96,8 @@ pub fn regeoreference_in_place(
     mut line: Line,
     new_attitude: &dyn Fn(usize, RollPitch) -> RollPitch,
     lever_arm_m: Option<[f64; 3]>,
-) -> Result<Line, String> {
-    line.check_shape()?;
+) -> Result<Line, ShapeError> {
+    line.validate_shape()?;
     let lever_applied = line.lever_arm_m;
     let lever_new = lever_arm_m.unwrap_or(lever_applied);
     for p in 0..line.ping_count() {
@@ -111,15 +130,14 @@ pub struct DepthDiff {
     pub rms_pct_depth: f64,
 }
 
-pub fn diff_lines(a: &Line, b: &Line) -> Result<DepthDiff, String> {
+pub fn diff_lines(a: &Line, b: &Line) -> Result<DepthDiff, CorrectError> {
     if a.ping_offsets != b.ping_offsets {
-        return Err(format!(
-            "the lines do not have the same pings and beams ({} pings / {} beams against {} / {})",
-            a.ping_count(),
-            a.beam_count(),
-            b.ping_count(),
-            b.beam_count()
-        ));
+        return Err(CorrectError::NotTheSameBeams {
+            pings_a: a.ping_count(),
+            beams_a: a.beam_count(),
+            pings_b: b.ping_count(),
+            beams_b: b.beam_count(),
+        });
     }
     let (mut n, mut ss, mut ss_pct, mut max) = (0usize, 0.0, 0.0, 0.0f64);
     for j in 0..a.beam_count() {
@@ -182,6 +200,7 @@ mod tests {
     fn diff_refuses_lines_of_other_shapes() {
         let a = simulate(&SimConfig { pings: 10, ..Default::default() });
         let b = simulate(&SimConfig { pings: 11, ..Default::default() });
-        assert!(diff_lines(&a.recorded, &b.recorded).is_err());
+        let e = diff_lines(&a.recorded, &b.recorded).unwrap_err();
+        assert!(matches!(e, CorrectError::NotTheSameBeams { pings_a: 10, pings_b: 11, .. }), "{e}");
     }
 }

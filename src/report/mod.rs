@@ -79,6 +79,13 @@ pub enum ReportError {
     Io { path: String, source: std::io::Error },
     #[error("drawing {figure}: {message}")]
     Figure { figure: String, message: String },
+    /// A line of the report cannot be corrected with the estimate.
+    #[error("line {line}: cannot be corrected: {source}")]
+    Correct {
+        line: String,
+        #[source]
+        source: correct::CorrectError,
+    },
 }
 
 /// One mid-outer beam's residual for the scatter plots (paper Figs. 3, 5, 6).
@@ -387,7 +394,10 @@ pub fn build(
     let correction = Correction { alpha_deg, lever_arm_m: cfg.estimate.lever_arm_m, ..Default::default() };
     let corrected: Vec<Line> = lines
         .iter()
-        .map(|l| correct::correct_line(l, &correction).map_err(|m| ReportError::NoBeams(format!("{}: {m}", l.name))))
+        .map(|l| {
+            correct::correct_line(l, &correction)
+                .map_err(|source| ReportError::Correct { line: l.name.clone(), source })
+        })
         .collect::<Result<_, _>>()?;
 
     next("gridding the terrain");

@@ -9,7 +9,7 @@
 //! The truth line records the same rays, with the same noise, under the true attitude.
 
 use crate::geometry::{self, RollPitch};
-use crate::survey::{Beams, Line, Pings};
+use crate::survey::{Beams, Line, Pings, ShapeError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -358,8 +358,8 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
 /// (`geometry::mru_from_vessel`), and every valid beam re-georeferenced with it
 /// (back-computed with the line's attitude, heave and lever arm; georeferenced with the
 /// measured attitude, the same heave and `lever_arm_m`, default the line's). A known answer
-/// on real data.
-pub fn inject_line(line: &Line, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> Result<Line, String> {
+/// on real data. Fails only where the line's arrays do not fit together.
+pub fn inject_line(line: &Line, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> Result<Line, ShapeError> {
     let alpha = alpha_deg.to_radians();
     crate::correct::regeoreference(line, &|_, vessel| geometry::mru_from_vessel(vessel, alpha), lever_arm_m)
 }

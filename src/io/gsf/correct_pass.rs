@@ -432,7 +432,7 @@ impl Job<'_> {
             Some(s) => correct_part(line, s, span.first_ping, &self.plan.correction),
             None => correct_owned(line, &self.plan.correction),
         }
-        .map_err(|detail| GsfError::Edit { file: self.name.to_string(), detail })?;
+        .map_err(|source| GsfError::Correct { file: self.name.to_string(), source })?;
         let mut out = SpanOutcome {
             tally: b.tally,
             fill_depth_correctors: d.fill_depth_correctors,

@@ -305,7 +305,7 @@ pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<Co
     let read = line_from_gsf(file)?;
     let plan = plan_correction(file, read.applied_alpha_deg, read.mru_offset_m, c, force_reapply)?;
     let fixed =
-        correct_line(&read.line, &plan.correction).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+        correct_line(&read.line, &plan.correction).map_err(|source| GsfError::Correct { file: file.name(), source })?;
     let edits = Edits { params: plan.params, ..Default::default() };
     let bytes = encode_line(file, &read, &fixed, edits, None)?;
     Ok(CorrectedFile {
@@ -334,8 +334,8 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
     let a = read.applied_alpha_deg.to_radians();
     let turn = alpha_deg.to_radians();
     let lever = round_lever(lever_arm_m);
-    let new =
-        inject_line(&read.line, alpha_deg, lever).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let new = inject_line(&read.line, alpha_deg, lever)
+        .map_err(|source| GsfError::LineShape { file: file.name(), source })?;
     let mut edits = Edits::default();
     for i in 0..new.ping_count() {
         if read.attitude_fill[i] {

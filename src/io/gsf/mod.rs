@@ -199,6 +199,13 @@ pub enum GsfError {
         #[source]
         source: crate::survey::ShapeError,
     },
+    /// The line of `file` cannot be corrected.
+    #[error("{file}: cannot correct the line: {source}")]
+    Correct {
+        file: String,
+        #[source]
+        source: crate::correct::CorrectError,
+    },
     #[error(
         "{file}: APPLIED_MRU_HEADING={applied}: an MRU heading offset has already been applied to this file's beams; \
          applying {requested}° as well needs --force-reapply (the file then records the sum)"
@@ -219,6 +226,7 @@ impl GsfError {
             GsfError::Io { .. }
             | GsfError::Edit { .. }
             | GsfError::LineShape { .. }
+            | GsfError::Correct { .. }
             | GsfError::AlreadyApplied { .. } => None,
         }
     }

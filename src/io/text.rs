@@ -64,7 +64,7 @@ use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-use crate::survey::{Beams, Line, Pings};
+use crate::survey::{Beams, Line, Pings, ShapeError};
 
 /// An error reading or writing a line in the text format.
 #[derive(Debug, thiserror::Error)]
@@ -85,8 +85,31 @@ pub enum TextError {
     NoHeader { file: String },
     /// The line cannot be written: its arrays do not fit together, or a value cannot be
     /// written in this format.
-    #[error("{file}: cannot write the line: {message}")]
-    Unwritable { file: String, message: String },
+    #[error("{file}: cannot write the line: {reason}")]
+    Unwritable {
+        file: String,
+        #[source]
+        reason: Unwritable,
+    },
+}
+
+/// Why a line cannot be written in the text format and read back.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Unwritable {
+    /// The line's arrays do not fit together.
+    #[error("{0}")]
+    Shape(#[from] ShapeError),
+    /// The name would end the `# name:` line.
+    #[error("the line's name holds a line break")]
+    NameLineBreak,
+    #[error("lever_arm_m {lever_arm_m:?} holds a value that is not finite")]
+    LeverArmNotFinite { lever_arm_m: [f64; 3] },
+    /// The format holds one row per beam: a ping without beams has none.
+    #[error("ping {ping} has no beams (the text format holds one row per beam)")]
+    PingWithoutBeams { ping: usize },
+    /// A value of `array` (a line's array: `time_s`, `depth_m`, …) that is NaN or infinite.
+    #[error("{array}[{index}] is {value}, not finite")]
+    NotFinite { array: &'static str, index: usize, value: f64 },
 }
 
 /// Column names, in the order they are written.
@@ -147,7 +170,7 @@ pub fn parse_line(text: &str, file_name: &str) -> Result<Line, TextError> {
 /// left behind and an existing file at `path` is unchanged.
 pub fn write_line(path: &Path, line: &Line) -> Result<(), TextError> {
     let file = path.display().to_string();
-    check_writable(line).map_err(|message| TextError::Unwritable { file: file.clone(), message })?;
+    check_writable(line).map_err(|reason| TextError::Unwritable { file: file.clone(), reason })?;
     let io_err = |source| TextError::Io { file: file.clone(), source };
     super::write_atomic_with(path, |out| format_line(line, out)).map_err(io_err)
 }
@@ -155,7 +178,7 @@ pub fn write_line(path: &Path, line: &Line) -> Result<(), TextError> {
 /// Formats a line in the text format. Fails with [`io::ErrorKind::InvalidInput`] when the
 /// line's shape check fails or a value cannot be written (see [`write_line`]).
 pub fn format_line(line: &Line, out: &mut impl Write) -> io::Result<()> {
-    check_writable(line).map_err(|m| io::Error::new(io::ErrorKind::InvalidInput, m))?;
+    check_writable(line).map_err(|reason| io::Error::new(io::ErrorKind::InvalidInput, reason))?;
     let mut w = BufWriter::with_capacity(1 << 16, out);
     writeln!(w, "# mrualign line v1")?;
     if !line.name.is_empty() {
@@ -228,20 +251,20 @@ pub fn format_line(line: &Line, out: &mut impl Write) -> io::Result<()> {
 
 /// Checks that `line` can be written and read back: shape, finite values, no ping without
 /// beams, a name on one line.
-fn check_writable(line: &Line) -> Result<(), String> {
-    line.check_shape()?;
+fn check_writable(line: &Line) -> Result<(), Unwritable> {
+    line.validate_shape()?;
     if line.name.contains(['\n', '\r']) {
-        return Err("the line's name holds a line break".into());
+        return Err(Unwritable::NameLineBreak);
     }
     if line.lever_arm_m.iter().any(|v| !v.is_finite()) {
-        return Err("lever_arm_m holds a value that is not finite".into());
+        return Err(Unwritable::LeverArmNotFinite { lever_arm_m: line.lever_arm_m });
     }
-    if let Some(i) = line.ping_offsets.windows(2).position(|w| w[0] == w[1]) {
-        return Err(format!("ping {i} has no beams (the text format holds one row per beam)"));
+    if let Some(ping) = line.ping_offsets.windows(2).position(|w| w[0] == w[1]) {
+        return Err(Unwritable::PingWithoutBeams { ping });
     }
     let p = &line.pings;
     let b = &line.beams;
-    let arrays: [(&str, Option<&Vec<f64>>); 12] = [
+    let arrays: [(&'static str, Option<&Vec<f64>>); 12] = [
         ("time_s", Some(&p.time_s)),
         ("roll", Some(&p.roll)),
         ("pitch", Some(&p.pitch)),
@@ -255,10 +278,10 @@ fn check_writable(line: &Line) -> Result<(), String> {
         ("beam_angle_deg", b.beam_angle_deg.as_ref()),
         ("travel_time_s", b.travel_time_s.as_ref()),
     ];
-    for (name, values) in arrays {
+    for (array, values) in arrays {
         if let Some(values) = values {
-            if let Some(k) = values.iter().position(|v| !v.is_finite()) {
-                return Err(format!("{name}[{k}] is {}, not finite", values[k]));
+            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+                return Err(Unwritable::NotFinite { array, index, value: values[index] });
             }
         }
     }
@@ -559,7 +582,7 @@ impl<'f> Parser<'f> {
             ping_offsets,
             beams,
         };
-        debug_assert_eq!(line.check_shape(), Ok(()));
+        debug_assert_eq!(line.validate_shape(), Ok(()));
         Ok(line)
     }
 
@@ -623,7 +646,7 @@ mod tests {
         line.pings.longitude_deg = Some(lon);
         line.beams.beam_angle_deg = Some(angle);
         line.beams.travel_time_s = Some(travel);
-        line.check_shape().unwrap();
+        line.validate_shape().unwrap();
         line
     }
 
@@ -756,7 +779,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         assert_eq!(line.beams.valid, vec![true, false, true]);
         assert!(line.pings.latitude_deg.is_none());
         assert!(line.beams.travel_time_s.is_none());
-        assert_eq!(line.check_shape(), Ok(()));
+        assert_eq!(line.validate_shape(), Ok(()));
     }
 
     #[test]
@@ -882,7 +905,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         assert_eq!(line.beam_count(), 0);
         assert_eq!(line.ping_offsets, vec![0]);
         assert!(line.pings.latitude_deg.is_none());
-        assert_eq!(line.check_shape(), Ok(()));
+        assert_eq!(line.validate_shape(), Ok(()));
         // And it writes and reads back the same.
         let mut out = Vec::new();
         format_line(&line, &mut out).unwrap();
@@ -917,7 +940,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         let mut bad = full_line();
         bad.beams.depth_m.pop();
         let e = write_line(&path, &bad).unwrap_err();
-        assert!(matches!(e, TextError::Unwritable { .. }), "{e:?}");
+        assert!(matches!(e, TextError::Unwritable { reason: Unwritable::Shape(_), .. }), "{e:?}");
         assert!(!path.exists());
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
 
@@ -956,7 +979,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
         for v in [&mut line.pings.latitude_deg, &mut line.pings.longitude_deg] {
             v.as_mut().unwrap().insert(0, 0.0);
         }
-        assert_eq!(line.check_shape(), Ok(()));
+        assert_eq!(line.validate_shape(), Ok(()));
         let dir = tempfile::tempdir().unwrap();
         let e = write_line(&dir.path().join("l.csv"), &line).unwrap_err();
         assert!(e.to_string().contains("ping 0 has no beams"), "{e}");

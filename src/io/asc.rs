@@ -49,8 +49,48 @@ pub fn write_grid(path: &Path, grid: &Grid, decimals: usize) -> io::Result<()> {
 pub enum AscError {
     #[error("{path}: {source}")]
     Io { path: String, source: io::Error },
-    #[error("{path}: {message}")]
-    Format { path: String, message: String },
+    #[error("{path}: {source}")]
+    Format {
+        path: String,
+        #[source]
+        source: GridError,
+    },
+}
+
+/// What is wrong with the text of a grid ([`parse_grid`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GridError {
+    /// A header key is the last word of the text.
+    #[error("`{key}` has no value")]
+    NoValue { key: String },
+    /// A header key's value is not a number.
+    #[error("`{key} {value}`: {source}")]
+    NotANumber {
+        key: String,
+        value: String,
+        #[source]
+        source: std::num::ParseFloatError,
+    },
+    /// A header key (lower-cased) that is none of the format's.
+    #[error("unknown header key `{key}`")]
+    UnknownKey { key: String },
+    /// A key the grid cannot be placed without: `ncols`, `nrows`, `cellsize`, `xllcorner` or `yllcorner`.
+    #[error("the header lacks {key}")]
+    MissingKey { key: &'static str },
+    /// Value `index` (1-based, in file order) is not a number.
+    #[error("value {index}: `{text}`: {source}")]
+    BadValue {
+        index: usize,
+        text: String,
+        #[source]
+        source: std::num::ParseFloatError,
+    },
+    /// More values than `ncols` × `nrows` cells.
+    #[error("more than {cells} values")]
+    TooManyValues { cells: usize },
+    /// Fewer values than `ncols` × `nrows` cells.
+    #[error("{values} values for {columns} × {rows} cells")]
+    TooFewValues { values: usize, columns: usize, rows: usize },
 }
 
 /// Reads an ESRI ASCII grid; cells equal to NODATA_value become NaN. A `*llcenter` origin is
@@ -58,11 +98,11 @@ pub enum AscError {
 pub fn read_grid(path: &Path) -> Result<Grid, AscError> {
     let p = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| AscError::Io { path: p.clone(), source })?;
-    parse_grid(&text).map_err(|message| AscError::Format { path: p, message })
+    parse_grid(&text).map_err(|source| AscError::Format { path: p, source })
 }
 
 /// [`read_grid`] on text in memory.
-pub fn parse_grid(text: &str) -> Result<Grid, String> {
+pub fn parse_grid(text: &str) -> Result<Grid, GridError> {
     let mut tokens = text.split_ascii_whitespace().peekable();
     let (mut ncols, mut nrows, mut cell, mut nodata) = (None, None, None, None);
     let (mut x, mut y, mut centred) = (None, None, false);
@@ -71,8 +111,12 @@ pub fn parse_grid(text: &str) -> Result<Grid, String> {
             break;
         }
         tokens.next();
-        let value = tokens.next().ok_or_else(|| format!("`{key}` has no value"))?;
-        let num = value.parse::<f64>().map_err(|e| format!("`{key} {value}`: {e}"))?;
+        let value = tokens.next().ok_or_else(|| GridError::NoValue { key: key.to_string() })?;
+        let num = value.parse::<f64>().map_err(|source| GridError::NotANumber {
+            key: key.to_string(),
+            value: value.to_string(),
+            source,
+        })?;
         match key.to_ascii_lowercase().as_str() {
             "ncols" => ncols = Some(num as usize),
             "nrows" => nrows = Some(num as usize),
@@ -82,13 +126,14 @@ pub fn parse_grid(text: &str) -> Result<Grid, String> {
             "yllcenter" => (y, centred) = (Some(num), true),
             "cellsize" => cell = Some(num),
             "nodata_value" => nodata = Some(num),
-            other => return Err(format!("unknown header key `{other}`")),
+            other => return Err(GridError::UnknownKey { key: other.to_string() }),
         }
     }
-    let (Some(columns), Some(rows), Some(cell_m)) = (ncols, nrows, cell) else {
-        return Err("the header lacks ncols, nrows or cellsize".into());
-    };
-    let (mut x_min, mut y_min) = (x.ok_or("the header lacks xllcorner")?, y.ok_or("the header lacks yllcorner")?);
+    let lacks = |key| GridError::MissingKey { key };
+    let columns = ncols.ok_or(lacks("ncols"))?;
+    let rows = nrows.ok_or(lacks("nrows"))?;
+    let cell_m = cell.ok_or(lacks("cellsize"))?;
+    let (mut x_min, mut y_min) = (x.ok_or(lacks("xllcorner"))?, y.ok_or(lacks("yllcorner"))?);
     if centred {
         x_min -= cell_m / 2.0;
         y_min -= cell_m / 2.0;
@@ -97,14 +142,14 @@ pub fn parse_grid(text: &str) -> Result<Grid, String> {
     let mut n = 0;
     for t in tokens {
         if n >= grid.values.len() {
-            return Err(format!("more than {} values", grid.values.len()));
+            return Err(GridError::TooManyValues { cells: grid.values.len() });
         }
-        let v = t.parse::<f64>().map_err(|e| format!("value {}: `{t}`: {e}", n + 1))?;
+        let v = t.parse::<f64>().map_err(|source| GridError::BadValue { index: n + 1, text: t.to_string(), source })?;
         grid.values[n] = if Some(v) == nodata { f64::NAN } else { v };
         n += 1;
     }
     if n != grid.values.len() {
-        return Err(format!("{n} values for {columns} × {rows} cells"));
+        return Err(GridError::TooFewValues { values: n, columns, rows });
     }
     Ok(grid)
 }
@@ -134,6 +179,9 @@ mod tests {
         let g = parse_grid(text).unwrap();
         assert_eq!((g.x_min, g.y_min), (0.0, 0.0));
         assert!(g.values[0].is_nan() && g.values[3] == 255.0);
-        assert!(parse_grid("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1\n").is_err());
+        let short = parse_grid("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1\n").unwrap_err();
+        assert_eq!(short, GridError::TooFewValues { values: 1, columns: 2, rows: 1 });
+        let e = parse_grid("ncols 2\nnrows 1\nyllcorner 0\ncellsize 1\n1 2\n").unwrap_err();
+        assert_eq!(e.to_string(), "the header lacks xllcorner");
     }
 }

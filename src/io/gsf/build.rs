@@ -182,13 +182,14 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
             let w = usize::from(a.width);
             let mut content = vec![0u8; a.values.len() * w];
             for (beam, (&v, slot)) in a.values.iter().zip(content.chunks_exact_mut(w)).enumerate() {
-                let raw = encode_value(v, a.width, a.signed, &a.scale).map_err(|detail| GsfError::ValueOutOfRange {
+                let raw = encode_value(v, a.width, a.signed, &a.scale).map_err(|reason| GsfError::ValueOutOfRange {
                     file: file.to_string(),
                     ping: i,
                     record: rec,
                     beam,
                     field: a.name.to_string(),
-                    detail,
+                    reason,
+                    no_offset_holds: false,
                 })?;
                 put_value(slot, raw, a.width);
             }

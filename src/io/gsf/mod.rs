@@ -95,6 +95,7 @@ pub use dump::dump_json;
 pub use line::{
     attitude_series, correct, inject, line_edits, line_from_gsf, parse_offset_triplet, CorrectedFile, GsfLine,
 };
+pub use ping::EncodeError;
 pub use records::{checksum, frame_record};
 pub use stream::{read_whole, GsfLineStream, LineChunk};
 pub use stream_correct::{correct_file, StreamedCorrection};
@@ -188,8 +189,22 @@ pub enum GsfError {
     UnknownScaleEncoding { loc: Loc, field: String, detail: String },
     #[error("{loc}: field '{field}': {detail}")]
     Invalid { loc: Loc, field: String, detail: String },
-    #[error("{file}: ping {ping} (record {record}), beam {beam}, field '{field}': {detail}")]
-    ValueOutOfRange { file: String, ping: usize, record: usize, beam: usize, field: String, detail: String },
+    /// A value with no stored integer in its field; `no_offset_holds`: also after widening,
+    /// no offset of the scale factor holds the group's values at this multiplier.
+    #[error(
+        "{file}: ping {ping} (record {record}), beam {beam}, field '{field}': {reason}{}",
+        if *no_offset_holds { "; no offset of the scale factor holds the values at this multiplier" } else { "" }
+    )]
+    ValueOutOfRange {
+        file: String,
+        ping: usize,
+        record: usize,
+        beam: usize,
+        field: String,
+        #[source]
+        reason: EncodeError,
+        no_offset_holds: bool,
+    },
     #[error("{file}: edit: {detail}")]
     Edit { file: String, detail: String },
     /// The line read from or written to `file` does not hold together.

@@ -548,9 +548,24 @@ pub(crate) fn raw_range(width: u8, signed: bool) -> (i64, i64) {
     }
 }
 
+/// Why a physical value has no stored integer in its field ([`encode_value`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EncodeError {
+    /// NaN or an infinity: no field holds it.
+    #[error("value {value} is not finite")]
+    NotFinite { value: f64 },
+    /// The value lies outside what the field's width, sign and scale factor can hold
+    /// (`lowest ..= highest`, physical units).
+    #[error(
+        "value {value} does not fit: the {width}-byte {} field with multiplier {multiplier} and offset {offset} holds {lowest} .. {highest}",
+        if *signed { "signed" } else { "unsigned" }
+    )]
+    DoesNotFit { value: f64, width: u8, signed: bool, multiplier: u32, offset: i32, lowest: f64, highest: f64 },
+}
+
 /// Stored integer for a physical value, or why it does not fit.
 #[inline]
-pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, String> {
+pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, EncodeError> {
     let (raw, fits) = stored(v, Field::new(width, signed, sf));
     if fits {
         return Ok(raw as i64);
@@ -640,21 +655,22 @@ fn encode_fixed<const W: usize>(values: &[f64], f: Field, out: &mut [u8]) -> boo
 
 /// Why [`encode_value`] refuses `v`.
 #[cold]
-fn encode_error(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> String {
+fn encode_error(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> EncodeError {
     if !v.is_finite() {
-        return format!("value {v} is not finite");
+        return EncodeError::NotFinite { value: v };
     }
     let m = f64::from(sf.multiplier);
     let o = f64::from(sf.offset);
     let (lo, hi) = raw_range(width, signed);
-    format!(
-        "value {v} does not fit: the {width}-byte {} field with multiplier {} and offset {} holds {} .. {}",
-        if signed { "signed" } else { "unsigned" },
-        sf.multiplier,
-        sf.offset,
-        lo as f64 / m - o,
-        hi as f64 / m - o
-    )
+    EncodeError::DoesNotFit {
+        value: v,
+        width,
+        signed,
+        multiplier: sf.multiplier,
+        offset: sf.offset,
+        lowest: lo as f64 / m - o,
+        highest: hi as f64 / m - o,
+    }
 }
 
 const TWO_52: f64 = 4_503_599_627_370_496.0;

@@ -463,7 +463,13 @@ fn edits_are_encoded_in_place() {
             &[],
         )
         .unwrap_err();
-        assert!(matches!(e, GsfError::ValueOutOfRange { beam: 0, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                GsfError::ValueOutOfRange { beam: 0, reason: EncodeError::DoesNotFit { signed: false, .. }, .. }
+            ),
+            "{e}"
+        );
         // Ping index out of range, edited twice.
         assert!(encode_with_edits(&f, &[PingEdit { ping: 9, ..Default::default() }], &[]).is_err());
         let twice = [PingEdit::default(), PingEdit::default()];

@@ -129,13 +129,14 @@ pub(crate) fn encode_array(
         return Ok(());
     }
     for (beam, &v) in values.iter().enumerate() {
-        let raw = encode_value(v, width, spec.signed, &sf).map_err(|detail| GsfError::ValueOutOfRange {
+        let raw = encode_value(v, width, spec.signed, &sf).map_err(|reason| GsfError::ValueOutOfRange {
             file: at.file.to_string(),
             ping: ping_index,
             record: at.record,
             beam,
             field: spec.name.to_string(),
-            detail,
+            reason,
+            no_offset_holds: false,
         })?;
         let pos = start + beam * w;
         let slot = bytes
@@ -501,14 +502,9 @@ pub(crate) fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bo
 /// The error of a group whose values no offset can hold: the first value that did not fit.
 pub(crate) fn no_offset_error(failure: GsfError) -> GsfError {
     match failure {
-        GsfError::ValueOutOfRange { file, ping, record, beam, field, detail } => GsfError::ValueOutOfRange {
-            file,
-            ping,
-            record,
-            beam,
-            field,
-            detail: format!("{detail}; no offset of the scale factor holds the values at this multiplier"),
-        },
+        GsfError::ValueOutOfRange { file, ping, record, beam, field, reason, .. } => {
+            GsfError::ValueOutOfRange { file, ping, record, beam, field, reason, no_offset_holds: true }
+        }
         other => other,
     }
 }

@@ -7,9 +7,11 @@
 use super::hillshade::Light;
 use super::{s44, Report, ReportError, ScatterPoint, Spectra, Terrain, TerrainFrame};
 use crate::spectrum::Spectrum;
+use plotters::backend::DrawingBackend;
 use plotters::chart::{ChartContext, MeshStyle};
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::{CoordTranslate, Shift};
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::element::BitMapElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -58,18 +60,38 @@ pub fn encode_png(data: &[u8], width: u32, height: u32, color: png::ColorType) -
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
+/// plotters' error of a drawing operation. Its type is generic over the drawing backend;
+/// every figure is drawn on the bitmap backend, whose error this is (it keeps the I/O or
+/// font error that caused it).
+pub type DrawingError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
+
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// plotters failed to draw (a font, a layout, the backend).
+    #[error("{0}")]
+    Drawing(#[from] DrawingError),
+    /// The terrain grid has no filled cell.
+    #[error("the grid is empty")]
+    EmptyGrid,
+    /// The rendered terrain image does not fill the plotting area's bitmap.
+    #[error("the terrain image does not fill a bitmap of {width}×{height} pixels")]
+    BitmapSize { width: u32, height: u32 },
+}
+
 /// Draws into a white RGB canvas and encodes it.
 fn canvas(
     id: &'static str,
     (width, height): (u32, u32),
-    draw: impl FnOnce(&Area) -> Result<(), String>,
+    draw: impl FnOnce(&Area) -> Result<(), FigureError>,
 ) -> Result<Figure, ReportError> {
     register_font();
     let mut buf = vec![255u8; (width * height * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
-        draw(&root).map_err(|message| ReportError::Figure { figure: id.to_string(), message })?;
-        root.present().map_err(|e| ReportError::Figure { figure: id.to_string(), message: e.to_string() })?;
+        let failed = |source| ReportError::Figure { figure: id.to_string(), source };
+        draw(&root).map_err(failed)?;
+        root.present().map_err(|e| failed(e.into()))?;
     }
     Ok(Figure {
         id,
@@ -78,10 +100,6 @@ fn canvas(
         width,
         height,
     })
-}
-
-fn err<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 /// A tick label with `digits` decimals and no "−0".
@@ -113,15 +131,15 @@ where
 fn legend<'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
     position: SeriesLabelPosition,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     chart
         .configure_series_labels()
         .position(position)
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .label_font(font(13))
-        .draw()
-        .map_err(err)
+        .draw()?;
+    Ok(())
 }
 
 /// All figures of a report.
@@ -235,15 +253,14 @@ const X_LABEL_AREA: u32 = 52;
 const PANEL_MARGIN: u32 = 12;
 const CAPTION: u32 = 40;
 
-fn draw_panel(area: &Area, t: &Terrain, p: &Panel, range: (f64, f64)) -> Result<(), String> {
+fn draw_panel(area: &Area, t: &Terrain, p: &Panel, range: (f64, f64)) -> Result<(), FigureError> {
     let [x0, x1, y0, y1] = p.window;
     let mut chart = ChartBuilder::on(area)
         .caption(&p.title, font(17))
         .margin(PANEL_MARGIN)
         .x_label_area_size(X_LABEL_AREA)
         .y_label_area_size(Y_LABEL_AREA)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
+        .build_cartesian_2d(x0..x1, y0..y1)?;
     axes(&mut chart.configure_mesh())
         .disable_mesh()
         .x_desc(p.labels.0)
@@ -252,20 +269,20 @@ fn draw_panel(area: &Area, t: &Terrain, p: &Panel, range: (f64, f64)) -> Result<
         .y_labels(10)
         .x_label_formatter(&|v| format!("{v:.0}"))
         .y_label_formatter(&|v| format!("{v:.0}"))
-        .draw()
-        .map_err(err)?;
+        .draw()?;
     let (px, py) = chart.plotting_area().get_pixel_range();
     let size = ((px.end - px.start).max(1) as u32, (py.end - py.start).max(1) as u32);
     let img = render(t, p.before, p.window, size, range);
-    let bitmap = BitMapElement::with_owned_buffer((x0, y1), size, img).ok_or("bitmap size")?;
-    chart.draw_series(std::iter::once(bitmap)).map_err(err)?;
+    let bitmap = BitMapElement::with_owned_buffer((x0, y1), size, img)
+        .ok_or(FigureError::BitmapSize { width: size.0, height: size.1 })?;
+    chart.draw_series(std::iter::once(bitmap))?;
     if let Some([a0, a1, b0, b1]) = p.outline {
-        chart.draw_series(std::iter::once(Rectangle::new([(a0, b0), (a1, b1)], WHITE.stroke_width(2)))).map_err(err)?;
+        chart.draw_series(std::iter::once(Rectangle::new([(a0, b0), (a1, b1)], WHITE.stroke_width(2))))?;
     }
     Ok(())
 }
 
-fn colour_bar(area: &Area, range: (f64, f64), light: &Light) -> Result<(), String> {
+fn colour_bar(area: &Area, range: (f64, f64), light: &Light) -> Result<(), FigureError> {
     let (lo, hi) = range;
     let mut chart = ChartBuilder::on(area)
         .caption("Depth", font(15))
@@ -273,23 +290,19 @@ fn colour_bar(area: &Area, range: (f64, f64), light: &Light) -> Result<(), Strin
         .margin_right(4)
         .x_label_area_size(X_LABEL_AREA)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..1.0, hi..lo)
-        .map_err(err)?;
+        .build_cartesian_2d(0.0..1.0, hi..lo)?;
     axes(&mut chart.configure_mesh())
         .disable_mesh()
         .disable_x_axis()
         .y_desc("Depth (m), shaded")
         .y_label_formatter(&|v| format!("{v:.1}"))
-        .draw()
-        .map_err(err)?;
+        .draw()?;
     let n = 200;
-    chart
-        .draw_series((0..n).map(|i| {
-            let (a, b) = (lo + (hi - lo) * i as f64 / n as f64, lo + (hi - lo) * (i + 1) as f64 / n as f64);
-            let c = shaded(0.5 * (a + b), 0, range, light);
-            Rectangle::new([(0.0, a), (1.0, b)], RGBColor(c[0], c[1], c[2]).filled())
-        }))
-        .map_err(err)?;
+    chart.draw_series((0..n).map(|i| {
+        let (a, b) = (lo + (hi - lo) * i as f64 / n as f64, lo + (hi - lo) * (i + 1) as f64 / n as f64);
+        let c = shaded(0.5 * (a + b), 0, range, light);
+        Rectangle::new([(0.0, a), (1.0, b)], RGBColor(c[0], c[1], c[2]).filled())
+    }))?;
     Ok(())
 }
 
@@ -309,7 +322,7 @@ fn terrain_figure(id: &'static str, t: &Terrain, alpha_deg: f64) -> Result<Figur
         }
     }
     if !(x1 > x0 && y1 > y0) {
-        return Err(ReportError::Figure { figure: id.into(), message: "the grid is empty".into() });
+        return Err(ReportError::Figure { figure: id.into(), source: FigureError::EmptyGrid });
     }
     let range = depth_range(t);
     let plot_h = 860u32;
@@ -369,10 +382,10 @@ fn terrain_figure(id: &'static str, t: &Terrain, alpha_deg: f64) -> Result<Figur
         t.light.altitude_deg, t.light.azimuth_deg, g.cell_m
     );
     canvas(id, (width, height), |root| {
-        root.fill(&WHITE).map_err(err)?;
+        root.fill(&WHITE)?;
         let (head, body) = root.split_vertically(64);
-        head.draw(&Text::new(title.clone(), (14, 8), font(21))).map_err(err)?;
-        head.draw(&Text::new(where_.clone(), (14, 38), font(15))).map_err(err)?;
+        head.draw(&Text::new(title.clone(), (14, 8), font(21)))?;
+        head.draw(&Text::new(where_.clone(), (14, 38), font(15)))?;
         let mut rest = body;
         for (p, w) in panels.iter().zip(&widths) {
             let (a, b) = rest.split_horizontally(*w);
@@ -395,13 +408,11 @@ fn scatter_figure(r: &Report) -> Result<Figure, ReportError> {
     let (xp, xr) = (xlim(|p| p.sin_pitch), xlim(|p| p.sin_roll));
     let fits = [&s.fits_before, &s.fits_after];
     canvas("scatter", (1400, 1060), |root| {
-        root.fill(&WHITE).map_err(err)?;
-        let root = root
-            .titled(
-                "Depth error of the mid-outer beams against the sine of the measured pitch p′ and roll r′",
-                font(22),
-            )
-            .map_err(err)?;
+        root.fill(&WHITE)?;
+        let root = root.titled(
+            "Depth error of the mid-outer beams against the sine of the measured pitch p′ and roll r′",
+            font(22),
+        )?;
         let panels = root.split_evenly((2, 2));
         for (k, area) in panels.iter().enumerate() {
             let (after, pitch) = (k >= 2, k % 2 == 0);
@@ -425,15 +436,13 @@ fn scatter_figure(r: &Report) -> Result<Figure, ReportError> {
                 .margin(12)
                 .x_label_area_size(50)
                 .y_label_area_size(70)
-                .build_cartesian_2d(-lim..lim, -ylim..ylim)
-                .map_err(err)?;
+                .build_cartesian_2d(-lim..lim, -ylim..ylim)?;
             axes(&mut chart.configure_mesh())
                 .x_desc(format!("{axis} (measured by the MRU)"))
                 .y_desc("Depth error (% of depth)")
                 .x_label_formatter(&|v| tick(*v, 2))
                 .y_label_formatter(&|v| tick(*v, 1))
-                .draw()
-                .map_err(err)?;
+                .draw()?;
             for (side, colour, fit, name) in [(-1.0, PORT, fit_port, "port"), (1.0, STARBOARD, fit_stbd, "starboard")] {
                 let x = |p: &ScatterPoint| if pitch { p.sin_pitch } else { p.sin_roll };
                 chart
@@ -442,16 +451,14 @@ fn scatter_figure(r: &Report) -> Result<Figure, ReportError> {
                             .iter()
                             .filter(|p| p.side == side)
                             .map(|p| Circle::new((x(p), p.error_pct), 1, colour.mix(0.18).filled())),
-                    )
-                    .map_err(err)?
+                    )?
                     .label(format!("{name} mid-outer beams"))
                     .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
                 if let Some(fit) = fit {
                     let line = [(-lim, fit.intercept - fit.slope * lim), (lim, fit.intercept + fit.slope * lim)];
                     let dark = RGBColor(colour.0 / 2, colour.1 / 2, colour.2 / 2);
                     chart
-                        .draw_series(LineSeries::new(line, dark.stroke_width(3)))
-                        .map_err(err)?
+                        .draw_series(LineSeries::new(line, dark.stroke_width(3)))?
                         .label(format!("{name} fit: slope {:+.2} % per unit {axis}", fit.slope))
                         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dark.stroke_width(3)));
                 }
@@ -470,10 +477,9 @@ fn slope_curve_figure(r: &Report) -> Result<Figure, ReportError> {
     let half = c.interval_deg.map_or(0.25, |[lo, hi]| (4.0 * (hi - lo)).max(0.1));
     let near = [(c.alpha_deg - half).max(a0), (c.alpha_deg + half).min(a1)];
     canvas("slope_curve", (1500, 760), |root| {
-        root.fill(&WHITE).map_err(err)?;
+        root.fill(&WHITE)?;
         let root = root
-            .titled("Partial slope of the depth error on tanθ·sin p′ against the candidate misalignment α", font(21))
-            .map_err(err)?;
+            .titled("Partial slope of the depth error on tanθ·sin p′ against the candidate misalignment α", font(21))?;
         let (left, right) = root.split_horizontally(860);
         slope_panel(&left, c, [a0, a1], "The whole sweep", true)?;
         slope_panel(&right, c, near, "Close-up around the zero crossing", false)
@@ -486,7 +492,7 @@ fn slope_panel(
     [x0, x1]: [f64; 2],
     title: &str,
     with_legend: bool,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let inside = |i: usize| c.alphas_deg[i] >= x0 && c.alphas_deg[i] <= x1;
     let ys: Vec<f64> = (0..c.alphas_deg.len())
         .filter(|&i| inside(i))
@@ -501,8 +507,7 @@ fn slope_panel(
         .margin(16)
         .x_label_area_size(55)
         .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, ymin..ymax)
-        .map_err(err)?;
+        .build_cartesian_2d(x0..x1, ymin..ymax)?;
     let digits = if x1 - x0 < 1.0 { 2 } else { 1 };
     axes(&mut chart.configure_mesh())
         .x_desc("Candidate α (degrees)")
@@ -510,34 +515,29 @@ fn slope_panel(
         .x_labels(8)
         .x_label_formatter(&|v| tick(*v, digits))
         .y_label_formatter(&|v| tick(*v, if ymax - ymin < 0.01 { 4 } else { 3 }))
-        .draw()
-        .map_err(err)?;
+        .draw()?;
     if let Some([lo, hi]) = c.interval_deg {
         let band = RGBColor(120, 170, 240).mix(0.4);
         chart
-            .draw_series(std::iter::once(Rectangle::new([(lo.max(x0), ymin), (hi.min(x1), ymax)], band.filled())))
-            .map_err(err)?
+            .draw_series(std::iter::once(Rectangle::new([(lo.max(x0), ymin), (hi.min(x1), ymax)], band.filled())))?
             .label(format!("95 % interval of the estimate: {lo:.3}° … {hi:.3}° (α ± 1.96 σ)"))
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], band.filled()));
     }
-    chart.draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], BLACK.mix(0.6).stroke_width(1))).map_err(err)?;
+    chart.draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], BLACK.mix(0.6).stroke_width(1)))?;
     let pts = |v: &[f64]| -> Vec<(f64, f64)> {
         (0..c.alphas_deg.len()).filter(|&i| inside(i) && v[i].is_finite()).map(|i| (c.alphas_deg[i], v[i])).collect()
     };
     chart
-        .draw_series(LineSeries::new(pts(&c.slope_pitch), PITCH.stroke_width(3)))
-        .map_err(err)?
+        .draw_series(LineSeries::new(pts(&c.slope_pitch), PITCH.stroke_width(3)))?
         .label("slope on tanθ·sin p′ (misalignment signature, ≈ sin α − sin α_c)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], PITCH.stroke_width(3)));
     chart
-        .draw_series(DashedLineSeries::new(pts(&c.slope_roll), 8, 5, ROLL.stroke_width(2)))
-        .map_err(err)?
+        .draw_series(DashedLineSeries::new(pts(&c.slope_roll), 8, 5, ROLL.stroke_width(2)))?
         .label("slope on tanθ·sin r′ (roll scale / latency signature)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], ROLL.stroke_width(2)));
     if let Some(z) = c.zero_crossing_deg {
         chart
-            .draw_series(LineSeries::new([(z, ymin), (z, ymax)], BLACK.stroke_width(2)))
-            .map_err(err)?
+            .draw_series(LineSeries::new([(z, ymin), (z, ymax)], BLACK.stroke_width(2)))?
             .label(format!("zero crossing: α = {z:.3}°"))
             .legend(|(x, y)| PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], BLACK.stroke_width(2)));
     }
@@ -545,8 +545,7 @@ fn slope_panel(
         let a = c.alpha_deg;
         let red = RGBColor(200, 0, 0);
         chart
-            .draw_series(DashedLineSeries::new([(a, ymin), (a, ymax)], 6, 4, red.stroke_width(2)))
-            .map_err(err)?
+            .draw_series(DashedLineSeries::new([(a, ymin), (a, ymax)], 6, 4, red.stroke_width(2)))?
             .label(format!("α used for the correction: {a:.3}°"))
             .legend(move |(x, y)| PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], red.stroke_width(2)));
     }
@@ -595,8 +594,8 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
         super::pitch_power_drop(s)
     );
     canvas("spectra", (1200, 1000), |root| {
-        root.fill(&WHITE).map_err(err)?;
-        let root = root.titled(&format!("Spectra of line {} — {verdict}", s.line), font(19)).map_err(err)?;
+        root.fill(&WHITE)?;
+        let root = root.titled(&format!("Spectra of line {} — {verdict}", s.line), font(19))?;
         for (area, (title, ylabel, series)) in root.split_evenly((2, 1)).iter().zip(&panels) {
             let ys: Vec<f64> = series.iter().flat_map(|(p, _, _)| p.iter().map(|q| q.1)).collect();
             let hi = ys.iter().copied().fold(f64::MIN_POSITIVE, f64::max) * 3.0;
@@ -606,14 +605,12 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
                 .margin(14)
                 .x_label_area_size(50)
                 .y_label_area_size(90)
-                .build_cartesian_2d(0.0..f_max, (lo..hi).log_scale())
-                .map_err(err)?;
+                .build_cartesian_2d(0.0..f_max, (lo..hi).log_scale())?;
             axes(&mut chart.configure_mesh())
                 .x_desc("Frequency (Hz)")
                 .y_desc(*ylabel)
                 .y_label_formatter(&|v| format!("{v:.0e}"))
-                .draw()
-                .map_err(err)?;
+                .draw()?;
             for (pts, name, colour) in series {
                 let c = *colour;
                 // Runs above the axis' floor (a pure-tone simulation has bins at 1e-30).
@@ -627,7 +624,7 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
                 }
                 runs.retain(|r| !r.is_empty());
                 for (k, run) in runs.into_iter().enumerate() {
-                    let drawn = chart.draw_series(LineSeries::new(run, c.stroke_width(2))).map_err(err)?;
+                    let drawn = chart.draw_series(LineSeries::new(run, c.stroke_width(2)))?;
                     if k == 0 {
                         drawn
                             .label(name.as_str())
@@ -638,8 +635,7 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
             for (f, name, colour) in &marks {
                 let c = *colour;
                 chart
-                    .draw_series(DashedLineSeries::new([(*f, lo), (*f, hi)], 7, 5, c.mix(0.8).stroke_width(1)))
-                    .map_err(err)?
+                    .draw_series(DashedLineSeries::new([(*f, lo), (*f, hi)], 7, 5, c.mix(0.8).stroke_width(1)))?
                     .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new([(x + 10, y - 7), (x + 10, y + 7)], c.stroke_width(1)));
             }
@@ -655,21 +651,18 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
     let n = c.len();
     let lowest = c.iter().flat_map(|o| [o.share_before, o.share_after]).fold(1.0f64, f64::min);
     canvas("s44", (1500, 700), |root| {
-        root.fill(&WHITE).map_err(err)?;
-        let root = root
-            .titled(
-                "Residuals within the total vertical uncertainty (TVU) of the IHO S-44 (6th edition) orders",
-                font(21),
-            )
-            .map_err(err)?;
+        root.fill(&WHITE)?;
+        let root = root.titled(
+            "Residuals within the total vertical uncertainty (TVU) of the IHO S-44 (6th edition) orders",
+            font(21),
+        )?;
         let (left, right) = root.split_horizontally(800);
         let mut chart = ChartBuilder::on(&left)
             .caption("All beams", font(17))
             .margin(16)
             .x_label_area_size(60)
             .y_label_area_size(70)
-            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..128.0)
-            .map_err(err)?;
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..128.0)?;
         let names: Vec<String> = c.iter().map(|o| s44::display_name(o.order)).collect();
         axes(&mut chart.configure_mesh())
             .disable_x_mesh()
@@ -687,7 +680,7 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .x_desc("TVU = √(a² + (b·d)²): Exclusive 0.15 m, 0.0075; Special 0.25 m, 0.0075; 1a, 1b 0.5 m, 0.013; 2 1.0 m, 0.023")
             .y_desc("Residuals within the TVU (%)")
             .draw()
-            .map_err(err)?;
+            ?;
         let w = 0.36;
         for (k, (colour, name)) in [(BEFORE, "before correction"), (AFTER, "after correction")].into_iter().enumerate()
         {
@@ -697,22 +690,18 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
                 .draw_series(c.iter().enumerate().map(|(i, o)| {
                     let x = i as f64 + off;
                     Rectangle::new([(x, 0.0), (x + w, share(o))], colour.filled())
-                }))
-                .map_err(err)?
+                }))?
                 .label(name)
                 .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.filled()));
-            chart
-                .draw_series(c.iter().enumerate().map(|(i, o)| {
-                    let x = i as f64 + off + 0.02;
-                    let digits = if lowest > 0.99 { 2 } else { 1 };
-                    Text::new(format!("{:.digits$}", share(o)), (x, share(o) + 6.0), font(12))
-                }))
-                .map_err(err)?;
+            chart.draw_series(c.iter().enumerate().map(|(i, o)| {
+                let x = i as f64 + off + 0.02;
+                let digits = if lowest > 0.99 { 2 } else { 1 };
+                Text::new(format!("{:.digits$}", share(o)), (x, share(o) + 6.0), font(12))
+            }))?;
         }
         let limit = 100.0 * s44::CONFIDENCE;
         chart
-            .draw_series(DashedLineSeries::new([(-0.5, limit), (n as f64 - 0.5, limit)], 8, 5, BLACK.stroke_width(2)))
-            .map_err(err)?
+            .draw_series(DashedLineSeries::new([(-0.5, limit), (n as f64 - 0.5, limit)], 8, 5, BLACK.stroke_width(2)))?
             .label("S-44: 95 % of the soundings within the TVU")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
@@ -728,22 +717,20 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
             .margin(16)
             .x_label_area_size(60)
             .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..101.0)
-            .map_err(err)?;
+            .build_cartesian_2d(x0..x1, y0..101.0)?;
         axes(&mut chart.configure_mesh())
             .x_desc("Beam angle from the vertical (degrees, starboard positive)")
             .y_desc("Residuals within the TVU (%)")
-            .draw()
-            .map_err(err)?;
+            .draw()?;
         for (k, order) in [0usize, 1, 2].into_iter().enumerate() {
             for (state, colour, shares) in [("before", BEFORE, &by_angle.before), ("after", AFTER, &by_angle.after)] {
                 let pts: Vec<(f64, f64)> = a.iter().zip(shares).map(|(&x, v)| (x, 100.0 * v[order])).collect();
                 let name = format!("{}, {state}", s44::display_name(s44::ORDERS[order].name));
                 let style = colour.stroke_width(2);
                 let drawn = match k {
-                    0 => chart.draw_series(LineSeries::new(pts, style)).map_err(err)?,
-                    1 => chart.draw_series(DashedLineSeries::new(pts, 9, 4, style)).map_err(err)?,
-                    _ => chart.draw_series(DashedLineSeries::new(pts, 2, 4, style)).map_err(err)?,
+                    0 => chart.draw_series(LineSeries::new(pts, style))?,
+                    1 => chart.draw_series(DashedLineSeries::new(pts, 9, 4, style))?,
+                    _ => chart.draw_series(DashedLineSeries::new(pts, 2, 4, style))?,
                 };
                 drawn.label(name).legend(move |(x, y)| match k {
                     0 => PathElement::new([(x, y), (x + 20, y)], style),
@@ -752,9 +739,7 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
                 });
             }
         }
-        chart
-            .draw_series(DashedLineSeries::new([(x0, limit), (x1, limit)], 8, 5, BLACK.stroke_width(2)))
-            .map_err(err)?;
+        chart.draw_series(DashedLineSeries::new([(x0, limit), (x1, limit)], 8, 5, BLACK.stroke_width(2)))?;
         legend(&mut chart, SeriesLabelPosition::LowerMiddle)?;
         Ok(())
     })

@@ -77,8 +77,12 @@ pub enum ReportError {
     NoBeams(String),
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
-    #[error("drawing {figure}: {message}")]
-    Figure { figure: String, message: String },
+    #[error("drawing {figure}: {source}")]
+    Figure {
+        figure: String,
+        #[source]
+        source: figures::FigureError,
+    },
     /// A line of the report cannot be corrected with the estimate.
     #[error("line {line}: cannot be corrected: {source}")]
     Correct {

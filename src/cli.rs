@@ -1255,10 +1255,13 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
         guard_outputs(&a.files.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &[("--json", j)])?;
     }
     let start = std::time::Instant::now();
-    let files =
-        a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
+    let files = a
+        .files
+        .iter()
+        .map(|f| regular_file(f).and_then(|()| Ok(crate::partial::read(f)?)))
+        .collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
-    let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
+    let (cfg, lines) = crate::partial::gather(&files, &names)?;
     let e = estimate::combine(&lines, &cfg, "merge of partials", start).with_context(|| these_lines(&a.files))?;
     report_estimate(&e, a.json.as_deref())
 }

@@ -17,6 +17,81 @@ use std::path::Path;
 pub const FORMAT: &str = "mrualign-partial";
 pub const VERSION: u32 = 1;
 
+/// Why partials cannot be written, read or merged. Every error of a file names it.
+#[derive(Debug, thiserror::Error)]
+pub enum PartialError {
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot create a temporary file: {0}")]
+    TempFile(#[source] std::io::Error),
+    /// Writing to the temporary file of a [`Spill`] failed.
+    #[error("the temporary file of line partials: {0}")]
+    Spill(#[source] bincode::Error),
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a partial (not JSON: {source})")]
+    NotJson {
+        path: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// JSON whose `format` is not [`FORMAT`].
+    #[error("{path}: not a {} file", FORMAT)]
+    NotPartial { path: String },
+    #[error("{path}: partial version {version}, this build reads version {}", VERSION)]
+    Version { path: String, version: u64 },
+    /// `version` (as written in the file, shortened) is missing or not a whole number.
+    #[error("{path}: `version` is {version}, not a whole number (this build reads version {})", VERSION)]
+    VersionNotWhole { path: String, version: String },
+    /// The JSON does not have the fields of a partial, or of their types.
+    #[error("{path}: {source}")]
+    Malformed {
+        path: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The fields are there, but what they hold cannot be used.
+    #[error("{path}: {source}")]
+    Content {
+        path: String,
+        #[source]
+        source: ContentError,
+    },
+    #[error("no partial files")]
+    NoFiles,
+    /// `file` was computed with other settings than `first`: `difference` names the first
+    /// setting that differs, with both values.
+    #[error("{file}: computed with other settings than {first} ({difference})")]
+    OtherSettings { file: String, first: String, difference: String },
+}
+
+/// What a partial holds that cannot be used: a setting out of what an estimate takes, an
+/// unknown wavelet, a line's arrays.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ContentError {
+    #[error("config: alpha_range_deg {range:?} is not MIN < MAX within ±45° with at most 10⁶ candidates")]
+    AlphaRange { range: [f64; 3] },
+    /// `setting` does not hold `rule` (`level`: `1 to 20`, …).
+    #[error("config: {setting} ({rule}) does not hold")]
+    Setting { setting: &'static str, rule: &'static str },
+    #[error("config: lever_arm_m {lever_arm_m:?} is not finite")]
+    LeverArm { lever_arm_m: [f64; 3] },
+    #[error("unknown wavelet `{name}`")]
+    UnknownWavelet { name: String },
+    /// Line `index` (0-based in the file; `name` shortened) fails its check, which the
+    /// estimate module (`LinePartial::check_shape`) gives as text.
+    #[error("line {index} ({name}): {message}")]
+    Line { index: usize, name: String, message: String },
+}
+
 /// The settings a partial was computed with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PartialConfig {
@@ -48,14 +123,15 @@ impl PartialConfig {
         }
     }
 
-    pub fn to_config(&self) -> Result<EstimateConfig, String> {
+    pub fn to_config(&self) -> Result<EstimateConfig, ContentError> {
         let [min, max, step] = self.alpha_range_deg;
         Ok(EstimateConfig {
             alpha_min_deg: min,
             alpha_max_deg: max,
             alpha_step_deg: step,
             lever_arm_m: self.lever_arm_m,
-            wavelet: Wavelet::from_name(&self.wavelet).ok_or_else(|| format!("unknown wavelet `{}`", self.wavelet))?,
+            wavelet: Wavelet::from_name(&self.wavelet)
+                .ok_or_else(|| ContentError::UnknownWavelet { name: crate::io::shorten(&self.wavelet) })?,
             level: self.level,
             min_coverage: self.min_coverage,
             max_iterations: self.max_iterations,
@@ -77,7 +153,7 @@ pub struct PartialFile {
     pub lines: Vec<LinePartial>,
 }
 
-pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> anyhow::Result<()> {
+pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> Result<(), PartialError> {
     write_from(path, cfg, &|visit: &mut dyn FnMut(&LinePartial)| {
         lines.iter().for_each(&mut *visit);
         Ok(())
@@ -85,10 +161,11 @@ pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> anyhow
 }
 
 /// [`write`] of partials from a source, one line's in memory at a time.
-pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> anyhow::Result<()> {
+pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> Result<(), PartialError> {
     use std::io::Write;
+    let failed = |source| PartialError::Write { path: path.display().to_string(), source };
     let head = serde_json::json!({ "format": FORMAT, "version": VERSION, "config": PartialConfig::of(cfg) });
-    let head = serde_json::to_string(&head)?;
+    let head = serde_json::to_string(&head).map_err(|e| failed(e.into()))?;
     crate::io::write_atomic_with(path, |f| {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
         // The head object without its closing brace, then the lines one by one.
@@ -114,7 +191,7 @@ pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> a
         w.write_all(b"]}")?;
         w.flush()
     })
-    .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))
+    .map_err(failed)
 }
 
 /// Line partials kept on disk between the passes of a survey's estimate (an anonymous
@@ -131,19 +208,20 @@ pub struct Spill {
 }
 
 impl Spill {
-    pub fn new() -> anyhow::Result<Spill> {
-        let file = tempfile::tempfile().map_err(|e| anyhow::anyhow!("cannot create a temporary file: {e}"))?;
+    pub fn new() -> Result<Spill, PartialError> {
+        let file = tempfile::tempfile().map_err(PartialError::TempFile)?;
         Ok(Spill { file, lines: 0, last: None })
     }
 
-    pub fn push(&mut self, p: LinePartial) -> anyhow::Result<()> {
+    pub fn push(&mut self, p: LinePartial) -> Result<(), PartialError> {
         use std::io::{Seek, SeekFrom, Write};
         let Some(before) = self.last.replace(p) else { return Ok(()) };
+        let io = |e: std::io::Error| PartialError::Spill(e.into());
         let mut f = &self.file;
-        f.seek(SeekFrom::End(0))?;
+        f.seek(SeekFrom::End(0)).map_err(io)?;
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-        bincode::serialize_into(&mut w, &before).map_err(|e| anyhow::anyhow!("temporary file: {e}"))?;
-        w.flush()?;
+        bincode::serialize_into(&mut w, &before).map_err(PartialError::Spill)?;
+        w.flush().map_err(io)?;
         self.lines += 1;
         Ok(())
     }
@@ -166,50 +244,48 @@ impl Spill {
     }
 }
 
-pub fn read(path: &Path) -> anyhow::Result<PartialFile> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
-    let head: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: not a partial (not JSON: {e})", path.display()))?;
+pub fn read(path: &Path) -> Result<PartialFile, PartialError> {
+    let path_text = || path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| PartialError::Read { path: path_text(), source })?;
+    let head: serde_json::Value =
+        serde_json::from_str(&text).map_err(|source| PartialError::NotJson { path: path_text(), source })?;
     if head.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
-        anyhow::bail!("{}: not a {FORMAT} file", path.display());
+        return Err(PartialError::NotPartial { path: path_text() });
     }
     match head.get("version").and_then(|v| v.as_u64()) {
         Some(v) if v == VERSION as u64 => {}
-        Some(v) => anyhow::bail!("{}: partial version {v}, this build reads version {VERSION}", path.display()),
-        None => anyhow::bail!(
-            "{}: `version` is {}, not a whole number (this build reads version {VERSION})",
-            path.display(),
-            crate::io::shorten(&head.get("version").map_or("missing".to_string(), |v| v.to_string()))
-        ),
+        Some(version) => return Err(PartialError::Version { path: path_text(), version }),
+        None => {
+            let version = head.get("version").map_or("missing".to_string(), |v| v.to_string());
+            return Err(PartialError::VersionNotWhole { path: path_text(), version: crate::io::shorten(&version) });
+        }
     }
-    let file: PartialFile = serde_json::from_value(head).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    file.check().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let file: PartialFile =
+        serde_json::from_value(head).map_err(|source| PartialError::Malformed { path: path_text(), source })?;
+    file.check().map_err(|source| PartialError::Content { path: path_text(), source })?;
     Ok(file)
 }
 
 impl PartialConfig {
     /// Every setting within what an estimate takes from the command line: a file is input.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ContentError> {
         let [min, max, step] = self.alpha_range_deg;
         if !(step > 0.0 && max > min && min >= -45.0 && max <= 45.0 && (max - min) / step <= 1e6) {
-            return Err(format!(
-                "config: alpha_range_deg {:?} is not MIN < MAX within ±45° with at most 10⁶ candidates",
-                self.alpha_range_deg
-            ));
+            return Err(ContentError::AlphaRange { range: self.alpha_range_deg });
         }
-        let checks: [(&str, bool); 6] = [
-            ("level (1 to 20)", self.level.is_none_or(|l| (1..=20).contains(&l))),
-            ("min_coverage (above 0, at most 1)", self.min_coverage > 0.0 && self.min_coverage <= 1.0),
-            ("max_iterations (1 to 100)", (1..=100).contains(&self.max_iterations)),
-            ("tolerance_deg (above 0)", self.tolerance_deg > 0.0 && self.tolerance_deg.is_finite()),
-            ("bootstrap_replicates (10 to 100000)", (10..=100_000).contains(&self.bootstrap_replicates)),
-            ("significance_z (above 0)", self.significance_z > 0.0 && self.significance_z.is_finite()),
+        let checks: [(&'static str, &'static str, bool); 6] = [
+            ("level", "1 to 20", self.level.is_none_or(|l| (1..=20).contains(&l))),
+            ("min_coverage", "above 0, at most 1", self.min_coverage > 0.0 && self.min_coverage <= 1.0),
+            ("max_iterations", "1 to 100", (1..=100).contains(&self.max_iterations)),
+            ("tolerance_deg", "above 0", self.tolerance_deg > 0.0 && self.tolerance_deg.is_finite()),
+            ("bootstrap_replicates", "10 to 100000", (10..=100_000).contains(&self.bootstrap_replicates)),
+            ("significance_z", "above 0", self.significance_z > 0.0 && self.significance_z.is_finite()),
         ];
-        if let Some((name, _)) = checks.iter().find(|(_, ok)| !ok) {
-            return Err(format!("config: {name} does not hold"));
+        if let Some(&(setting, rule, _)) = checks.iter().find(|(_, _, ok)| !ok) {
+            return Err(ContentError::Setting { setting, rule });
         }
-        if let Some(l) = self.lever_arm_m.filter(|l| !l.iter().all(|v| v.is_finite())) {
-            return Err(format!("config: lever_arm_m {l:?} is not finite"));
+        if let Some(lever_arm_m) = self.lever_arm_m.filter(|l| !l.iter().all(|v| v.is_finite())) {
+            return Err(ContentError::LeverArm { lever_arm_m });
         }
         Ok(())
     }
@@ -230,26 +306,33 @@ impl PartialConfig {
 impl PartialFile {
     /// The settings, and every line's arrays of the length its ping count says, before any of
     /// it is used: a partial file is input, and a short array would be read past its end.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ContentError> {
         self.config.check()?;
-        for (i, l) in self.lines.iter().enumerate() {
-            l.check_shape().map_err(|e| format!("line {i} ({}): {e}", crate::io::shorten(&l.name)))?;
+        for (index, l) in self.lines.iter().enumerate() {
+            l.check_shape().map_err(|message| ContentError::Line {
+                index,
+                name: crate::io::shorten(&l.name),
+                message,
+            })?;
         }
         Ok(())
     }
 }
 
-/// The lines of several partial files, checked to share one configuration.
-pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig, Vec<LinePartial>), String> {
-    let first = files.first().ok_or("no partial files")?;
+/// The lines of several partial files (`names`: their names, in the same order), checked to
+/// share one configuration.
+pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig, Vec<LinePartial>), PartialError> {
+    let first = files.first().ok_or(PartialError::NoFiles)?;
+    let first_name = || names.first().cloned().unwrap_or_default();
     for (f, name) in files.iter().zip(names).skip(1) {
         if f.config != first.config {
-            let which = f.config.difference(&first.config).unwrap_or_default();
-            return Err(format!("{name}: computed with other settings than {} ({which})", names[0]));
+            let difference = f.config.difference(&first.config).unwrap_or_default();
+            return Err(PartialError::OtherSettings { file: name.clone(), first: first_name(), difference });
         }
     }
+    let cfg = first.config.to_config().map_err(|source| PartialError::Content { path: first_name(), source })?;
     let lines = files.iter().flat_map(|f| f.lines.iter().cloned()).collect();
-    Ok((first.config.to_config()?, lines))
+    Ok((cfg, lines))
 }
 
 #[cfg(test)]
@@ -257,6 +340,19 @@ mod tests {
     use super::*;
     use crate::estimate::{line_partial, EstimateConfig};
     use crate::sim::{simulate, SimConfig};
+
+    /// A setting out of range is named with its rule, in the words the messages always used.
+    #[test]
+    fn a_bad_setting_is_named_with_its_rule() {
+        let good = PartialConfig::of(&EstimateConfig::default());
+        assert_eq!(good.check(), Ok(()));
+        let bad = PartialConfig { max_iterations: 0, ..good.clone() };
+        let e = bad.check().unwrap_err();
+        assert_eq!(e, ContentError::Setting { setting: "max_iterations", rule: "1 to 100" });
+        assert_eq!(e.to_string(), "config: max_iterations (1 to 100) does not hold");
+        let odd = PartialConfig { wavelet: "haar2".into(), ..good };
+        assert_eq!(odd.to_config().unwrap_err(), ContentError::UnknownWavelet { name: "haar2".into() });
+    }
 
     #[test]
     fn a_spill_gives_back_every_partial_in_order_as_often_as_asked() {

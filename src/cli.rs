@@ -1067,10 +1067,10 @@ fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
 
 /// The joint model's settings from the command line.
 fn joint_config(a: &EstimateArgs, estimate: EstimateConfig) -> Result<crate::joint::JointConfig> {
-    let mut free = [false; crate::joint::model::PARAMS];
+    let mut free = [false; crate::mounting::PARAMS];
     for name in &a.free {
-        let k = crate::joint::model::NAMES.iter().position(|n| n == name).with_context(|| {
-            format!("--free: unknown parameter `{name}` (one of {})", crate::joint::model::NAMES.join(", "))
+        let k = crate::mounting::NAMES.iter().position(|n| n == name).with_context(|| {
+            format!("--free: unknown parameter `{name}` (one of {})", crate::mounting::NAMES.join(", "))
         })?;
         free[k] = true;
     }
@@ -1120,10 +1120,13 @@ fn merge_cmd(a: &MergeArgs) -> Result<()> {
         guard_outputs(&a.files.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &[("--json", j)])?;
     }
     let start = std::time::Instant::now();
-    let files =
-        a.files.iter().map(|f| regular_file(f).and_then(|()| crate::partial::read(f))).collect::<Result<Vec<_>>>()?;
+    let files = a
+        .files
+        .iter()
+        .map(|f| regular_file(f).and_then(|()| Ok(crate::partial::read(f)?)))
+        .collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
-    let (cfg, lines) = crate::partial::gather(&files, &names).map_err(anyhow::Error::msg)?;
+    let (cfg, lines) = crate::partial::gather(&files, &names)?;
     let e =
         estimate::combine(&lines, &cfg, "merge of partials", start).with_context(|| pipeline::these_lines(&a.files))?;
     report_estimate(&e, a.json.as_deref())
@@ -1193,7 +1196,7 @@ fn correct_one(input: &Path, out: &Path, c: &Correction, force_reapply: bool) ->
             );
         }
         let applied = line.applied_alpha_deg + c.alpha_deg;
-        let fixed = correct::correct_line(&line, c).map_err(|m| anyhow::anyhow!("{}: {m}", input.display()))?;
+        let fixed = correct::correct_line(&line, c).with_context(|| input.display().to_string())?;
         let fixed = Line { applied_alpha_deg: applied, ..fixed };
         write_line(out, &fixed)?;
         (fixed.valid_beam_count(), fixed.ping_count(), format!("α = {}°", c.alpha_deg))
@@ -1317,8 +1320,7 @@ fn inject_cmd(a: &InjectArgs) -> Result<()> {
             bail!("{}: a GSF output needs a GSF input (simulate writes new GSF lines)", a.out.display());
         }
         let line = read_line(&a.file)?;
-        let turned =
-            sim::inject_line(&line, a.alpha_deg, a.lever).map_err(|m| anyhow::anyhow!("{}: {m}", a.file.display()))?;
+        let turned = sim::inject_line(&line, a.alpha_deg, a.lever).with_context(|| a.file.display().to_string())?;
         write_line(&a.out, &turned)?;
         turned
     };
@@ -1359,8 +1361,7 @@ fn diff_cmd(a: &DiffArgs) -> Result<()> {
         guard_outputs(&[&a.file_a, &a.file_b], &[("--json", j)])?;
     }
     let (x, y) = (read_line(&a.file_a)?, read_line(&a.file_b)?);
-    let d = correct::diff_lines(&x, &y)
-        .map_err(|m| anyhow::anyhow!("{} vs {}: {m}", a.file_a.display(), a.file_b.display()))?;
+    let d = correct::diff_lines(&x, &y).with_context(|| format!("{} vs {}", a.file_a.display(), a.file_b.display()))?;
     say!(
         "{} beams compared: RMS {:.4} m, max {:.4} m, RMS {:.4}% of depth",
         d.beams_compared,
@@ -1597,10 +1598,10 @@ fn demo(a: &DemoArgs) -> Result<()> {
     let e = run_estimate(std::slice::from_ref(&s.recorded), &est_cfg, &CpuEngine)?;
     print_estimate(&e)?;
     write_json(&a.out.join("estimate.json"), &e)?;
-    let fixed = correct::correct_line(&s.recorded, &Correction::alpha(e.alpha_deg)).map_err(anyhow::Error::msg)?;
+    let fixed = correct::correct_line(&s.recorded, &Correction::alpha(e.alpha_deg))?;
     write_line(&fixed_path, &fixed)?;
-    let before = correct::diff_lines(&s.recorded, &s.truth).map_err(anyhow::Error::msg)?;
-    let after = correct::diff_lines(&fixed, &s.truth).map_err(anyhow::Error::msg)?;
+    let before = correct::diff_lines(&s.recorded, &s.truth)?;
+    let after = correct::diff_lines(&fixed, &s.truth)?;
     say!(
         "against the truth: RMS depth error {:.4} m ({:.3}% of depth) before, {:.4} m ({:.3}%) after: {:.1}% lower",
         before.rms_m,

@@ -26,7 +26,7 @@
 use crate::engine::Engine;
 use crate::estimate::{self, EstimateConfig};
 use crate::joint::{self, JointConfig};
-use crate::sim::{self, AttitudeSeries, AttitudeSource, Bedforms, Features, SimConfig, Terrain};
+use crate::sim::{self, AttitudeSource, Bedforms, Features, MotionRecord, SimConfig, Terrain};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -42,7 +42,7 @@ pub struct CoverageConfig {
     /// Also the joint model (α, roll scale, latency and lever arm free).
     pub joint: bool,
     /// Recorded motion to replay on some lines.
-    pub replay: Option<AttitudeSeries>,
+    pub replay: Option<MotionRecord>,
     pub bootstrap_replicates: usize,
 }
 

@@ -221,6 +221,31 @@ impl PingCoefficients {
     }
 }
 
+/// The coefficients of ping attitude `measured` under candidate α (given as sin α, cos α):
+/// (depth row of A(p, r), (cos r, −sin r), δi), with (r, p) = vessel_from_mru(measured, α).
+/// `measured_sc` is (sin r′, cos r′, sin p′, cos p′). The six are the engines' basis
+/// (`engine::BASIS`).
+#[inline]
+pub fn candidate_coefficients(
+    measured_sc: [f64; 4],
+    sin_alpha: f64,
+    cos_alpha: f64,
+    lever_arm_m: [f64; 3],
+) -> [f64; 6] {
+    let [sr, cr, sp, cp] = measured_sc;
+    let a = -sp;
+    let b = cp * sr;
+    let m20 = a * cos_alpha - b * sin_alpha; // −sin p
+    let m21 = a * sin_alpha + b * cos_alpha; // cos p sin r
+    let m22 = cp * cr; //                       cos p cos r
+    let h = (m21 * m21 + m22 * m22).sqrt(); // cos p
+    let (roll_sin, roll_cos) = (m21 / h, m22 / h);
+    let [dx, dy, dz] = lever_arm_m;
+    // eq. 5: δi = dx sin p − dy sin r cos p + dz (1 − cos r cos p)
+    let induced = -dx * m20 - dy * m21 + dz * (1.0 - m22);
+    [m20, m21, m22, roll_cos, -roll_sin, induced]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -78,7 +78,7 @@ pub enum SurveyError {
         source: EstimateError,
     },
     #[error(transparent)]
-    Partial(Box<dyn std::error::Error + Send + Sync>),
+    Partial(#[from] partial::PartialError),
     #[error("--partial holds least-squares moments: it does not go with --metric robust or --joint")]
     PartialOfWeighedFit,
 }
@@ -132,15 +132,15 @@ fn least_squares(
     let start = std::time::Instant::now();
     let ecfg = EstimateConfig { window_beams: ecfg.window_beams.max(1), ..ecfg.clone() };
     let files = source::expand(paths)?;
-    let mut spill = partial::Spill::new().map_err(|e| SurveyError::Partial(e.into()))?;
+    let mut spill = partial::Spill::new()?;
     for (k, f) in files.iter().enumerate() {
         watch.progress(&format!("estimating {}", f.display()), k, files.len());
-        spill.push(line_partial(f, &ecfg, cfg.stream, engine, watch)?).map_err(|e| SurveyError::Partial(e.into()))?;
+        spill.push(line_partial(f, &ecfg, cfg.stream, engine, watch)?)?;
     }
     watch.progress("estimating", files.len(), files.len());
     let partials = |visit: &mut dyn FnMut(&LinePartial)| spill.visit(visit);
     if let Some(p) = &cfg.partial {
-        partial::write_from(p, &ecfg, &partials).map_err(|e| SurveyError::Partial(e.into()))?;
+        partial::write_from(p, &ecfg, &partials)?;
     }
     estimate::combine_from(&partials, &ecfg, &engine.name(), start)
         .map_err(|source| SurveyError::Estimate { lines: these_lines(&files), source })

@@ -152,8 +152,7 @@ pub fn combine_from(
             screened: p.screened.clone(),
         });
     })?;
-    let main =
-        (0..meta.len()).max_by_key(|&i| meta[i].pings).ok_or_else(|| EstimateError::NoBeams("no lines".into()))?;
+    let main = (0..meta.len()).max_by_key(|&i| meta[i].pings).ok_or(EstimateError::NoLines)?;
     let slopes: Vec<f64> = totals.iter().map(|s| regress(&reg, s).map_or(f64::NAN, |r| r.slope_pitch)).collect();
     let (alpha_hat, no_crossing) = crossing_or_reason(&alphas_deg, &slopes, cfg)?;
 
@@ -194,7 +193,7 @@ pub fn combine_from(
         line_blocks.push(first..block_reg.len());
     })?;
     let (roll_spec, pitch_spec, residual_spec, wavelet_levels, trend_max_hz, f_a, main_history) =
-        main_line.ok_or_else(|| EstimateError::NoBeams("the partials changed between passes".into()))?;
+        main_line.ok_or(EstimateError::PartialsChanged)?;
     let probes = ProbeBlocks {
         probe_deg,
         sums: block_sums.iter().zip(&block_reg).map(|(c, r)| std::array::from_fn(|k| (*r, c[k]))).collect(),

@@ -34,7 +34,7 @@ pub enum Metric {
     /// Ordinary least squares.
     #[default]
     Ls,
-    /// Huber regression by iteratively reweighted least squares ([`crate::robust`]).
+    /// Huber regression by iteratively reweighted least squares ([`crate::estimate::robust`]).
     Robust,
 }
 
@@ -75,17 +75,40 @@ pub enum EstimateError {
     BadRange { min: f64, max: f64, step: f64 },
     #[error("the slope on tanθ·sin p′ does not cross zero between {min}° and {max}°, and its trend crosses at about {at:.1}°: widen --alpha-range to include it")]
     NoCrossing { min: f64, max: f64, at: f64 },
-    #[error("no usable beams: {0}")]
-    NoBeams(String),
+    /// A line's arrays disagree in length: a reader or a caller built it wrong.
+    #[error("line {line}: {source}")]
+    Shape {
+        line: String,
+        #[source]
+        source: crate::survey::ShapeError,
+    },
+    #[error("no usable beams: no lines")]
+    NoLines,
+    /// Fewer than `needed` beams have a depth trend to detrend against (`line` empty for the
+    /// lines together).
+    #[error("no usable beams: {}{beams} beams have a trend (is the swath too narrow or the line too short?)", if line.is_empty() { String::new() } else { format!("{line}: ") })]
+    TooFewTrendBeams { line: String, beams: usize, needed: usize },
+    /// The passes over a survey's partials saw different lines.
+    #[error("no usable beams: the partials changed between passes")]
+    PartialsChanged,
+    /// The joint regression's normal matrix cannot be inverted.
+    #[error("no usable beams: the joint regression is singular (too few beams or pings?)")]
+    Singular,
     /// The lines cannot determine the parameters at all (a singular regression): an answer,
     /// not a failure; each reason a sentence.
     #[error("these lines cannot tell: {}", why.join("; "))]
     CannotTell { why: Vec<String> },
     #[error(transparent)]
     Engine(#[from] EngineError),
-    /// Reading a line's file failed (the message names the file, record and field).
-    #[error("{0}")]
-    Source(String),
+    /// Reading a line's file failed (the error names the file, record and field).
+    #[error(transparent)]
+    Source(#[from] crate::io::gsf::GsfError),
+    /// A GSF file streamed twice read differently the second time.
+    #[error("{line}: the file changed between two reads (a processing parameters record after the first ping)")]
+    FileChanged { line: String },
+    /// The temporary file that keeps a survey's line partials between passes failed.
+    #[error("the temporary file of line partials: {0}")]
+    Spill(#[source] bincode::Error),
 }
 
 /// Progress callback: (what, done, total).

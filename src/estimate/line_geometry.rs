@@ -109,7 +109,7 @@ impl<'a> LineGeometry<'a> {
         lever_arm_m: Option<[f64; 3]>,
         ping_rate_hz: f64,
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
-        line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
+        line.validate_shape().map_err(|source| EstimateError::Shape { line: line.name.clone(), source })?;
         let b = &mut line.beams;
         let arrays = [std::mem::take(&mut b.along_m), std::mem::take(&mut b.across_m), std::mem::take(&mut b.depth_m)];
         let valid = std::mem::take(&mut b.valid);
@@ -131,7 +131,7 @@ impl<'a> LineGeometry<'a> {
     ) -> Result<(Self, Vec<PingExtent>), EstimateError> {
         let from_line = !matches!(arrays, Arrays::InPlace(_));
         if from_line {
-            line.check_shape().map_err(|message| EstimateError::BadLine { line: line.name.clone(), message })?;
+            line.validate_shape().map_err(|source| EstimateError::Shape { line: line.name.clone(), source })?;
         }
         let lever_arm_m = lever_arm_m.unwrap_or(line.lever_arm_m);
         let first_beam = line.ping_offsets[pings.start];

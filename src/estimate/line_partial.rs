@@ -76,10 +76,26 @@ impl SideMoments {
     }
 }
 
+/// What a line partial holds that the combination cannot use (a partial read from a file
+/// is input): the field, and what it holds.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PartialShapeError {
+    #[error("`{array}` holds {entries} entries where `pings` says {pings}")]
+    ArrayLength { array: &'static str, entries: usize, pings: usize },
+    #[error("`ping_rate_hz` {ping_rate_hz} is not a finite number above zero")]
+    PingRate { ping_rate_hz: f64 },
+    #[error("`block_pings` {block_pings} is not from 1 to the line's {pings} pings")]
+    BlockPings { block_pings: usize, pings: usize },
+    #[error("`lever_arm_m` or `base_alpha_deg` is not finite")]
+    NotFinite,
+    #[error("`wavelet_levels` {levels} is not from 1 to 30")]
+    WaveletLevels { levels: usize },
+}
+
 impl LinePartial {
     /// Every per-ping array of the length `pings` says, the ping rate and lever arm finite:
     /// what the combination relies on (a partial read from a file is input).
-    pub fn check_shape(&self) -> Result<(), String> {
+    pub fn check_shape(&self) -> Result<(), PartialShapeError> {
         let arrays = [
             ("measured", self.measured.len()),
             ("base", self.base.len()),
@@ -87,20 +103,20 @@ impl LinePartial {
             ("regressors", self.regressors.len()),
             ("side", self.side.len()),
         ];
-        if let Some((name, n)) = arrays.iter().find(|(_, n)| *n != self.pings) {
-            return Err(format!("`{name}` holds {n} entries where `pings` says {}", self.pings));
+        if let Some(&(array, entries)) = arrays.iter().find(|(_, n)| *n != self.pings) {
+            return Err(PartialShapeError::ArrayLength { array, entries, pings: self.pings });
         }
         if !(self.ping_rate_hz > 0.0 && self.ping_rate_hz.is_finite()) {
-            return Err(format!("`ping_rate_hz` {} is not a finite number above zero", self.ping_rate_hz));
+            return Err(PartialShapeError::PingRate { ping_rate_hz: self.ping_rate_hz });
         }
         if !(self.block_pings >= 1 && self.block_pings <= self.pings.max(1)) {
-            return Err(format!("`block_pings` {} is not from 1 to the line's {} pings", self.block_pings, self.pings));
+            return Err(PartialShapeError::BlockPings { block_pings: self.block_pings, pings: self.pings });
         }
         if !self.lever_arm_m.iter().chain([&self.base_alpha_deg]).all(|v| v.is_finite()) {
-            return Err("`lever_arm_m` or `base_alpha_deg` is not finite".into());
+            return Err(PartialShapeError::NotFinite);
         }
         if self.wavelet_levels == 0 || self.wavelet_levels > 30 {
-            return Err(format!("`wavelet_levels` {} is not from 1 to 30", self.wavelet_levels));
+            return Err(PartialShapeError::WaveletLevels { levels: self.wavelet_levels });
         }
         Ok(())
     }
@@ -371,10 +387,7 @@ fn partial_after_first_pass(
         }
         pass.beams_used = pass.per_ping.regressors.iter().map(|r| r.n as usize).sum();
         if pass.beams_used < 10 {
-            return Err(EstimateError::NoBeams(format!(
-                "{name}: {} beams have a trend (is the swath too narrow or the line too short?)",
-                pass.beams_used
-            )));
+            return Err(EstimateError::TooFewTrendBeams { line: name.clone(), beams: pass.beams_used, needed: 10 });
         }
         if from_moments {
             pass.sums = sweep_moments(&pass.per_ping.moments, &sc, &base, scan.lever_arm_m, &alphas, usize::MAX);

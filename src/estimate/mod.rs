@@ -38,6 +38,7 @@
 pub mod footprint;
 pub mod fused;
 pub mod identify;
+pub mod robust;
 pub mod window;
 
 mod between_lines;
@@ -62,7 +63,9 @@ pub use detrending::{attitude_spectra, Detrending};
 pub use line_geometry::{
     alpha_coefficients, georeference_beam, GeometryArrays, LevelBeam, LineGeometry, SwathFrame, Vectors,
 };
-pub use line_partial::{line_partial, line_partial_from, line_partial_in_place, LinePartial, SideMoments};
+pub use line_partial::{
+    line_partial, line_partial_from, line_partial_in_place, LinePartial, PartialShapeError, SideMoments,
+};
 pub use probe::{segments_of, SEGMENTS_PER_LINE};
 pub use regression::{regress, sweep_regressions, zero_crossing, Regression};
 pub use residuals::{beam_terms, diagnosis_side, side_series, Georeferenced, PreparedLine, Residuals};

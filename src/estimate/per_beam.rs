@@ -13,7 +13,7 @@ use super::regression::regress;
 use super::residuals::{side_series, PreparedLine};
 use super::result::{Estimate, EstimateParts, LineMeta};
 use crate::engine::{self, CandidateSums, Engine, EngineError, EngineInput, RegressorSums};
-use crate::robust;
+use crate::estimate::robust;
 use crate::spectrum;
 use crate::survey::Line;
 
@@ -31,7 +31,7 @@ pub(super) fn estimate_per_beam(
     let geoms: Vec<LineGeometry> =
         lines.iter().map(|l| LineGeometry::new(l, cfg.lever_arm_m)).collect::<Result<_, _>>()?;
     if geoms.is_empty() {
-        return Err(EstimateError::NoBeams("no lines".into()));
+        return Err(EstimateError::NoLines);
     }
     let d = Detrending::choose(&geoms, cfg);
     let main = &geoms[d.main];
@@ -56,9 +56,7 @@ pub(super) fn estimate_per_beam(
         prepared = geoms.iter().map(|g| g.prepare(base_deg.to_radians(), &detrend_cfg)).collect();
         let beams: usize = prepared.iter().map(|p| p.input.beam_count()).sum();
         if beams < 10 {
-            return Err(EstimateError::NoBeams(format!(
-                "{beams} beams have a trend (is the swath too narrow or the line too short?)"
-            )));
+            return Err(EstimateError::TooFewTrendBeams { line: String::new(), beams, needed: 10 });
         }
         progress("sweeping candidates", history.len(), cfg.max_iterations);
         let whole = vec![usize::MAX; prepared.len()];

@@ -102,24 +102,20 @@ impl LineSource for GsfSource {
         max_pings: usize,
         f: &mut dyn FnMut(Line) -> Result<(), EstimateError>,
     ) -> Result<(), EstimateError> {
-        let read = |e: crate::io::gsf::GsfError| EstimateError::Source(e.to_string());
         let speculative = self.parameters_first.get().copied().unwrap_or(false);
         let stream = match speculative {
             true => GsfLineStream::open_speculative(&self.path),
             false => GsfLineStream::open(&self.path),
         };
-        let mut stream = stream.map_err(read)?.positions_only();
+        let mut stream = stream?.positions_only();
         let _ = self.parameters_first.set(stream.parameters_precede_pings());
-        while let Some(chunk) = stream.next_chunk(max_pings.max(1)).map_err(read)? {
+        while let Some(chunk) = stream.next_chunk(max_pings.max(1))? {
             let mut line = chunk.line;
             line.name = self.name();
             f(line)?;
         }
         if stream.restart_needed() {
-            return Err(EstimateError::Source(format!(
-                "{}: the file changed between two reads (a processing parameters record after the first ping)",
-                self.name()
-            )));
+            return Err(EstimateError::FileChanged { line: self.name() });
         }
         if let Ok(mut w) = self.warnings.lock() {
             if w.is_none() {

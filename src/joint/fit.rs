@@ -9,10 +9,10 @@
 //! factorised form of engine/moments.rs with six regressors), so it costs nothing per beam.
 //! Then the trend is recomputed under θ̂ and the solve repeated until θ̂ settles.
 
-use super::model::{AttitudeSeries, Delayed, Params, PARAMS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
 use crate::estimate::{Detrending, Georeferenced, LineGeometry, SwathFrame};
+use crate::mounting::{AttitudeSeries, Delayed, Params, PARAMS};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
 

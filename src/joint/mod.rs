@@ -4,15 +4,16 @@
 //! the other). `model` maps parameters to per-ping coefficients, `fit` solves for them.
 
 pub mod fit;
-pub mod model;
+/// The mounting error model, at its old path.
+pub use crate::mounting as model;
 
 use crate::engine::{Engine, BASIS};
 use crate::estimate::identify::{self, Identifiability, LineMotion};
 use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress};
+use crate::mounting::{Params, NAMES, PARAMS};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
 use fit::{JointLine, JointRegression, REGRESSORS, REGRESSOR_NAMES};
-use model::{Params, NAMES, PARAMS};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -194,7 +195,7 @@ fn fit_lines(
     free: &fit::Free,
     progress: Progress,
 ) -> Result<Fit, EstimateError> {
-    let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
+    let singular = || EstimateError::Singular;
     let mut base = Params::default();
     let mut history = Vec::new();
     let mut first = None;
@@ -204,7 +205,11 @@ fn fit_lines(
         progress("joint fit", history.len(), cfg.max_iterations);
         prepared = geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect();
         if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
-            return Err(EstimateError::NoBeams("fewer than 50 beams have a trend".into()));
+            return Err(EstimateError::TooFewTrendBeams {
+                line: String::new(),
+                beams: prepared.iter().map(|l| l.beams_used()).sum(),
+                needed: 50,
+            });
         }
         if first.is_none() {
             let at = fit::total_sums(&prepared, &base);
@@ -367,10 +372,10 @@ fn estimate_joint_free(
     let geoms: Vec<LineGeometry> =
         lines.iter().map(|l| LineGeometry::new(l, ecfg.lever_arm_m)).collect::<Result<_, _>>()?;
     if geoms.is_empty() {
-        return Err(EstimateError::NoBeams("no lines".into()));
+        return Err(EstimateError::NoLines);
     }
     let d = Detrending::choose(&geoms, ecfg);
-    let singular = || EstimateError::NoBeams("the joint regression is singular (too few beams or pings?)".into());
+    let singular = || EstimateError::Singular;
     let motions: Vec<LineMotion> = geoms
         .iter()
         .map(|g| {
@@ -383,7 +388,7 @@ fn estimate_joint_free(
     // A regression that is singular from the start (a signature that does not vary: no
     // pitch, no roll) is an answer: the lines cannot tell.
     let full = match fit_lines(&geoms, &d, cfg, &cfg.free, progress) {
-        Err(EstimateError::NoBeams(m)) if m.contains("singular") => {
+        Err(EstimateError::Singular) => {
             let mut why =
                 vec!["the joint regression is singular: one of its six signatures does not vary on these lines"
                     .to_string()];
@@ -600,7 +605,7 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
     let t = theta.to_array();
     let axis = |k: usize, i: usize| t[k] - half[k] + 2.0 * half[k] * i as f64 / (n - 1) as f64;
     // Each line's attitude read late, once per latency of the grid.
-    let delayed: Vec<Vec<model::Delayed>> =
+    let delayed: Vec<Vec<crate::mounting::Delayed>> =
         (0..n).into_par_iter().map(|l| lines.iter().map(|line| line.series.delayed(axis(2, l))).collect()).collect();
     let best = (0..n * n * n)
         .into_par_iter()
@@ -656,7 +661,8 @@ fn engine_grid(
         let base = line.series.coefficients(theta);
         let prepared = geom.prepare_with_base(base.clone(), detrend);
         let count = prepared.input.beam_count() as f64;
-        let delayed: Vec<model::Delayed> = (0..n).into_par_iter().map(|l| line.series.delayed(axis(2, l))).collect();
+        let delayed: Vec<crate::mounting::Delayed> =
+            (0..n).into_par_iter().map(|l| line.series.delayed(axis(2, l))).collect();
         // One α slice of the grid at a time keeps the coefficient differences small.
         for i in 0..n {
             let deltas: Vec<Vec<[f64; BASIS]>> = (0..n * n)

@@ -8,6 +8,7 @@
 //! ([`figures`]) and writes `index.html` ([`html`]), the PNG files, the grids as ESRI ASCII
 //! grids and `summary.json`, each through the atomic writer.
 
+pub mod asc;
 pub mod figures;
 pub mod grid;
 pub mod hillshade;
@@ -77,8 +78,19 @@ pub enum ReportError {
     NoBeams(String),
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
-    #[error("drawing {figure}: {message}")]
-    Figure { figure: String, message: String },
+    #[error("drawing {figure}: {source}")]
+    Figure {
+        figure: String,
+        #[source]
+        source: figures::FigureError,
+    },
+    /// A line of the report cannot be corrected with the estimate.
+    #[error("line {line}: cannot be corrected: {source}")]
+    Correct {
+        line: String,
+        #[source]
+        source: correct::CorrectError,
+    },
 }
 
 /// One mid-outer beam's residual for the scatter plots (paper Figs. 3, 5, 6).
@@ -387,7 +399,10 @@ pub fn build(
     let correction = Correction { alpha_deg, lever_arm_m: cfg.estimate.lever_arm_m, ..Default::default() };
     let corrected: Vec<Line> = lines
         .iter()
-        .map(|l| correct::correct_line(l, &correction).map_err(|m| ReportError::NoBeams(format!("{}: {m}", l.name))))
+        .map(|l| {
+            correct::correct_line(l, &correction)
+                .map_err(|source| ReportError::Correct { line: l.name.clone(), source })
+        })
         .collect::<Result<_, _>>()?;
 
     next("gridding the terrain");
@@ -636,7 +651,7 @@ pub fn write(report: &mut Report, folder: &Path, progress: Progress) -> Result<V
     for (stem, t) in grids {
         for (state, g) in [("before", &t.before), ("after", &t.after)] {
             let path = folder.join(format!("{stem}_{state}.asc"));
-            io::asc::write_grid(&path, &g.map(|d| -d), 3).map_err(io_err(&path))?;
+            asc::write_grid(&path, &g.map(|d| -d), 3).map_err(io_err(&path))?;
             written.push(path);
             if let TerrainFrame::Map { zone } = &t.frame {
                 put(&mut written, &format!("{stem}_{state}.prj"), zone.esri_wkt().as_bytes())?;

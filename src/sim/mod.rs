@@ -17,45 +17,9 @@ use std::f64::consts::PI;
 
 pub mod seafloor;
 
+pub use crate::correct::inject_line;
+pub use crate::survey::MotionRecord;
 pub use seafloor::{Bedforms, Features, Seafloor, Terrain};
-
-/// A recorded series of vessel motion: times from its start, roll and pitch in radians, heave
-/// in metres positive up.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct AttitudeSeries {
-    pub time_s: Vec<f64>,
-    pub roll: Vec<f64>,
-    pub pitch: Vec<f64>,
-    pub heave_m: Vec<f64>,
-}
-
-impl AttitudeSeries {
-    pub fn duration_s(&self) -> f64 {
-        match (self.time_s.first(), self.time_s.last()) {
-            (Some(a), Some(b)) => b - a,
-            _ => 0.0,
-        }
-    }
-
-    /// (roll, pitch, heave) at `t` seconds from the start, interpolated linearly between
-    /// samples (times must increase); held at the first or last sample outside the series.
-    pub fn at(&self, t: f64) -> (f64, f64, f64) {
-        let ts = &self.time_s;
-        if ts.is_empty() {
-            return (0.0, 0.0, 0.0);
-        }
-        let t = t + ts[0];
-        let k = ts.partition_point(|&x| x <= t);
-        if k == 0 || k == ts.len() {
-            let i = if k == 0 { 0 } else { ts.len() - 1 };
-            return (self.roll[i], self.pitch[i], self.heave_m[i]);
-        }
-        let (a, b) = (k - 1, k);
-        let w = (t - ts[a]) / (ts[b] - ts[a]);
-        let lerp = |x: &[f64]| x[a] + w * (x[b] - x[a]);
-        (lerp(&self.roll), lerp(&self.pitch), lerp(&self.heave_m))
-    }
-}
 
 /// Where the vessel's roll, pitch and heave come from.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -65,8 +29,8 @@ pub enum AttitudeSource {
     RandomSea,
     /// A recorded series (real ship motion, say), replayed from its start at the ping times;
     /// the periods and amplitudes of [`SimConfig`] are then not used. A line longer than the
-    /// series holds its last sample: check [`AttitudeSeries::duration_s`] first.
-    Replay(AttitudeSeries),
+    /// series holds its last sample: check [`MotionRecord::duration_s`] first.
+    Replay(MotionRecord),
 }
 
 #[derive(Debug, Clone)]
@@ -353,17 +317,6 @@ pub fn simulate(cfg: &SimConfig) -> Simulated {
     Simulated { recorded, truth, vessel_attitude }
 }
 
-/// What the sonar would have recorded of `line` had its MRU been turned by `alpha_deg`,
-/// treating the line as truth: each ping's measured attitude from the exact model
-/// (`geometry::mru_from_vessel`), and every valid beam re-georeferenced with it
-/// (back-computed with the line's attitude, heave and lever arm; georeferenced with the
-/// measured attitude, the same heave and `lever_arm_m`, default the line's). A known answer
-/// on real data.
-pub fn inject_line(line: &Line, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> Result<Line, String> {
-    let alpha = alpha_deg.to_radians();
-    crate::correct::regeoreference(line, &|_, vessel| geometry::mru_from_vessel(vessel, alpha), lever_arm_m)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -379,8 +332,8 @@ mod tests {
         assert!(a.recorded == b.recorded, "the same seed gave two surveys");
         let c = simulate(&SimConfig { seed: 7, ..small(2.0) });
         assert_ne!(a.recorded.beams.depth_m, c.recorded.beams.depth_m);
-        a.recorded.check_shape().unwrap();
-        a.truth.check_shape().unwrap();
+        a.recorded.validate_shape().unwrap();
+        a.truth.validate_shape().unwrap();
     }
 
     #[test]

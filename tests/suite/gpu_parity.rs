@@ -178,7 +178,7 @@ fn joint_model_candidates_on_the_gpu_agree_with_the_cpu() {
     // candidates given as per-ping coefficient differences (joint/model.rs).
     let Some(g) = gpu() else { return };
     use mrualign::estimate::{Detrending, EstimateConfig, LineGeometry};
-    use mrualign::joint::model::{AttitudeSeries, Params};
+    use mrualign::mounting::{AttitudeSeries, Params};
     use mrualign::sim::{simulate, SimConfig};
     let s =
         simulate(&SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, pings: 300, ..Default::default() });

@@ -5,8 +5,8 @@ use mrualign::correct::{correct_line, diff_lines, Correction};
 use mrualign::engine::{cpu::CpuEngine, Engine};
 use mrualign::estimate::{estimate, Detrending, EstimateConfig, LineGeometry};
 use mrualign::joint::fit::JointLine;
-use mrualign::joint::model::{AttitudeSeries, Params};
 use mrualign::joint::{estimate_joint, JointConfig, JointEstimate};
+use mrualign::mounting::{AttitudeSeries, Params};
 use mrualign::sim::{simulate, SimConfig};
 use mrualign::survey::Line;
 

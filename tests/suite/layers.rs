@@ -14,13 +14,13 @@ const STAGES: &[(&str, u32)] = &[
     ("geometry", 0),
     ("wavelet", 0),
     ("spectrum", 0),
-    ("attitude", 1),
+    ("mounting", 1),
     ("survey", 1),
     ("screen", 2),
+    ("correct", 2),
     ("io", 3),
     ("sim", 4),
     ("detrend", 5),
-    ("correct", 5),
     ("engine", 6),
     ("groups", 6),
     ("estimate", 7),
@@ -102,7 +102,9 @@ fn no_module_uses_a_later_stage() {
     for f in &files {
         let rel = f.strip_prefix(&src).unwrap();
         let top = rel.components().next().unwrap().as_os_str().to_str().unwrap().trim_end_matches(".rs").to_string();
-        if top == "lib" || top == "main" || rel.file_name().is_some_and(|n| n == "tests.rs") {
+        let test_code =
+            rel.file_name().is_some_and(|n| n == "tests.rs") || rel.components().any(|c| c.as_os_str() == "tests");
+        if top == "lib" || top == "main" || test_code {
             continue;
         }
         let Some(own) = stage(&top) else {

@@ -2,7 +2,8 @@
 //! of a multi-line survey, α from an estimate file, and quiet output when not on a terminal.
 
 use crate::common::{json, mrualign};
-use mrualign::io::{asc, text};
+use mrualign::io::text;
+use mrualign::report::asc;
 use mrualign::sim::{simulate, SimConfig};
 use std::path::Path;
 

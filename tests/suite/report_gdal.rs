@@ -2,7 +2,7 @@
 //! `scripts/fixtures_gdal.py` wrote with `gdaldem hillshade` and `gdaltransform` (the test
 //! needs no GDAL).
 
-use mrualign::io::asc;
+use mrualign::report::asc;
 use mrualign::report::hillshade::{hillshade, Light};
 use mrualign::report::utm::Zone;
 use std::path::{Path, PathBuf};

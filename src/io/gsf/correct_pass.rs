@@ -27,7 +27,7 @@ use super::write::{
 };
 use super::{record_id, GsfError, Ping, ScaleFactors};
 use crate::correct::{correct_owned, correct_part};
-use crate::joint::model::AttitudeSeries;
+use crate::mounting::AttitudeSeries;
 use crate::survey::Line;
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
@@ -432,7 +432,7 @@ impl Job<'_> {
             Some(s) => correct_part(line, s, span.first_ping, &self.plan.correction),
             None => correct_owned(line, &self.plan.correction),
         }
-        .map_err(|detail| GsfError::Edit { file: self.name.to_string(), detail })?;
+        .map_err(|source| GsfError::Correct { file: self.name.to_string(), source })?;
         let mut out = SpanOutcome {
             tally: b.tally,
             fill_depth_correctors: d.fill_depth_correctors,

@@ -44,10 +44,11 @@ use super::convert::{applied_alpha, wrap_deg, LineBuilder, LineParams, Parameter
 use super::convert::{APPLIED_MRU_HEADING, APPLIED_TRANSDUCER_OFFSET};
 use super::write::{encode, AttitudeEdit, Edits, PingAttitudeEdit, PingEdit};
 use super::{format_angle_param, GsfError, GsfFile, Loc, Ping};
+use crate::correct::inject_line;
 use crate::correct::{correct_line, Correction};
 use crate::geometry::{mru_from_vessel, vessel_from_mru, RollPitch};
-use crate::sim::{inject_line, AttitudeSeries};
 use crate::survey::Line;
+use crate::survey::MotionRecord;
 
 /// A GSF file read as a line, with what it takes to write the line back.
 #[derive(Debug, Clone)]
@@ -122,7 +123,7 @@ pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
         ping_offsets: built.ping_offsets,
         beams,
     };
-    line.check_shape().map_err(|detail| GsfError::Edit { file: name.clone(), detail })?;
+    line.validate_shape().map_err(|source| GsfError::LineShape { file: name.clone(), source })?;
     Ok(GsfLine {
         line,
         vertical_offset_m: built.vertical_offset_m,
@@ -305,7 +306,7 @@ pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<Co
     let read = line_from_gsf(file)?;
     let plan = plan_correction(file, read.applied_alpha_deg, read.mru_offset_m, c, force_reapply)?;
     let fixed =
-        correct_line(&read.line, &plan.correction).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+        correct_line(&read.line, &plan.correction).map_err(|source| GsfError::Correct { file: file.name(), source })?;
     let edits = Edits { params: plan.params, ..Default::default() };
     let bytes = encode_line(file, &read, &fixed, edits, None)?;
     Ok(CorrectedFile {
@@ -321,7 +322,7 @@ pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<Co
 /// the file as truth: the measured roll and pitch of the exact model
 /// (`geometry::mru_from_vessel`) written into every ping header and attitude sample (0.01°;
 /// fill samples and pings whose header holds fills are left alone), and every valid beam
-/// re-georeferenced with the measured attitude at full precision (`sim::inject_line`), as a
+/// re-georeferenced with the measured attitude at full precision (`correct::inject_line`), as a
 /// sonar georeferences with its motion sensor's output and writes the header rounded.
 /// (Georeferencing with the rounded header instead would put the rounding, up to 0.005° of
 /// roll, into every corrected beam: first order in the rounding. This way the correction's
@@ -334,8 +335,8 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
     let a = read.applied_alpha_deg.to_radians();
     let turn = alpha_deg.to_radians();
     let lever = round_lever(lever_arm_m);
-    let new =
-        inject_line(&read.line, alpha_deg, lever).map_err(|detail| GsfError::Edit { file: file.name(), detail })?;
+    let new = inject_line(&read.line, alpha_deg, lever)
+        .map_err(|source| GsfError::LineShape { file: file.name(), source })?;
     let mut edits = Edits::default();
     for i in 0..new.ping_count() {
         if read.attitude_fill[i] {
@@ -370,10 +371,10 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
 /// from the first sample, roll and pitch in radians (`APPLIED_MRU_HEADING` taken off, as for
 /// the pings), heave positive up. Fill samples are skipped, as are samples whose time does
 /// not increase; at least two samples must remain.
-pub fn attitude_series(file: &GsfFile) -> Result<AttitudeSeries, GsfError> {
+pub fn attitude_series(file: &GsfFile) -> Result<MotionRecord, GsfError> {
     let mut warnings = Vec::new();
     let a = applied_alpha(file, &mut warnings)?.to_radians();
-    let mut s = AttitudeSeries::default();
+    let mut s = MotionRecord::default();
     let mut t0 = None;
     for x in file.attitude_samples() {
         if x.is_fill() {

@@ -10,7 +10,7 @@ use super::convert::{attitude_is_fill, vessel_attitude, ParameterSource};
 use super::ping::decode_ping_header;
 use super::records::{decode_attitude, decode_processing_parameters};
 use super::{header_record, no_records, record_id, GsfError, Loc, ProcessingParameterRecord};
-use crate::joint::model::AttitudeSeries;
+use crate::mounting::AttitudeSeries;
 use std::path::Path;
 
 /// Bytes a first pass reads at a time.

@@ -26,7 +26,7 @@ use super::line::{plan_correction, CorrectionPlan};
 use super::scan::{scan, Extent, Scan};
 use super::{fill_corrector_warning, GsfError};
 use crate::correct::Correction;
-use crate::joint::model::AttitudeSeries;
+use crate::mounting::AttitudeSeries;
 use std::fs::File;
 use std::io::Seek;
 use std::path::Path;

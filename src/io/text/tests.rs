@@ -41,7 +41,7 @@ fn full_line() -> Line {
     line.pings.longitude_deg = Some(lon);
     line.beams.beam_angle_deg = Some(angle);
     line.beams.travel_time_s = Some(travel);
-    line.check_shape().unwrap();
+    line.validate_shape().unwrap();
     line
 }
 
@@ -174,7 +174,7 @@ depth_m,valid,across_m,heave_m,ping,pitch_deg,roll_deg,time_s
     assert_eq!(line.beams.valid, vec![true, false, true]);
     assert!(line.pings.latitude_deg.is_none());
     assert!(line.beams.travel_time_s.is_none());
-    assert_eq!(line.check_shape(), Ok(()));
+    assert_eq!(line.validate_shape(), Ok(()));
 }
 
 #[test]
@@ -300,7 +300,7 @@ fn header_only_is_a_line_with_no_pings() {
     assert_eq!(line.beam_count(), 0);
     assert_eq!(line.ping_offsets, vec![0]);
     assert!(line.pings.latitude_deg.is_none());
-    assert_eq!(line.check_shape(), Ok(()));
+    assert_eq!(line.validate_shape(), Ok(()));
     // And it writes and reads back the same.
     let mut out = Vec::new();
     format_line(&line, &mut out).unwrap();
@@ -374,7 +374,7 @@ fn unwritable_values_are_refused() {
     for v in [&mut line.pings.latitude_deg, &mut line.pings.longitude_deg] {
         v.as_mut().unwrap().insert(0, 0.0);
     }
-    assert_eq!(line.check_shape(), Ok(()));
+    assert_eq!(line.validate_shape(), Ok(()));
     let dir = tempfile::tempdir().unwrap();
     let e = write_line(&dir.path().join("l.csv"), &line).unwrap_err();
     assert!(e.to_string().contains("ping 0 has no beams"), "{e}");

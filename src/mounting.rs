@@ -144,7 +144,7 @@ impl AttitudeSeries {
             .zip(&delayed.pitch_sin_cos)
             .map(|(&r, &(sp, cp))| {
                 let (sr, cr) = (scale * r).sin_cos();
-                crate::engine::candidate_coefficients([sr, cr, sp, cp], sa, ca, lever)
+                geometry::candidate_coefficients([sr, cr, sp, cp], sa, ca, lever)
             })
             .collect()
     }

@@ -1,6 +1,11 @@
 //! mrualign: find and remove the yaw misalignment of a motion sensor (MRU) from multibeam
 //! bathymetry, after Yang, Lu, Li & Guo (2010). See DESIGN.md and the README.
 
+// `!(x > 0.0)` rejects NaN along with the value it tests: the comparisons are meant partial.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// The numeric kernels index several arrays with one index, as the equations write them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bench;
 pub mod cli;
 pub mod correct;

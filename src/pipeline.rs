@@ -75,7 +75,7 @@ pub enum SurveyError {
     Estimate {
         lines: String,
         #[source]
-        source: EstimateError,
+        source: Box<EstimateError>,
     },
     #[error(transparent)]
     Partial(#[from] partial::PartialError),
@@ -100,7 +100,7 @@ pub fn estimate_survey(
             match joint::estimate_joint(&lines, jcfg, engine, &progress) {
                 Ok(e) => Ok(SurveyEstimate::Joint(Box::new(e))),
                 Err(EstimateError::CannotTell { why }) => Ok(SurveyEstimate::JointCannotTell { why }),
-                Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source }),
+                Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
             }
         }
         Model::Alpha(ecfg) if ecfg.metric == Metric::Robust => {
@@ -113,7 +113,7 @@ pub fn estimate_survey(
             let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
             estimate::estimate(&lines, ecfg, engine, &progress)
                 .map(|e| SurveyEstimate::Alpha(Box::new(e)))
-                .map_err(|source| SurveyError::Estimate { lines: these_lines(paths), source })
+                .map_err(|source| SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) })
         }
         Model::Alpha(ecfg) => {
             least_squares(paths, ecfg, cfg, engine, watch).map(|e| SurveyEstimate::Alpha(Box::new(e)))
@@ -143,7 +143,7 @@ fn least_squares(
         partial::write_from(p, &ecfg, &partials)?;
     }
     estimate::combine_from(&partials, &ecfg, &engine.name(), start)
-        .map_err(|source| SurveyError::Estimate { lines: these_lines(&files), source })
+        .map_err(|source| SurveyError::Estimate { lines: these_lines(&files), source: Box::new(source) })
 }
 
 /// The partial of the line in `file`: streamed from the file pass by pass where it is large
@@ -168,7 +168,7 @@ fn line_partial(
         line.name = name.clone();
         estimate::line_partial_in_place(&mut line, cfg, engine, &|_, _, _| {})
     };
-    partial.map_err(|source| SurveyError::Estimate { lines: name, source })
+    partial.map_err(|source| SurveyError::Estimate { lines: name, source: Box::new(source) })
 }
 
 /// The lines of `paths` (files, or folders of them), each named after its file.

@@ -212,11 +212,11 @@ impl SimulateArgs {
             }
         }
         if let Some(w) = self.bedform_wavelength_m {
-            if !(w >= 0.5 && w <= 100_000.0) {
+            if !(0.5..=100_000.0).contains(&w) {
                 bail!("--bedform-wavelength-m {w}: must be a number from 0.5 to 100000");
             }
         }
-        if !(self.ridge_width_m > 0.0 && self.ridge_width_m.is_finite()) || !self.ridge_offset_m.is_finite() {
+        if !(self.ridge_width_m > 0.0 && self.ridge_width_m.is_finite() && self.ridge_offset_m.is_finite()) {
             bail!("--ridge-width-m must be above zero and --ridge-offset-m finite");
         }
         // The recorded and the truth line are held in memory, some 80 bytes a beam.

@@ -34,7 +34,7 @@ pub(super) fn bench_estimates(a: &BenchArgs) -> Result<()> {
     };
     let long = [sim(2400)];
     let short = [sim(600)];
-    let moments = crate::engine::moments::MomentsEngine::default();
+    let moments = crate::engine::moments::MomentsEngine;
     let chosen = a.backend.choose(true)?;
     let ls = EstimateConfig::default();
     let robust = EstimateConfig { metric: Metric::Robust, ..EstimateConfig::default() };

@@ -25,7 +25,8 @@ pub enum Backend {
 pub enum ChosenEngine {
     Cpu(CpuEngine),
     Moments(MomentsEngine),
-    Gpu(GpuEngine),
+    /// Boxed: a GPU engine holds its device, queue and pipelines.
+    Gpu(Box<GpuEngine>),
 }
 
 impl ChosenEngine {
@@ -33,7 +34,7 @@ impl ChosenEngine {
         match self {
             ChosenEngine::Cpu(e) => e,
             ChosenEngine::Moments(e) => e,
-            ChosenEngine::Gpu(e) => e,
+            ChosenEngine::Gpu(e) => e.as_ref(),
         }
     }
 }
@@ -45,12 +46,12 @@ pub fn choose(backend: Backend, per_beam: bool) -> Result<(ChosenEngine, Option<
     Ok(match backend {
         Backend::Cpu => (ChosenEngine::Cpu(CpuEngine), None),
         Backend::Moments => (ChosenEngine::Moments(MomentsEngine), None),
-        Backend::Gpu => (ChosenEngine::Gpu(GpuEngine::new()?), None),
+        Backend::Gpu => (ChosenEngine::Gpu(Box::new(GpuEngine::new()?)), None),
         Backend::Auto if !per_beam => (ChosenEngine::Moments(MomentsEngine), None),
         Backend::Auto => match GpuEngine::new_hardware() {
             Ok(g) => {
                 let said = format!("backend auto: {}", g.name());
-                (ChosenEngine::Gpu(g), Some(said))
+                (ChosenEngine::Gpu(Box::new(g)), Some(said))
             }
             Err(e) => (
                 ChosenEngine::Moments(MomentsEngine),

@@ -420,7 +420,7 @@ fn partial_after_first_pass(
         block_pings: d.block_pings(ping_rate_hz, pings),
         measured: scan.measured.iter().map(|m| [m.roll, m.pitch]).collect(),
         base,
-        swept: from_moments.then(|| (alphas, pass.sums)),
+        swept: from_moments.then_some((alphas, pass.sums)),
         moments: pass.per_ping.moments,
         regressors: pass.per_ping.regressors,
         side: pass.per_ping.side,

@@ -39,7 +39,7 @@ pub fn zero_crossing(alphas: &[f64], slopes: &[f64]) -> Option<f64> {
     let mut best: Option<(f64, f64)> = None;
     for i in 0..alphas.len().saturating_sub(1) {
         let (b0, b1) = (slopes[i], slopes[i + 1]);
-        if !(b0.is_finite() && b1.is_finite()) || !(b0 >= 0.0 && b1 < 0.0) {
+        if !(b0.is_finite() && b1.is_finite() && b0 >= 0.0 && b1 < 0.0) {
             continue;
         }
         let a = alphas[i] + (alphas[i + 1] - alphas[i]) * b0 / (b0 - b1);

@@ -36,13 +36,16 @@ pub const SLOPE_TOLERANCE: f64 = 1e-8;
 /// smallest standard errors seen on a line.
 pub const ALPHA_TOLERANCE_DEG: f64 = 1e-5;
 
+/// A candidate's weighted regressor and candidate sums.
+pub type WeighedSums = (RegressorSums, CandidateSums);
+
 /// The fit of every candidate after the reweighting has settled, over all the inputs (the
 /// lines of a survey), and the weighted sums it was computed from.
 pub fn huber_fits(
     engine: &dyn Engine,
     inputs: &[&EngineInput],
     alphas: &[f64],
-) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+) -> Result<(Vec<HuberFit>, Vec<WeighedSums>), EngineError> {
     huber_fits_from(engine, inputs, alphas, None)
 }
 
@@ -54,7 +57,7 @@ pub fn huber_fits_from(
     inputs: &[&EngineInput],
     alphas: &[f64],
     start: Option<&[HuberFit]>,
-) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+) -> Result<(Vec<HuberFit>, Vec<WeighedSums>), EngineError> {
     let k = alphas.len();
     let beams: f64 = inputs.iter().map(|i| i.beam_count() as f64).sum();
     if let Some(fits) = start.filter(|f| f.len() == k) {
@@ -89,9 +92,9 @@ fn iterate(
     inputs: &[&EngineInput],
     alphas: &[f64],
     mut fits: Vec<HuberFit>,
-    mut sums: Vec<(RegressorSums, CandidateSums)>,
+    mut sums: Vec<WeighedSums>,
     beams: f64,
-) -> Result<(Vec<HuberFit>, Vec<(RegressorSums, CandidateSums)>), EngineError> {
+) -> Result<(Vec<HuberFit>, Vec<WeighedSums>), EngineError> {
     let k = alphas.len();
     for _ in 0..MAX_STEPS {
         let mut ws = vec![crate::engine::WeightedSums::default(); k];

@@ -570,7 +570,7 @@ fn spectra_figure(s: &Spectra) -> Result<Figure, ReportError> {
             .into_iter()
             .filter_map(|(t, name, c)| t.map(|t| (1.0 / t, format!("{name} {t:.1} s"), c)))
             .collect();
-    let panels: [(&str, &str, Vec<(Vec<(f64, f64)>, String, RGBColor)>); 2] = [
+    let panels: [(&str, &str, Vec<Series>); 2] = [
         (
             "Attitude reported by the MRU",
             "Power density (1/Hz)",
@@ -744,6 +744,9 @@ fn s44_figure(c: &[s44::Compliance], by_angle: &s44::AngleShares) -> Result<Figu
         Ok(())
     })
 }
+
+/// A plotted series: its points, its label and its colour.
+type Series = (Vec<(f64, f64)>, String, RGBColor);
 
 #[cfg(test)]
 mod tests {

@@ -83,8 +83,8 @@ fn the_measured_attitude_goes_into_headers_and_attitude_records() {
     let (mut worst_depth, mut worst_across) = (0.0f64, 0.0f64);
     for (p, q) in a.pings.iter().zip(&c.pings) {
         let flags = p.beam_flags.as_ref().unwrap();
-        for j in 0..usize::from(p.number_beams) {
-            if flags[j] & 1 != 0 {
+        for (j, &flag) in flags.iter().enumerate().take(usize::from(p.number_beams)) {
+            if flag & 1 != 0 {
                 assert_eq!(p.depth.as_ref().unwrap()[j], q.depth.as_ref().unwrap()[j], "a rejected beam moved");
                 continue;
             }

@@ -334,7 +334,8 @@ fn a_partial_file_that_does_not_fit_together_is_refused_with_the_field_named() {
     ok(&["estimate", s(&line), "--partial", s(&stats), "--bootstrap", "50"]);
     let text = std::fs::read_to_string(&stats).unwrap();
     let good: Value = serde_json::from_str(&text).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         (
             "short side",
             Box::new(|v| {

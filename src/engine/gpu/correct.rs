@@ -81,7 +81,7 @@ impl GpuEngine {
         if pings.len() * std::mem::size_of::<PingCorrection>() > self.max_binding_bytes as usize {
             return Err(GpuError::PingTooLarge { ping: 0, limit_bytes: self.max_binding_bytes });
         }
-        let per = (self.max_binding_bytes as usize / 16).min(MAX_WORKGROUPS * WORKGROUP_SIZE * 64).max(WORKGROUP_SIZE);
+        let per = (self.max_binding_bytes as usize / 16).clamp(WORKGROUP_SIZE, MAX_WORKGROUPS * WORKGROUP_SIZE * 64);
         let mut moved = Vec::with_capacity(beams.len());
         for lo in (0..beams.len()).step_by(per) {
             let hi = (lo + per).min(beams.len());

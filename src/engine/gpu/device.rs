@@ -106,7 +106,7 @@ impl GpuContext {
     /// The largest storage binding the engine makes: the device's limit, at most 1 GiB so
     /// that one chunk never holds the whole memory of a small card.
     pub fn max_binding_bytes(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size).min(1 << 30)
+        self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size).min(1 << 30)
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes; `what` names it in errors.

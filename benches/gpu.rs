@@ -3,7 +3,7 @@
 //! second (criterion's "elements"). Without an adapter it says so and benches the CPU only.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mrualign::engine::{cpu::CpuEngine, gpu::GpuEngine, Engine, HuberFit};
+use mrualign::engine::{cpu::CpuEngine, gpu::GpuEngine, Engine, HuberEngine, HuberFit};
 
 fn sweeps(c: &mut Criterion) {
     let (pings, beams, candidates) = (1000, 126, 101);

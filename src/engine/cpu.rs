@@ -59,7 +59,7 @@ fn ping_sums<const FMA: bool, const C: usize>(groups: &[BeamGroup], d: &[[f64; B
 }
 
 /// What the candidates are: misalignments (per-ping coefficients computed here) or per-ping
-/// coefficient differences given outright (any attitude model, joint/model.rs).
+/// coefficient differences given outright (any attitude model, mounting.rs).
 enum Candidates<'a> {
     Alphas { measured_sc: Vec<[f64; 4]>, alpha_sc: Vec<(f64, f64)> },
     Deltas(&'a [Vec<[f64; BASIS]>]),
@@ -237,6 +237,24 @@ impl Engine for CpuEngine {
         }))
     }
 
+    fn huber(&self) -> Option<&dyn super::HuberEngine> {
+        Some(self)
+    }
+
+    fn sweep_deltas(
+        &self,
+        input: &EngineInput,
+        deltas: &[Vec<[f64; BASIS]>],
+        block_pings: usize,
+    ) -> Result<Vec<CandidateSums>, EngineError> {
+        let candidates = Candidates::Deltas(deltas);
+        Ok(per_block(input, deltas.len(), block_pings, |lo, hi, out| {
+            chunk_sums_dispatch(input, &candidates, lo, hi, out)
+        }))
+    }
+}
+
+impl super::HuberEngine for CpuEngine {
     fn sweep_huber(
         &self,
         input: &EngineInput,
@@ -249,18 +267,6 @@ impl Engine for CpuEngine {
         let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
         Ok(per_block(input, alphas.len(), block_pings, |lo, hi, out| {
             chunk_huber_sums(input, &sc, &alpha_sc, fits, lo, hi, out)
-        }))
-    }
-
-    fn sweep_deltas(
-        &self,
-        input: &EngineInput,
-        deltas: &[Vec<[f64; BASIS]>],
-        block_pings: usize,
-    ) -> Result<Vec<CandidateSums>, EngineError> {
-        let candidates = Candidates::Deltas(deltas);
-        Ok(per_block(input, deltas.len(), block_pings, |lo, hi, out| {
-            chunk_sums_dispatch(input, &candidates, lo, hi, out)
         }))
     }
 }

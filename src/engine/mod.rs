@@ -397,24 +397,23 @@ pub trait Engine: Sync {
     /// `result[candidate * blocks + block]`, blocks = ceil(pings / block_pings).
     fn sweep(&self, input: &EngineInput, alphas: &[f64], block_pings: usize)
         -> Result<Vec<CandidateSums>, EngineError>;
-    /// The robust metric's step: weighted sums of every candidate under its fit
-    /// (`fits[candidate]`), laid out as [`sweep`](Self::sweep)'s.
-    fn sweep_huber(
-        &self,
-        input: &EngineInput,
-        alphas: &[f64],
-        fits: &[HuberFit],
-        block_pings: usize,
-    ) -> Result<Vec<WeightedSums>, EngineError>;
 
-    /// Whether [`sweep`](Self::sweep) is the beam moments' sweep (engine/moments.rs): then a
-    /// line is swept once from its per-ping moments instead of window by window.
-    fn sweeps_moments(&self) -> bool {
-        false
+    /// The per-beam robust sweep ([`HuberEngine`]), where the engine weighs every beam. The
+    /// factorised engine has none: its sums are per-ping moments, which no per-candidate
+    /// weight of a beam can enter.
+    fn huber(&self) -> Option<&dyn HuberEngine> {
+        None
+    }
+
+    /// The factorised form (engine/moments.rs), where the engine is it: a line is then swept
+    /// once from its per-ping moments instead of window by window, and the robust metric is
+    /// taken as weighted moments.
+    fn factorised(&self) -> Option<&moments::MomentsEngine> {
+        None
     }
 
     /// Sums of candidates given as per-ping coefficient differences from the base,
-    /// `deltas[candidate][ping]` (any attitude model: joint/model.rs), laid out as
+    /// `deltas[candidate][ping]` (any attitude model: mounting.rs), laid out as
     /// [`sweep`](Self::sweep)'s. The default evaluates them through the beam moments (exact, f64).
     fn sweep_deltas(
         &self,
@@ -424,6 +423,19 @@ pub trait Engine: Sync {
     ) -> Result<Vec<CandidateSums>, EngineError> {
         Ok(moments::sweep_moments_deltas(&moments::ping_moments(input), deltas, block_pings))
     }
+}
+
+/// An engine that weighs every beam under every candidate: the robust metric's exact step.
+pub trait HuberEngine: Engine {
+    /// Weighted sums of every candidate under its fit (`fits[candidate]`), laid out as
+    /// [`Engine::sweep`]'s.
+    fn sweep_huber(
+        &self,
+        input: &EngineInput,
+        alphas: &[f64],
+        fits: &[HuberFit],
+        block_pings: usize,
+    ) -> Result<Vec<WeightedSums>, EngineError>;
 }
 
 /// Adds the blocks of a sweep up: one CandidateSums per candidate.

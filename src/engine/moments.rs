@@ -11,8 +11,7 @@
 //! stores: they hold the sums of every candidate.
 
 use super::{
-    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineError, EngineInput, HuberFit,
-    WeightedSums, BASIS, LANES,
+    candidate_coefficients, measured_sin_cos, BeamGroup, CandidateSums, Engine, EngineError, EngineInput, BASIS, LANES,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -44,7 +43,7 @@ impl PingMoments {
     }
 
     /// Adds one beam with weight `w`: every sum weighed by it (the robust metric's fixed
-    /// weights, robust.rs).
+    /// weights, estimate/robust.rs).
     #[inline]
     pub fn add_weighted_beam(&mut self, w: f64, e0: f64, u: &[f64; BASIS], gp: f64, gr: f64) {
         let we0 = w * e0;
@@ -568,8 +567,8 @@ impl Engine for MomentsEngine {
         format!("cpu moments (f64, {} threads)", rayon::current_num_threads())
     }
 
-    fn sweeps_moments(&self) -> bool {
-        true
+    fn factorised(&self) -> Option<&MomentsEngine> {
+        Some(self)
     }
 
     fn sweep(
@@ -581,20 +580,6 @@ impl Engine for MomentsEngine {
         let moments = ping_moments(input);
         let sc = measured_sin_cos(&input.measured);
         Ok(sweep_moments(&moments, &sc, &input.base, input.lever_arm_m, alphas, block_pings))
-    }
-
-    /// The exact per-candidate Huber fit weighs every beam by each candidate's own fit: no
-    /// moments hold it, so the per-beam CPU engine evaluates it (the estimate takes the
-    /// robust metric as weighted moments on this engine instead: robust.rs; this is the
-    /// Huber fit at one candidate that it needs).
-    fn sweep_huber(
-        &self,
-        input: &EngineInput,
-        alphas: &[f64],
-        fits: &[HuberFit],
-        block_pings: usize,
-    ) -> Result<Vec<WeightedSums>, EngineError> {
-        super::cpu::CpuEngine.sweep_huber(input, alphas, fits, block_pings)
     }
 }
 

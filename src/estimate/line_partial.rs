@@ -312,7 +312,7 @@ fn partial_after_first_pass(
     let alphas_deg = cfg.candidates_deg();
     let alphas: Vec<f64> = alphas_deg.iter().map(|a| a.to_radians()).collect();
     let sc = engine::measured_sin_cos(&scan.measured);
-    let from_moments = engine.sweeps_moments();
+    let from_moments = engine.factorised().is_some();
     let windows = plan.windows().len();
 
     let mut workspace = fused::Workspace::default();

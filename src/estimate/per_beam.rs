@@ -1,5 +1,5 @@
 //! The path of the robust metric: every beam evaluated under every candidate by the engine,
-//! the lines detrended together, the residuals weighed by Huber regression (robust.rs): by
+//! the lines detrended together, the residuals weighed by Huber regression (estimate/robust.rs): by
 //! each candidate's own fit on the per-beam engines, or, on the factorised engine, by the fit
 //! at α̂ as weighted moments, iterated until α̂ settles.
 
@@ -12,7 +12,9 @@ use super::probe::{probe_candidates_deg, ProbeBlocks};
 use super::regression::regress;
 use super::residuals::{side_series, PreparedLine};
 use super::result::{Estimate, EstimateParts, LineMeta};
-use crate::engine::{self, CandidateSums, Engine, EngineError, EngineInput, RegressorSums};
+use crate::engine::{
+    self, cpu::CpuEngine, CandidateSums, Engine, EngineError, EngineInput, HuberEngine, RegressorSums,
+};
 use crate::estimate::robust;
 use crate::spectrum;
 use crate::survey::Line;
@@ -46,7 +48,7 @@ pub(super) fn estimate_per_beam(
     let mut prepared: Vec<PreparedLine>;
     // The factorised engine takes the robust metric as weighted moments; the per-beam
     // engines fit every candidate (the reference).
-    let fast_robust = cfg.metric == Metric::Robust && engine.sweeps_moments();
+    let fast_robust = cfg.metric == Metric::Robust && engine.factorised().is_some();
     let mut weighing = match cfg.metric {
         Metric::Ls => Weighing::None,
         Metric::Robust => Weighing::PerCandidate,
@@ -73,7 +75,7 @@ pub(super) fn estimate_per_beam(
         let first = if fast_robust { Weighing::None } else { weighing.clone() };
         let (mut alpha_hat, mut reason) = crossing_or_reason(&alphas_deg, &slopes(&first)?, cfg)?;
         if fast_robust && reason.is_none() {
-            // IRLS as weighted moments (robust.rs): the Huber fit's weights at α̂, every
+            // IRLS as weighted moments (estimate/robust.rs): the Huber fit's weights at α̂, every
             // candidate's weighted slope, the crossing, until α̂ settles.
             let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
             for _ in 0..robust::MAX_STEPS {
@@ -83,7 +85,7 @@ pub(super) fn estimate_per_beam(
                     Weighing::At(_, f) => Some(*f),
                     _ => None,
                 };
-                let w = Weighing::At(at, robust::huber_fit_at(engine, &inputs, at, last)?);
+                let w = Weighing::At(at, robust::huber_fit_at(per_beam_engine(engine), &inputs, at, last)?);
                 let (next, r) = crossing_or_reason(&alphas_deg, &slopes(&w)?, cfg)?;
                 weighing = w;
                 if r.is_some() {
@@ -179,6 +181,12 @@ enum Weighing {
     At(f64, engine::HuberFit),
 }
 
+/// The engine that weighs every beam: `engine` where it can, else the CPU oracle (the
+/// factorised engine's robust path needs the exact Huber fit at one candidate).
+fn per_beam_engine(engine: &dyn Engine) -> &dyn HuberEngine {
+    engine.huber().unwrap_or(&CpuEngine)
+}
+
 /// Per line, per block of `block_pings[line]` pings, each candidate's regression sums under
 /// the metric: `out[line][candidate * blocks + block]`. Under the robust metric the weights
 /// are those of each candidate's fit to all the lines.
@@ -193,7 +201,7 @@ fn blocked_sums(
         Weighing::None => None,
         Weighing::PerCandidate => {
             let inputs: Vec<&EngineInput> = prepared.iter().map(|p| &p.input).collect();
-            Some(robust::huber_fits(engine, &inputs, alphas)?.0)
+            Some(robust::huber_fits(per_beam_engine(engine), &inputs, alphas)?.0)
         }
         Weighing::At(alpha, fit) => {
             return Ok(prepared
@@ -212,7 +220,11 @@ fn blocked_sums(
                 let sums = engine.sweep(&p.input, alphas, bp)?;
                 Ok(sums.iter().enumerate().map(|(i, s)| (reg[i % reg.len()], *s)).collect())
             }
-            Some(f) => Ok(engine.sweep_huber(&p.input, alphas, f, bp)?.iter().map(|w| w.regression_sums()).collect()),
+            Some(f) => Ok(per_beam_engine(engine)
+                .sweep_huber(&p.input, alphas, f, bp)?
+                .iter()
+                .map(|w| w.regression_sums())
+                .collect()),
         })
         .collect()
 }

@@ -2,7 +2,7 @@
 //! on (1, g_p, g_r) by iteratively reweighted least squares, so that spikes and multipath do
 //! not drag the slope, and so α̂. Only per-beam evaluation gives it: the weights depend on
 //! each beam's residual under each candidate. Each step is one sweep of the engine
-//! ([`Engine::sweep_huber`]) from every candidate's current fit; the scale follows Huber's
+//! ([`HuberEngine::sweep_huber`]) from every candidate's current fit; the scale follows Huber's
 //! proposal 2, s² = Σ min(r², (k·s)²) / ((n − 3)·β), with β = E[min(Z², k²)] for a standard
 //! normal Z so that s is the standard deviation for normal residuals. Huber's loss is convex:
 //! the fit does not depend on where the iteration starts.
@@ -20,7 +20,7 @@
 
 use crate::engine::moments::{sweep_moments, PingMoments};
 use crate::engine::{
-    candidate_coefficients, measured_sin_cos, regressor_sums, CandidateSums, Engine, EngineError, EngineInput,
+    candidate_coefficients, measured_sin_cos, regressor_sums, CandidateSums, EngineError, EngineInput, HuberEngine,
     HuberFit, RegressorSums, BASIS, LANES,
 };
 use crate::estimate::regress;
@@ -42,7 +42,7 @@ pub type WeighedSums = (RegressorSums, CandidateSums);
 /// The fit of every candidate after the reweighting has settled, over all the inputs (the
 /// lines of a survey), and the weighted sums it was computed from.
 pub fn huber_fits(
-    engine: &dyn Engine,
+    engine: &dyn HuberEngine,
     inputs: &[&EngineInput],
     alphas: &[f64],
 ) -> Result<(Vec<HuberFit>, Vec<WeighedSums>), EngineError> {
@@ -53,7 +53,7 @@ pub fn huber_fits(
 /// convex, so the start changes how many steps it takes, not where it ends (to within
 /// [`SLOPE_TOLERANCE`]).
 pub fn huber_fits_from(
-    engine: &dyn Engine,
+    engine: &dyn HuberEngine,
     inputs: &[&EngineInput],
     alphas: &[f64],
     start: Option<&[HuberFit]>,
@@ -88,7 +88,7 @@ pub fn huber_fits_from(
 
 /// The reweighting steps from `fits` until no slope moves by [`SLOPE_TOLERANCE`].
 fn iterate(
-    engine: &dyn Engine,
+    engine: &dyn HuberEngine,
     inputs: &[&EngineInput],
     alphas: &[f64],
     mut fits: Vec<HuberFit>,
@@ -186,7 +186,7 @@ pub fn weighted_sweep(
 /// The Huber fit at one candidate over all the inputs, by IRLS on every beam, from `start`
 /// (the fit at a nearby candidate) where there is one.
 pub fn huber_fit_at(
-    engine: &dyn Engine,
+    engine: &dyn HuberEngine,
     inputs: &[&EngineInput],
     alpha: f64,
     start: Option<HuberFit>,
@@ -208,7 +208,7 @@ fn fit_of(f: Option<&crate::estimate::Regression>, scale: f64) -> HuberFit {
 mod tests {
     use super::*;
     use crate::engine::cpu::CpuEngine;
-    use crate::engine::{BeamValues, BASIS};
+    use crate::engine::{BeamValues, Engine, BASIS};
     use crate::geometry::RollPitch;
 
     /// Beams whose residual is exactly 0.01·g_p plus small noise, and a few large spikes.

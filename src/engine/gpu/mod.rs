@@ -152,6 +152,12 @@ impl Engine for GpuEngine {
         Ok(self.sweep_resident(&resident, &cands, block_pings)?)
     }
 
+    fn huber(&self) -> Option<&dyn crate::engine::HuberEngine> {
+        Some(self)
+    }
+}
+
+impl crate::engine::HuberEngine for GpuEngine {
     fn sweep_huber(
         &self,
         input: &EngineInput,

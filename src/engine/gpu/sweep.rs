@@ -91,7 +91,7 @@ impl GpuEngine {
     }
 
     /// Candidates given as per-ping coefficient differences (`deltas[candidate][ping]`, any
-    /// attitude model: joint/model.rs) put on the device.
+    /// attitude model: mounting.rs) put on the device.
     pub fn upload_candidate_deltas(
         &self,
         resident: &ResidentInput,

@@ -227,7 +227,7 @@ mod tests {
     use super::*;
     use crate::bench::random_input;
     use crate::engine::compare::{assert_none, ls_mismatches, weighted_mismatches};
-    use crate::engine::{cpu::CpuEngine, regressor_sums, Engine, HuberFit};
+    use crate::engine::{cpu::CpuEngine, regressor_sums, Engine, HuberEngine, HuberFit};
 
     fn alphas(n: usize) -> Vec<f64> {
         (0..n).map(|i| (-5.0 + 10.0 * i as f64 / n.max(2) as f64).to_radians()).collect()

@@ -24,7 +24,7 @@
 //! worst error.
 
 use crate::engine::Engine;
-use crate::estimate::{self, EstimateConfig};
+use crate::estimate::{self, CandidateRange, EstimateConfig};
 use crate::joint::{self, JointConfig};
 use crate::sim::{self, AttitudeSource, Bedforms, Features, MotionRecord, SimConfig, Terrain};
 use rand::{Rng, SeedableRng};
@@ -240,8 +240,10 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
             // Where the estimate asks for a wider range, it gets it, as a user would give it.
             let mut result = estimate::estimate(std::slice::from_ref(&line), &ecfg, engine, &|_, _, _| {});
             if let Err(estimate::EstimateError::NoCrossing { at, .. }) = &result {
-                let wide =
-                    EstimateConfig { alpha_min_deg: -(at.abs() + 3.0), alpha_max_deg: at.abs() + 3.0, ..ecfg.clone() };
+                let wide = EstimateConfig {
+                    alpha: CandidateRange { min_deg: -(at.abs() + 3.0), max_deg: at.abs() + 3.0, ..ecfg.alpha },
+                    ..ecfg.clone()
+                };
                 result = estimate::estimate(std::slice::from_ref(&line), &wide, engine, &|_, _, _| {});
             }
             match result {

@@ -10,7 +10,6 @@
 //! Numbers are written in full precision, so a merge is exact.
 
 use crate::estimate::{EstimateConfig, EstimateError, LinePartial, PartialSource};
-use crate::wavelet::Wavelet;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -73,19 +72,12 @@ pub enum PartialError {
     OtherSettings { file: String, first: String, difference: String },
 }
 
-/// What a partial holds that cannot be used: a setting out of what an estimate takes, an
-/// unknown wavelet, a line's arrays.
+/// What a partial holds that cannot be used: a setting out of what an estimate takes, a
+/// line's arrays.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ContentError {
-    #[error("config: alpha_range_deg {range:?} is not MIN < MAX within ±45° with at most 10⁶ candidates")]
-    AlphaRange { range: [f64; 3] },
-    /// `setting` does not hold `rule` (`level`: `1 to 20`, …).
-    #[error("config: {setting} ({rule}) does not hold")]
-    Setting { setting: &'static str, rule: &'static str },
-    #[error("config: lever_arm_m {lever_arm_m:?} is not finite")]
-    LeverArm { lever_arm_m: [f64; 3] },
-    #[error("unknown wavelet `{name}`")]
-    UnknownWavelet { name: String },
+    #[error(transparent)]
+    Setting(#[from] crate::estimate::SettingError),
     /// Line `index` (0-based in the file; `name` shortened) fails its check.
     #[error("line {index} ({name}): {source}")]
     Line {
@@ -96,64 +88,12 @@ pub enum ContentError {
     },
 }
 
-/// The settings a partial was computed with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PartialConfig {
-    pub alpha_range_deg: [f64; 3],
-    pub lever_arm_m: Option<[f64; 3]>,
-    pub wavelet: String,
-    pub level: Option<usize>,
-    pub min_coverage: f64,
-    pub max_iterations: usize,
-    pub tolerance_deg: f64,
-    pub bootstrap_replicates: usize,
-    pub seed: u64,
-    pub significance_z: f64,
-}
-
-impl PartialConfig {
-    pub fn of(c: &EstimateConfig) -> Self {
-        Self {
-            alpha_range_deg: [c.alpha_min_deg, c.alpha_max_deg, c.alpha_step_deg],
-            lever_arm_m: c.lever_arm_m,
-            wavelet: c.wavelet.name().to_string(),
-            level: c.level,
-            min_coverage: c.min_coverage,
-            max_iterations: c.max_iterations,
-            tolerance_deg: c.tolerance_deg,
-            bootstrap_replicates: c.bootstrap_replicates,
-            seed: c.seed,
-            significance_z: c.significance_z,
-        }
-    }
-
-    pub fn to_config(&self) -> Result<EstimateConfig, ContentError> {
-        let [min, max, step] = self.alpha_range_deg;
-        Ok(EstimateConfig {
-            alpha_min_deg: min,
-            alpha_max_deg: max,
-            alpha_step_deg: step,
-            lever_arm_m: self.lever_arm_m,
-            wavelet: Wavelet::from_name(&self.wavelet)
-                .ok_or_else(|| ContentError::UnknownWavelet { name: crate::io::shorten(&self.wavelet) })?,
-            level: self.level,
-            min_coverage: self.min_coverage,
-            max_iterations: self.max_iterations,
-            tolerance_deg: self.tolerance_deg,
-            bootstrap_replicates: self.bootstrap_replicates,
-            seed: self.seed,
-            significance_z: self.significance_z,
-            metric: crate::estimate::Metric::Ls,
-            ..EstimateConfig::default()
-        })
-    }
-}
-
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PartialFile {
     pub format: String,
     pub version: u32,
-    pub config: PartialConfig,
+    /// The settings the lines were reduced with.
+    pub config: EstimateConfig,
     pub lines: Vec<LinePartial>,
 }
 
@@ -168,7 +108,7 @@ pub fn write(path: &Path, cfg: &EstimateConfig, lines: &[LinePartial]) -> Result
 pub fn write_from(path: &Path, cfg: &EstimateConfig, source: PartialSource) -> Result<(), PartialError> {
     use std::io::Write;
     let failed = |source| PartialError::Write { path: path.display().to_string(), source };
-    let head = serde_json::json!({ "format": FORMAT, "version": VERSION, "config": PartialConfig::of(cfg) });
+    let head = serde_json::json!({ "format": FORMAT, "version": VERSION, "config": cfg });
     let head = serde_json::to_string(&head).map_err(|e| failed(e.into()))?;
     crate::io::write_atomic_with(path, |f| {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
@@ -230,6 +170,11 @@ impl Spill {
         Ok(())
     }
 
+    /// Whether no partial was pushed.
+    pub fn is_empty(&self) -> bool {
+        self.lines == 0 && self.last.is_none()
+    }
+
     /// Every partial pushed, in order ([`PartialSource`]).
     pub fn visit(&self, visit: &mut dyn FnMut(&LinePartial)) -> Result<(), EstimateError> {
         use std::io::{Seek, SeekFrom};
@@ -270,43 +215,6 @@ pub fn read(path: &Path) -> Result<PartialFile, PartialError> {
     Ok(file)
 }
 
-impl PartialConfig {
-    /// Every setting within what an estimate takes from the command line: a file is input.
-    pub fn check(&self) -> Result<(), ContentError> {
-        let [min, max, step] = self.alpha_range_deg;
-        if !(step > 0.0 && max > min && min >= -45.0 && max <= 45.0 && (max - min) / step <= 1e6) {
-            return Err(ContentError::AlphaRange { range: self.alpha_range_deg });
-        }
-        let checks: [(&'static str, &'static str, bool); 6] = [
-            ("level", "1 to 20", self.level.is_none_or(|l| (1..=20).contains(&l))),
-            ("min_coverage", "above 0, at most 1", self.min_coverage > 0.0 && self.min_coverage <= 1.0),
-            ("max_iterations", "1 to 100", (1..=100).contains(&self.max_iterations)),
-            ("tolerance_deg", "above 0", self.tolerance_deg > 0.0 && self.tolerance_deg.is_finite()),
-            ("bootstrap_replicates", "10 to 100000", (10..=100_000).contains(&self.bootstrap_replicates)),
-            ("significance_z", "above 0", self.significance_z > 0.0 && self.significance_z.is_finite()),
-        ];
-        if let Some(&(setting, rule, _)) = checks.iter().find(|(_, _, ok)| !ok) {
-            return Err(ContentError::Setting { setting, rule });
-        }
-        if let Some(lever_arm_m) = self.lever_arm_m.filter(|l| !l.iter().all(|v| v.is_finite())) {
-            return Err(ContentError::LeverArm { lever_arm_m });
-        }
-        Ok(())
-    }
-
-    /// The first setting in which `other` differs, named, with both values.
-    pub fn difference(&self, other: &PartialConfig) -> Option<String> {
-        let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
-        let (a, b) = (a.as_object()?, b.as_object()?);
-        a.iter().find(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| {
-            let theirs = b.get(k).unwrap_or(&serde_json::Value::Null).to_string();
-            let (k, v, theirs) =
-                (crate::io::shorten(k), crate::io::shorten(&v.to_string()), crate::io::shorten(&theirs));
-            format!("{k}: {v} against {theirs}")
-        })
-    }
-}
-
 impl PartialFile {
     /// The settings, and every line's arrays of the length its ping count says, before any of
     /// it is used: a partial file is input, and a short array would be read past its end.
@@ -334,7 +242,7 @@ pub fn gather(files: &[PartialFile], names: &[String]) -> Result<(EstimateConfig
             return Err(PartialError::OtherSettings { file: name.clone(), first: first_name(), difference });
         }
     }
-    let cfg = first.config.to_config().map_err(|source| PartialError::Content { path: first_name(), source })?;
+    let cfg = EstimateConfig { metric: crate::estimate::Metric::Ls, ..first.config.clone() };
     let lines = files.iter().flat_map(|f| f.lines.iter().cloned()).collect();
     Ok((cfg, lines))
 }
@@ -348,14 +256,21 @@ mod tests {
     /// A setting out of range is named with its rule, in the words the messages always used.
     #[test]
     fn a_bad_setting_is_named_with_its_rule() {
-        let good = PartialConfig::of(&EstimateConfig::default());
+        let good = EstimateConfig::default();
         assert_eq!(good.check(), Ok(()));
-        let bad = PartialConfig { max_iterations: 0, ..good.clone() };
+        let bad = EstimateConfig { max_iterations: 0, ..good.clone() };
         let e = bad.check().unwrap_err();
-        assert_eq!(e, ContentError::Setting { setting: "max_iterations", rule: "1 to 100" });
+        assert_eq!(e, crate::estimate::SettingError::Setting { setting: "max_iterations", rule: "1 to 100" });
         assert_eq!(e.to_string(), "config: max_iterations (1 to 100) does not hold");
-        let odd = PartialConfig { wavelet: "haar2".into(), ..good };
-        assert_eq!(odd.to_config().unwrap_err(), ContentError::UnknownWavelet { name: "haar2".into() });
+        // The config as a partial writes it, and back; an unknown wavelet is named.
+        let mut v = serde_json::to_value(&good).unwrap();
+        assert_eq!(v["alpha_range_deg"], serde_json::json!([-5.0, 5.0, 0.01]));
+        assert_eq!(v["wavelet"], "db4");
+        assert!(v.get("metric").is_none() && v.get("window_beams").is_none(), "{v}");
+        assert_eq!(serde_json::from_value::<EstimateConfig>(v.clone()).unwrap(), good);
+        v["wavelet"] = "haar2".into();
+        let e = serde_json::from_value::<EstimateConfig>(v).unwrap_err();
+        assert!(e.to_string().contains("unknown wavelet `haar2`"), "{e}");
     }
 
     #[test]

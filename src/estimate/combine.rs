@@ -84,7 +84,7 @@ pub(super) fn crossing_or_reason(
     }
     if let Some(at) = identify::crossing_outside(alphas_deg, slopes) {
         if at.abs() <= identify::PLAUSIBLE_ALPHA_DEG {
-            return Err(EstimateError::NoCrossing { min: cfg.alpha_min_deg, max: cfg.alpha_max_deg, at });
+            return Err(EstimateError::NoCrossing { min: cfg.alpha.min_deg, max: cfg.alpha.max_deg, at });
         }
         // A crossing far beyond any mounting error says that something else (terrain, another
         // sensor error) sets the slope: the line cannot tell α, and widening would give that
@@ -94,8 +94,8 @@ pub(super) fn crossing_or_reason(
             0.0,
             Some(format!(
                 "the slope on tanθ·sin p′ does not cross zero between {}° and {}°, and its trend crosses at about {at:.1}°, beyond a plausible mounting error (±{}°): a slope this far from zero is more likely terrain or another error than a misalignment (if the MRU may be turned that far, --alpha-range -{wide}:{wide}:0.01 searches it)",
-                cfg.alpha_min_deg,
-                cfg.alpha_max_deg,
+                cfg.alpha.min_deg,
+                cfg.alpha.max_deg,
                 identify::PLAUSIBLE_ALPHA_DEG
             )),
         ));
@@ -105,7 +105,7 @@ pub(super) fn crossing_or_reason(
     } else {
         format!(
             "the slope on tanθ·sin p′ does not cross zero between {}° and {}°, and its trend does not fall as eq. 16 says a misalignment's does: a wider range would not help",
-            cfg.alpha_min_deg, cfg.alpha_max_deg
+            cfg.alpha.min_deg, cfg.alpha.max_deg
         )
     };
     Ok((0.0, Some(why)))

@@ -57,7 +57,7 @@ mod tests;
 
 pub use between_lines::BetweenLines;
 pub use combine::{combine, combine_from, estimate, PartialSource};
-pub use config::{EstimateConfig, EstimateError, Metric, Progress};
+pub use config::{CandidateRange, EstimateConfig, EstimateError, Metric, Progress, SettingError};
 pub(crate) use detrending::level_needed;
 pub use detrending::{attitude_spectra, Detrending};
 pub use line_geometry::{

@@ -242,7 +242,7 @@ impl EstimateParts<'_> {
             iterations: meta.iter().map(|p| p.iterations).max().unwrap_or(0),
             alpha_history_deg: self.alpha_history_deg,
             candidates: self.candidates,
-            alpha_range_deg: [cfg.alpha_min_deg, cfg.alpha_max_deg, cfg.alpha_step_deg],
+            alpha_range_deg: cfg.alpha.into(),
             beams_used: meta.iter().map(|p| p.beams_used).sum(),
             beams_set_aside: meta.iter().map(|p| p.screened.beams()).sum(),
             pings: meta.iter().map(|p| p.pings).sum(),

@@ -333,7 +333,7 @@ pub fn build(
     next("sweeping candidates");
     let mut alphas_deg = cfg.estimate.candidates_deg();
     if alpha_deg < alphas_deg[0] || alpha_deg > alphas_deg[alphas_deg.len() - 1] {
-        let step = cfg.estimate.alpha_step_deg;
+        let step = cfg.estimate.alpha.step_deg;
         let lo = alphas_deg[0].min(alpha_deg - 1.0);
         let hi = alphas_deg[alphas_deg.len() - 1].max(alpha_deg + 1.0);
         alphas_deg = (0..=((hi - lo) / step).round() as usize).map(|i| lo + i as f64 * step).collect();

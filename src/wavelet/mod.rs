@@ -29,7 +29,8 @@ use std::fmt;
 
 /// Daubechies wavelets with `N` vanishing moments (filter length `2N`), as in
 /// `pywt.Wavelet("dbN")`. `Db1` is the Haar wavelet.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Wavelet {
     /// db1 (Haar), 2 taps.
     Db1,
@@ -53,6 +54,22 @@ pub enum Wavelet {
 impl fmt::Display for Wavelet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// A wavelet is written by its pywt name.
+impl From<Wavelet> for String {
+    fn from(w: Wavelet) -> String {
+        w.name().to_string()
+    }
+}
+
+impl TryFrom<String> for Wavelet {
+    type Error = String;
+    fn try_from(name: String) -> Result<Wavelet, String> {
+        // The name as read, held to 40 characters: it comes from a file.
+        let shown: String = name.chars().take(40).collect();
+        Wavelet::from_name(&name).ok_or_else(|| format!("unknown wavelet `{shown}`"))
     }
 }
 

@@ -7,7 +7,7 @@
 use mrualign::bench::random_input;
 use mrualign::engine::compare::{assert_none, ls_mismatches, weighted_mismatches};
 use mrualign::engine::gpu::GpuEngine;
-use mrualign::engine::{cpu::CpuEngine, regressor_sums, Engine, EngineInput, HuberFit, RegressorSums};
+use mrualign::engine::{cpu::CpuEngine, regressor_sums, Engine, EngineInput, HuberEngine, HuberFit, RegressorSums};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use std::sync::OnceLock;
@@ -60,7 +60,7 @@ fn fits_for(alphas: &[f64]) -> Vec<HuberFit> {
         .collect()
 }
 
-fn check_huber(gpu: &dyn Engine, input: &EngineInput, alphas: &[f64], block_pings: usize, what: &str) {
+fn check_huber(gpu: &dyn HuberEngine, input: &EngineInput, alphas: &[f64], block_pings: usize, what: &str) {
     let fits = fits_for(alphas);
     let want = CpuEngine.sweep_huber(input, alphas, &fits, block_pings).unwrap();
     let got = gpu.sweep_huber(input, alphas, &fits, block_pings).unwrap();
@@ -133,14 +133,8 @@ fn estimate_and_correct_agree_on_a_simulated_line() {
     let Some(g) = gpu() else { return };
     let s = mrualign::sim::simulate(&mrualign::sim::SimConfig { pings: 1200, ..Default::default() });
     for metric in [Metric::Ls, Metric::Robust] {
-        let cfg = EstimateConfig {
-            alpha_min_deg: -3.0,
-            alpha_max_deg: 3.0,
-            alpha_step_deg: 0.05,
-            bootstrap_replicates: 50,
-            metric,
-            ..Default::default()
-        };
+        let cfg =
+            EstimateConfig { alpha: [-3.0, 3.0, 0.05].into(), bootstrap_replicates: 50, metric, ..Default::default() };
         let lines = std::slice::from_ref(&s.recorded);
         let cpu = estimate(lines, &cfg, &CpuEngine, &|_, _, _| {}).unwrap();
         let gpu_e = estimate(lines, &cfg, g, &|_, _, _| {}).unwrap();
@@ -175,7 +169,7 @@ fn estimate_and_correct_agree_on_a_simulated_line() {
 #[test]
 fn joint_model_candidates_on_the_gpu_agree_with_the_cpu() {
     // A 3×3×3 grid over α, roll scale and latency, as the joint refinement evaluates it:
-    // candidates given as per-ping coefficient differences (joint/model.rs).
+    // candidates given as per-ping coefficient differences (mounting.rs).
     let Some(g) = gpu() else { return };
     use mrualign::estimate::{Detrending, EstimateConfig, LineGeometry};
     use mrualign::mounting::{AttitudeSeries, Params};

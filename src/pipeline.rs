@@ -43,11 +43,19 @@ pub enum Model {
 pub enum SurveyEstimate {
     Alpha(Box<Estimate>),
     Joint(Box<JointEstimate>),
-    /// The joint model cannot be fitted to these lines at all: an answer, each reason a
-    /// sentence.
-    JointCannotTell {
+    /// The lines cannot tell at all (no line long or wide enough to detrend; a joint
+    /// regression singular from the start): an answer, each reason a sentence.
+    CannotTell {
+        model: ModelKind,
         why: Vec<String>,
     },
+}
+
+/// Which model an answer is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    Alpha,
+    Joint,
 }
 
 /// What a caller is told while a survey is estimated: progress, and what the readers found.
@@ -99,7 +107,12 @@ pub fn estimate_survey(
             let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
             match joint::estimate_joint(&lines, jcfg, engine, &progress) {
                 Ok(e) => Ok(SurveyEstimate::Joint(Box::new(e))),
-                Err(EstimateError::CannotTell { why }) => Ok(SurveyEstimate::JointCannotTell { why }),
+                Err(EstimateError::CannotTell { why }) => {
+                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Joint, why })
+                }
+                Err(e @ EstimateError::TooFewTrendBeams { .. }) => {
+                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Joint, why: vec![e.to_string()] })
+                }
                 Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
             }
         }
@@ -111,38 +124,56 @@ pub fn estimate_survey(
             }
             let lines = read_lines(paths, watch)?;
             let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
-            estimate::estimate(&lines, ecfg, engine, &progress)
-                .map(|e| SurveyEstimate::Alpha(Box::new(e)))
-                .map_err(|source| SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) })
+            match estimate::estimate(&lines, ecfg, engine, &progress) {
+                Ok(e) => Ok(SurveyEstimate::Alpha(Box::new(e))),
+                Err(e @ EstimateError::TooFewTrendBeams { .. }) => {
+                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Alpha, why: vec![e.to_string()] })
+                }
+                Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
+            }
         }
-        Model::Alpha(ecfg) => {
-            least_squares(paths, ecfg, cfg, engine, watch).map(|e| SurveyEstimate::Alpha(Box::new(e)))
-        }
+        Model::Alpha(ecfg) => least_squares(paths, ecfg, cfg, engine, watch),
     }
 }
 
-/// One line at a time: read, reduced to its partial, spilled to disk, let go.
+/// One line at a time: read, reduced to its partial, spilled to disk, let go. A line with
+/// too few beams to detrend (too short, too narrow) is left out with a warning that names it;
+/// where no line is left, the lines cannot tell.
 fn least_squares(
     paths: &[PathBuf],
     ecfg: &EstimateConfig,
     cfg: &SurveyConfig,
     engine: &dyn Engine,
     watch: &dyn Watch,
-) -> Result<Estimate, SurveyError> {
+) -> Result<SurveyEstimate, SurveyError> {
     let start = std::time::Instant::now();
     let ecfg = EstimateConfig { window_beams: ecfg.window_beams.max(1), ..ecfg.clone() };
     let files = source::expand(paths)?;
     let mut spill = partial::Spill::new()?;
+    let mut left_out = Vec::new();
     for (k, f) in files.iter().enumerate() {
         watch.progress(&format!("estimating {}", f.display()), k, files.len());
-        spill.push(line_partial(f, &ecfg, cfg.stream, engine, watch)?)?;
+        match line_partial(f, &ecfg, cfg.stream, engine, watch) {
+            Ok(p) => spill.push(p)?,
+            Err(SurveyError::Estimate { source, .. }) if matches!(*source, EstimateError::TooFewTrendBeams { .. }) => {
+                if files.len() > 1 {
+                    watch.warn(&format!("left out of the estimate: {source}"));
+                }
+                left_out.push(source.to_string());
+            }
+            Err(e) => return Err(e),
+        }
     }
     watch.progress("estimating", files.len(), files.len());
     let partials = |visit: &mut dyn FnMut(&LinePartial)| spill.visit(visit);
     if let Some(p) = &cfg.partial {
         partial::write_from(p, &ecfg, &partials)?;
     }
+    if spill.is_empty() {
+        return Ok(SurveyEstimate::CannotTell { model: ModelKind::Alpha, why: left_out });
+    }
     estimate::combine_from(&partials, &ecfg, &engine.name(), start)
+        .map(|e| SurveyEstimate::Alpha(Box::new(e)))
         .map_err(|source| SurveyError::Estimate { lines: these_lines(&files), source: Box::new(source) })
 }
 

@@ -6,9 +6,7 @@ pub(super) fn estimate_config(a: &EstimateOptions) -> Result<EstimateConfig> {
     let wavelet =
         Wavelet::from_name(&a.wavelet).with_context(|| format!("unknown wavelet `{}` (db1…db8)", a.wavelet))?;
     Ok(EstimateConfig {
-        alpha_min_deg: a.alpha_range[0],
-        alpha_max_deg: a.alpha_range[1],
-        alpha_step_deg: a.alpha_range[2],
+        alpha: a.alpha_range.into(),
         lever_arm_m: a.lever,
         wavelet,
         level: a.level,
@@ -213,15 +211,23 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             }
             print_joint(&e)
         }
-        pipeline::SurveyEstimate::JointCannotTell { why } => {
+        pipeline::SurveyEstimate::CannotTell { model, why } => {
             // An answer: written as such, exit 0; `correct --from` refuses it.
             if let Some(j) = &a.json {
-                write_json(
-                    j,
-                    &serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] }),
-                )?;
+                let v = match model {
+                    pipeline::ModelKind::Joint => {
+                        serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] })
+                    }
+                    pipeline::ModelKind::Alpha => serde_json::json!({ "identifiable": false, "why": why }),
+                };
+                write_json(j, &v)?;
             }
-            say!("the joint model cannot be fitted to these lines: {}.", why.join("; "));
+            match model {
+                pipeline::ModelKind::Joint => {
+                    say!("the joint model cannot be fitted to these lines: {}.", why.join("; "))
+                }
+                pipeline::ModelKind::Alpha => say!("these lines cannot tell α: {}.", why.join("; ")),
+            }
             Ok(())
         }
     }

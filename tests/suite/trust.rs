@@ -225,6 +225,39 @@ fn a_crossing_beyond_a_plausible_mounting_is_an_answer_that_says_how_to_search_i
     assert!((a - 15.0).abs() < 3.0 * se + 0.05, "{a} ± {se}");
 }
 
+/// A line too small to detrend is an answer, not a failure: alone, "cannot tell" with the
+/// reason, exit 0, and a JSON that `correct --from` refuses; beside a good line, left out
+/// with a warning that names it, the good line's estimate unchanged.
+#[test]
+fn a_line_too_small_to_detrend_cannot_tell_and_is_left_out_of_a_survey() {
+    let dir = tempfile::tempdir().unwrap();
+    // Four pings of two beams: no trend can be made through them.
+    let short = dir.path().join("short.csv");
+    ok(&["simulate", "--out", s(&short), "--alpha-deg", "1.5", "--pings", "4", "--beams", "2", "--seed", "3"]);
+    let j = dir.path().join("e.json");
+    let out = mrualign(&["estimate", s(&short), "--json", s(&j)]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{said} {}", String::from_utf8_lossy(&out.stderr));
+    assert!(said.contains("cannot tell"), "{said}");
+    let e = json(&j);
+    assert_eq!(e["identifiable"], false);
+    let why = e["why"].to_string();
+    assert!(why.contains("short.csv") && why.contains("beams have a depth trend"), "{why}");
+    let err = fails(&["correct", s(&short), "--from", s(&j), "--out", s(&dir.path().join("c.csv"))]);
+    assert!(err.contains("cannot tell"), "{err}");
+
+    let good = simulated(dir.path(), "good.csv", 600);
+    let alone = dir.path().join("alone.json");
+    ok(&["estimate", s(&good), "--json", s(&alone)]);
+    let both = mrualign(&["estimate", s(&good), s(&short), "--json", s(&j)]);
+    assert!(both.status.success());
+    let warned = String::from_utf8_lossy(&both.stderr);
+    assert!(warned.contains("left out of the estimate") && warned.contains("short.csv"), "{warned}");
+    let (e, a) = (json(&j), json(&alone));
+    assert_eq!(e["alpha_deg"], a["alpha_deg"]);
+    assert_eq!(e["lines"].as_array().map(|l| l.len()), Some(1));
+}
+
 #[test]
 fn a_crossing_beyond_the_range_asks_for_a_wider_one() {
     let dir = tempfile::tempdir().unwrap();

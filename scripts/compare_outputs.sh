@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The outputs of two builds of mrualign, compared: what a change of structure must leave as it
-# was. `run` writes, with one binary, the JSON of `estimate`, `estimate --joint`,
-# `estimate --metric robust`, `merge`, `report`'s summary.json and the bytes of `correct` on
-# a simulated line, a simulated survey of two lines and the shared GSF files, and the exit
-# status and error text of every command; `compare` says which of them differ between two
-# such folders. Run-time records (elapsed_s, peak_resident_mib) are left out of the
-# comparison: they are not results.
+# was. `run` writes, with one binary, the JSON of `estimate`, `estimate --joint`, `estimate
+# --metric robust`, `merge`, `report`'s summary.json, the bytes of a partial file and of
+# `correct`, on a simulated line, a simulated survey of two lines, a line too small to
+# detrend and the shared GSF files, and the exit status and error text of every command;
+# `compare` says which of them differ between two such folders. Run-time records (elapsed_s,
+# peak_resident_mib) are left out of the comparison: they are not results.
 #
 #   bash scripts/compare_outputs.sh run OLD_BINARY /tmp/out-old
 #   bash scripts/compare_outputs.sh run target/release/mrualign /tmp/out-new
@@ -43,7 +43,9 @@ run() {
     step simulate "$bin" simulate --out "$w/line.gsf" --alpha-deg 1.5 --roll-scale 0.02 --latency-s 0.05 --seed 21
     step simulate_short "$bin" simulate --out "$w/short.csv" --alpha-deg -1 --pings 600 --seed 3
     step simulate_second "$bin" simulate --out "$w/second.gsf" --alpha-deg 1.5 --seed 22
+    step simulate_tiny "$bin" simulate --out "$w/tiny.csv" --alpha-deg 1.5 --pings 4 --beams 2 --seed 3
     step estimate "$bin" estimate "$w/line.gsf" --json estimate.json --partial "$w/line.partial"
+    step estimate_tiny "$bin" estimate "$w/tiny.csv" --json estimate_tiny.json
     step estimate_joint "$bin" estimate "$w/line.gsf" --joint --json estimate_joint.json
     step estimate_robust "$bin" estimate "$w/short.csv" --metric robust --json estimate_robust.json
     step estimate_survey "$bin" estimate "$w/line.gsf" "$w/second.gsf" --json estimate_survey.json
@@ -53,6 +55,7 @@ run() {
     step report "$bin" report "$w/short.csv" --out "$w/report"
     [ -f "$w/report/summary.json" ] && cp "$w/report/summary.json" report_summary.json
     [ -f "$w/corrected.gsf" ] && sha256sum <"$w/corrected.gsf" >corrected.sha256
+    [ -f "$w/line.partial" ] && sha256sum <"$w/line.partial" >line_partial.sha256
     if [ -n "$data" ] && [ -d "$data" ]; then
         local f base
         for f in "$data"/*.gsf; do

@@ -1,5 +1,5 @@
 //! Synthetic engine inputs of any size: for `mrualign bench` and the criterion benches, the
-//! geometry of `numpy_grid.py` (beams over ±60° in 75 m of water, roll 10 s / 5°, pitch
+//! geometry of a NumPy grid search over candidates (beams over ±60° in 75 m of water, roll 10 s / 5°, pitch
 //! 20 s / 5°, a ping every 0.5 s) turned into the engine's linear residual model; for the
 //! tests, seeded random inputs of any shape.
 

@@ -1,5 +1,5 @@
 //! Correction (paper §2.3 step 3): every valid beam of a line re-georeferenced with the
-//! estimated α (and roll scale, latency and lever arm: joint/model.rs), induced heave included. Rejected beams stay as they are.
+//! estimated α (and roll scale, latency and lever arm: mounting.rs), induced heave included. Rejected beams stay as they are.
 //!
 //! Each beam is turned back into its transducer-frame vector with the attitude, heave and
 //! lever arm the sonar applied, then georeferenced again with the vessel attitude that the

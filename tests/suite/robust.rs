@@ -1,4 +1,4 @@
-//! The robust metric two ways: as weighted moments on the factorised engine (robust.rs: the
+//! The robust metric two ways: as weighted moments on the factorised engine (estimate/robust.rs: the
 //! Huber fit's weights at α̂, every candidate from weighted per-ping moments, until α̂
 //! settles) and as the exact per-candidate Huber fit on the per-beam CPU engine, the
 //! reference. On lines with 1% range spikes they agree to a small part of a standard error,
@@ -29,7 +29,7 @@ fn weighted_moments_agree_with_the_exact_huber_fit_on_spiky_lines() {
             "seed {seed}: weighted moments {:.5} ± {:.5}, exact {:.5} ± {sigma:.5}, least squares {:.5} ± {:.5}",
             fast.alpha_deg, fast.alpha_stderr_deg, exact.alpha_deg, ls.alpha_deg, ls.alpha_stderr_deg
         );
-        // The same fixed point (robust.rs): well within a tenth of a standard error.
+        // The same fixed point (estimate/robust.rs): well within a tenth of a standard error.
         assert!(
             (fast.alpha_deg - exact.alpha_deg).abs() < 0.1 * sigma,
             "seed {seed}: weighted moments {} ± {}, exact {} ± {sigma}",

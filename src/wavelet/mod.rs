@@ -64,12 +64,18 @@ impl From<Wavelet> for String {
     }
 }
 
+/// A wavelet name that is none of db1 to db8 (or haar).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown wavelet `{name}`")]
+pub struct UnknownWavelet {
+    /// The name as read, held to 40 characters: it comes from a file.
+    pub name: String,
+}
+
 impl TryFrom<String> for Wavelet {
-    type Error = String;
-    fn try_from(name: String) -> Result<Wavelet, String> {
-        // The name as read, held to 40 characters: it comes from a file.
-        let shown: String = name.chars().take(40).collect();
-        Wavelet::from_name(&name).ok_or_else(|| format!("unknown wavelet `{shown}`"))
+    type Error = UnknownWavelet;
+    fn try_from(name: String) -> Result<Wavelet, UnknownWavelet> {
+        Wavelet::from_name(&name).ok_or_else(|| UnknownWavelet { name: name.chars().take(40).collect() })
     }
 }
 

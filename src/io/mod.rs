@@ -45,11 +45,16 @@ static STALE_REMOVED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec
 
 /// Removes every temporary file this process is writing; for a signal handler, just before
 /// the process exits.
+///
+/// The registry stays locked afterwards: a writer that would make a temporary file (or rename
+/// one) waits for the lock, so none is left behind by a thread still running while the
+/// process exits.
 pub fn remove_temporaries() {
     if let Ok(t) = TEMPORARIES.lock() {
         for p in t.iter() {
             let _ = std::fs::remove_file(p);
         }
+        std::mem::forget(t);
     }
 }
 
@@ -72,7 +77,14 @@ pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> io::Resul
     let (tmp_path, mut tmp) = create_temp(path)?;
     let result = write(&mut tmp).and_then(|()| tmp.sync_all()).and_then(|()| {
         drop(tmp);
-        std::fs::rename(&tmp_path, path)
+        // Renamed and forgotten under the registry's lock: a stop either removes the
+        // temporary file first or finds the output whole.
+        let registry = TEMPORARIES.lock();
+        let renamed = std::fs::rename(&tmp_path, path);
+        if let Ok(mut t) = registry {
+            t.retain(|x| x != &tmp_path);
+        }
+        renamed
     });
     forget_temporary(&tmp_path);
     if let Err(e) = result {
@@ -128,9 +140,11 @@ fn create_temp(target: &Path) -> io::Result<(PathBuf, File)> {
     let mut attempt = 0u32;
     loop {
         let tmp = dir.join(format!(".{base}.{}.{nanos:x}.{attempt}.tmp", std::process::id()));
+        // Created and registered under one lock: a stop between the two would leave the file.
+        let mut registry = TEMPORARIES.lock();
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(f) => {
-                if let Ok(mut t) = TEMPORARIES.lock() {
+                if let Ok(t) = registry.as_mut() {
                     t.push(tmp.clone());
                 }
                 return Ok((tmp, f));

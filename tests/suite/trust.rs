@@ -535,11 +535,12 @@ fn a_stopped_or_killed_correction_leaves_no_temporary_file_behind() {
         }
         unsafe { libc::kill(child.id() as i32, signal) };
         let status = child.wait().unwrap();
-        // Stopped: no output and no temporary file; done first: a whole output.
+        // Stopped: no temporary file, and no output or a whole one (stopped just after the
+        // rename); done first: a whole output.
         assert_eq!(temporaries(), 0, "signal {signal}: {status:?}");
         match status.code() {
-            Some(130) => assert!(!out.exists(), "signal {signal}"),
-            Some(0) => {
+            Some(130) if !out.exists() => {}
+            Some(130) | Some(0) => {
                 assert!(mrualign::io::gsf::read(&out).is_ok());
                 std::fs::remove_file(&out).unwrap();
             }

@@ -29,8 +29,11 @@ pub(super) fn run_estimate(lines: &[Line], cfg: &EstimateConfig, engine: &dyn En
 
 pub(super) fn print_estimate(e: &Estimate) -> Result<()> {
     warn_all(&e.warnings);
-    if e.alpha_deg.is_finite() {
+    if e.alpha_deg.is_finite() && e.alpha_stderr_deg.is_finite() {
         say!("α = {:.4}° ± {:.4}° (1σ: {}), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, stderr_source(e), e.alpha_z);
+    } else if e.alpha_deg.is_finite() {
+        // Too few pings for any error bar: the crossing is shown, but not as an estimate.
+        say!("α ≈ {:.4}° (no error bar: too few pings to resample)", e.alpha_deg);
     }
     if !e.identifiable {
         say!("α cannot be told from these lines: {}.", e.why.join("; "));

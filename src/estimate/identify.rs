@@ -150,7 +150,9 @@ pub fn fit_reasons(gain_per_rad: f64, signature_rms: f64, stderr_deg: f64) -> Ve
             "near its zero the slope on tanθ·sin p′ changes by {gain_per_rad:.2} per radian of α where eq. 16 says −1: what it follows is not a misalignment"
         ));
     }
-    if !(stderr_deg <= MAX_ALPHA_STDERR_DEG) {
+    if stderr_deg.is_nan() {
+        why.push("the lines are too short to resample for an error bar of α".to_string());
+    } else if !(stderr_deg <= MAX_ALPHA_STDERR_DEG) {
         why.push(format!(
             "the lines determine α only to ±{stderr_deg:.2}° (1σ), more than the {MAX_ALPHA_STDERR_DEG}° a correction can use"
         ));

@@ -256,6 +256,11 @@ fn a_line_too_small_to_detrend_cannot_tell_and_is_left_out_of_a_survey() {
     let (e, a) = (json(&j), json(&alone));
     assert_eq!(e["alpha_deg"], a["alpha_deg"]);
     assert_eq!(e["lines"].as_array().map(|l| l.len()), Some(1));
+    // Two pings: a crossing, but no error bar to print; never "± NaN".
+    let two = dir.path().join("two.csv");
+    ok(&["simulate", "--out", s(&two), "--alpha-deg", "1.5", "--pings", "2", "--seed", "3"]);
+    let said = ok(&["estimate", s(&two)]);
+    assert!(said.contains("cannot be told") && !said.contains("NaN"), "{said}");
 }
 
 #[test]

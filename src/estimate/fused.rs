@@ -29,11 +29,12 @@ const SERIES: usize = 3;
 /// Columns per task of the along-track transforms.
 const COLUMN_GROUP: usize = 8;
 
-/// Series transformed together, as the lanes of one sample.
-const LANES: usize = 4;
+/// Series transformed together along the track, as the lanes of one sample (not the
+/// engines' beams per group, `engine::LANES`).
+const SERIES_LANES: usize = 4;
 
-/// Pings per task of the resampling and of the moments.
-const BLOCK_PINGS: usize = 256;
+// Pings per task of the resampling and of the moments: the line's parallel blocks.
+use super::line_geometry::BLOCK_PINGS;
 
 /// One ping's beams in the moments step: their re-georeferenced positions, one array per
 /// quantity, and the beams that have a trend. Which beams those are is decided one beam at a
@@ -284,11 +285,11 @@ impl LineGeometry<'_> {
         let group_len = COLUMN_GROUP * SERIES * pings;
         let groups = ws.grid.par_chunks_mut(group_len).zip(ws.trend.par_chunks_mut(COLUMN_GROUP * pings));
         groups.enumerate().for_each_init(
-            || (Vec::new(), Vec::<[f64; LANES]>::new()),
+            || (Vec::new(), Vec::<[f64; SERIES_LANES]>::new()),
             |(known, packed), (g, (series, out))| {
                 let first = span.start + g * COLUMN_GROUP;
                 let group = out.len() / pings;
-                // Bridge every used series, then transform them LANES at a time.
+                // Bridge every used series, then transform them SERIES_LANES at a time.
                 let mut used: Vec<(usize, usize)> = Vec::with_capacity(group * SERIES);
                 for c in 0..group {
                     if !usable[first + c] {
@@ -306,8 +307,9 @@ impl LineGeometry<'_> {
                 let series = &*series;
                 let of = |(c, s): (usize, usize)| &series[(c * SERIES + s) * pings..(c * SERIES + s + 1) * pings];
                 let zeros = vec![0.0; pings];
-                for lanes in used.chunks(LANES) {
-                    let x: [&[f64]; LANES] = std::array::from_fn(|l| lanes.get(l).map_or(&zeros[..], |&cs| of(cs)));
+                for lanes in used.chunks(SERIES_LANES) {
+                    let x: [&[f64]; SERIES_LANES] =
+                        std::array::from_fn(|l| lanes.get(l).map_or(&zeros[..], |&cs| of(cs)));
                     packed.clear();
                     packed.extend((0..pings).map(|p| std::array::from_fn(|l| x[l][p])));
                     let approx = wavelet::approximation_of(packed, cfg.wavelet, cfg.level);

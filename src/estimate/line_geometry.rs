@@ -462,8 +462,8 @@ pub fn georeference_beam(c: &[f64; BASIS], v: [f64; 3], heave_m: f64) -> LevelBe
     LevelBeam { vertical_m: z, depth_m: z - heave_m - c[5], across_m: c[3] * v[1] + c[4] * v[2] }
 }
 
-/// Pings per block of the parallel passes over a line's beams.
-const BLOCK_PINGS: usize = 256;
+/// Pings per block of the parallel passes over a line's beams (fused.rs's too).
+pub(super) const BLOCK_PINGS: usize = 256;
 
 /// Blocks of consecutive pings of a line with `ping_offsets`.
 pub(super) fn ping_blocks(ping_offsets: &[usize]) -> Vec<std::ops::Range<usize>> {

@@ -44,18 +44,11 @@ pub enum SurveyEstimate {
     Alpha(Box<Estimate>),
     Joint(Box<JointEstimate>),
     /// The lines cannot tell at all (no line long or wide enough to detrend; a joint
-    /// regression singular from the start): an answer, each reason a sentence.
+    /// regression singular from the start): an answer of the model asked for, each reason a
+    /// sentence.
     CannotTell {
-        model: ModelKind,
         why: Vec<String>,
     },
-}
-
-/// Which model an answer is of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ModelKind {
-    Alpha,
-    Joint,
 }
 
 /// What a caller is told while a survey is estimated: progress, and what the readers found.
@@ -98,41 +91,43 @@ pub fn estimate_survey(
     engine: &dyn Engine,
     watch: &dyn Watch,
 ) -> Result<SurveyEstimate, SurveyError> {
+    let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
     match &cfg.model {
         Model::Joint(jcfg) => {
-            if cfg.partial.is_some() {
-                return Err(SurveyError::PartialOfWeighedFit);
-            }
-            let lines = read_lines(paths, watch)?;
-            let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
-            match joint::estimate_joint(&lines, jcfg, engine, &progress) {
-                Ok(e) => Ok(SurveyEstimate::Joint(Box::new(e))),
-                Err(EstimateError::CannotTell { why }) => {
-                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Joint, why })
-                }
-                Err(e @ EstimateError::TooFewTrendBeams { .. }) => {
-                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Joint, why: vec![e.to_string()] })
-                }
-                Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
-            }
+            let lines = lines_weighed_together(paths, cfg, watch)?;
+            answer(joint::estimate_joint(&lines, jcfg, engine, &progress), paths, |e| {
+                SurveyEstimate::Joint(Box::new(e))
+            })
         }
         Model::Alpha(ecfg) if ecfg.metric == Metric::Robust => {
-            // The robust metric's weights come from the fit to all the lines: they are
-            // detrended and weighed together, and a partial of one line cannot hold them.
-            if cfg.partial.is_some() {
-                return Err(SurveyError::PartialOfWeighedFit);
-            }
-            let lines = read_lines(paths, watch)?;
-            let progress = |what: &str, done: usize, total: usize| watch.progress(what, done, total);
-            match estimate::estimate(&lines, ecfg, engine, &progress) {
-                Ok(e) => Ok(SurveyEstimate::Alpha(Box::new(e))),
-                Err(e @ EstimateError::TooFewTrendBeams { .. }) => {
-                    Ok(SurveyEstimate::CannotTell { model: ModelKind::Alpha, why: vec![e.to_string()] })
-                }
-                Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
-            }
+            let lines = lines_weighed_together(paths, cfg, watch)?;
+            answer(estimate::estimate(&lines, ecfg, engine, &progress), paths, |e| SurveyEstimate::Alpha(Box::new(e)))
         }
         Model::Alpha(ecfg) => least_squares(paths, ecfg, cfg, engine, watch),
+    }
+}
+
+/// The lines of a fit that weighs every beam against a fit to all of them (the robust
+/// metric, the joint model): read together, and no partial of one line can hold them.
+fn lines_weighed_together(paths: &[PathBuf], cfg: &SurveyConfig, watch: &dyn Watch) -> Result<Vec<Line>, SurveyError> {
+    if cfg.partial.is_some() {
+        return Err(SurveyError::PartialOfWeighedFit);
+    }
+    Ok(read_lines(paths, watch)?)
+}
+
+/// An estimate of the lines of `paths` as the survey's: lines that cannot tell (a regression
+/// singular from the start, too few beams with a trend) are an answer, not a failure.
+fn answer<T>(
+    estimate: Result<T, EstimateError>,
+    paths: &[PathBuf],
+    survey: impl FnOnce(T) -> SurveyEstimate,
+) -> Result<SurveyEstimate, SurveyError> {
+    match estimate {
+        Ok(e) => Ok(survey(e)),
+        Err(EstimateError::CannotTell { why }) => Ok(SurveyEstimate::CannotTell { why }),
+        Err(e @ EstimateError::TooFewTrendBeams { .. }) => Ok(SurveyEstimate::CannotTell { why: vec![e.to_string()] }),
+        Err(source) => Err(SurveyError::Estimate { lines: these_lines(paths), source: Box::new(source) }),
     }
 }
 
@@ -170,7 +165,7 @@ fn least_squares(
         partial::write_from(p, &ecfg, &partials)?;
     }
     if spill.is_empty() {
-        return Ok(SurveyEstimate::CannotTell { model: ModelKind::Alpha, why: left_out });
+        return Ok(SurveyEstimate::CannotTell { why: left_out });
     }
     estimate::combine_from(&partials, &ecfg, &engine.name(), start)
         .map(|e| SurveyEstimate::Alpha(Box::new(e)))

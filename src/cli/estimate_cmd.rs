@@ -214,23 +214,19 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             }
             print_joint(&e)
         }
-        pipeline::SurveyEstimate::CannotTell { model, why } => {
+        pipeline::SurveyEstimate::CannotTell { why } => {
             // An answer: written as such, exit 0; `correct --from` refuses it.
+            let (json, said) = match a.joint {
+                true => (
+                    serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] }),
+                    "the joint model cannot be fitted to these lines",
+                ),
+                false => (serde_json::json!({ "identifiable": false, "why": why }), "these lines cannot tell α"),
+            };
             if let Some(j) = &a.json {
-                let v = match model {
-                    pipeline::ModelKind::Joint => {
-                        serde_json::json!({ "identifiable": false, "converged": false, "why": why, "present": [] })
-                    }
-                    pipeline::ModelKind::Alpha => serde_json::json!({ "identifiable": false, "why": why }),
-                };
-                write_json(j, &v)?;
+                write_json(j, &json)?;
             }
-            match model {
-                pipeline::ModelKind::Joint => {
-                    say!("the joint model cannot be fitted to these lines: {}.", why.join("; "))
-                }
-                pipeline::ModelKind::Alpha => say!("these lines cannot tell α: {}.", why.join("; ")),
-            }
+            say!("{said}: {}.", why.join("; "));
             Ok(())
         }
     }

@@ -44,11 +44,21 @@ pub struct CoverageConfig {
     /// Recorded motion to replay on some lines.
     pub replay: Option<MotionRecord>,
     pub bootstrap_replicates: usize,
+    /// Only these draws (all of them when empty).
+    pub only: Vec<usize>,
 }
 
 impl Default for CoverageConfig {
     fn default() -> Self {
-        Self { lines: 200, seed: 1, quick: false, joint: false, replay: None, bootstrap_replicates: 200 }
+        Self {
+            lines: 200,
+            seed: 1,
+            quick: false,
+            joint: false,
+            replay: None,
+            bootstrap_replicates: 200,
+            only: Vec::new(),
+        }
     }
 }
 
@@ -168,6 +178,10 @@ pub struct LineOutcome {
     pub alpha: Option<(f64, f64, bool)>,
     /// The joint model's α, s, τ: value, standard error, identifiable and converged.
     pub joint: Option<[(f64, f64, bool); 3]>,
+    /// What the joint model held or fell back to, and why.
+    pub joint_note: Option<String>,
+    /// Why α alone cannot tell, where it cannot.
+    pub alpha_why: Vec<String>,
     pub error: Option<String>,
 }
 
@@ -218,7 +232,8 @@ fn summarise(estimate: &str, parameter: &str, lines: usize, rows: &[(f64, f64, f
 /// Runs the benchmark; `done` is told of each line as it finishes.
 pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sync)) -> CoverageReport {
     let start = std::time::Instant::now();
-    let outcomes: Vec<LineOutcome> = (0..cfg.lines)
+    let indices: Vec<usize> = if cfg.only.is_empty() { (0..cfg.lines).collect() } else { cfg.only.clone() };
+    let outcomes: Vec<LineOutcome> = indices
         .into_par_iter()
         .map(|i| {
             let d = draw(cfg, i);
@@ -235,6 +250,8 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 truth: [d.sim.alpha_deg, d.sim.roll_scale, d.sim.latency_s],
                 alpha: None,
                 joint: None,
+                joint_note: None,
+                alpha_why: Vec::new(),
                 error: None,
             };
             // Where the estimate asks for a wider range, it gets it, as a user would give it.
@@ -247,13 +264,17 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 result = estimate::estimate(std::slice::from_ref(&line), &wide, engine, &|_, _, _| {});
             }
             match result {
-                Ok(e) => out.alpha = Some((e.alpha_deg, e.alpha_stderr_deg, e.identifiable)),
+                Ok(e) => {
+                    out.alpha = Some((e.alpha_deg, e.alpha_stderr_deg, e.identifiable));
+                    out.alpha_why = e.why.clone();
+                }
                 Err(e) => out.error = Some(e.to_string()),
             }
             if cfg.joint {
                 let jcfg = JointConfig { estimate: ecfg.clone(), grid_points: 0, ..Default::default() };
                 match joint::estimate_joint(std::slice::from_ref(&line), &jcfg, engine, &|_, _, _| {}) {
                     Ok(j) => {
+                        out.joint_note = j.fallback.clone();
                         out.joint = Some(std::array::from_fn(|k| {
                             let p = &j.parameters[k];
                             // A parameter held at 0 (not identifiable) or a fit fallen back

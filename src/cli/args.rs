@@ -522,6 +522,9 @@ pub struct BenchArgs {
     /// With --coverage: the draws' seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// With --coverage: only these draws (comma-separated indices), to look at one again.
+    #[arg(long, value_delimiter = ',', requires = "coverage")]
+    pub only: Vec<usize>,
     #[arg(long)]
     pub json: Option<PathBuf>,
     #[command(flatten)]

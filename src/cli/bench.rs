@@ -108,9 +108,13 @@ pub(super) fn coverage_cmd(a: &BenchArgs) -> Result<()> {
         quick: a.quick,
         joint: a.joint,
         replay,
+        only: a.only.clone(),
         ..Default::default()
     };
-    let pb = progress_bar(lines as u64, "coverage");
+    if let Some(i) = cfg.only.iter().find(|&&i| i >= lines) {
+        bail!("--only {i}: the draws are numbered from 0 to {}", lines - 1);
+    }
+    let pb = progress_bar(if cfg.only.is_empty() { lines } else { cfg.only.len() } as u64, "coverage");
     let report = crate::coverage::run(&cfg, &MomentsEngine, &|_| pb.inc(1));
     pb.finish_and_clear();
     if let Some(j) = &a.json {

@@ -96,8 +96,12 @@ pub struct JointEstimate {
     pub converged: bool,
     /// Every value lies within its bound.
     pub within_bounds: bool,
-    /// Where the joint fit did not converge and α alone was fitted instead: why.
+    /// Where the joint fit did not converge, or some parameters could not be told, and the
+    /// fit was made with fewer parameters free (α alone, at the last): what and why.
     pub fallback: Option<String>,
+    /// The parameters the reported fit had free.
+    #[serde(skip)]
+    pub free: fit::Free,
     /// Where the fit reported did not converge: why.
     pub not_converged_because: Option<String>,
     pub bounds: fit::Bounds,
@@ -182,6 +186,8 @@ struct Fit {
     converged: bool,
     /// Why it did not converge.
     why_not: Option<String>,
+    /// The free parameters at their bounds.
+    at_bound: Vec<usize>,
     history: Vec<[f64; PARAMS]>,
     first_estimate: [f64; PARAMS],
     first_side: Vec<f64>,
@@ -236,7 +242,8 @@ fn fit_lines(
     let solution = fit::solve(&prepared, base, free, &cfg.bounds).ok_or_else(singular)?;
     let t = solution.theta.to_array();
     let b = cfg.bounds.to_array();
-    let why_not = if let Some(k) = (0..PARAMS).find(|&k| free[k] && t[k].abs() >= b[k]) {
+    let at_bound: Vec<usize> = (0..PARAMS).filter(|&k| free[k] && t[k].abs() >= b[k]).collect();
+    let why_not = if let Some(&k) = at_bound.first() {
         Some(format!("{} reached its bound ({} against ±{})", NAMES[k], t[k], b[k]))
     } else if !solution.converged {
         Some(format!("the slopes did not vanish (Σ t² = {:.3})", solution.merit))
@@ -251,6 +258,7 @@ fn fit_lines(
         theta: solution.theta,
         converged: why_not.is_none(),
         why_not,
+        at_bound,
         history,
         first_estimate,
         first_side,
@@ -339,25 +347,84 @@ pub fn estimate_joint(
     engine: &dyn Engine,
     progress: Progress,
 ) -> Result<JointEstimate, EstimateError> {
-    let e = estimate_joint_free(lines, cfg, engine, progress)?;
+    let mut e = estimate_joint_free(lines, cfg, engine, progress)?;
+    let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
+    let alpha_alone = e.free == alpha_only && cfg.free != alpha_only;
     let cannot: Vec<usize> =
-        (1..PARAMS).filter(|&k| cfg.free[k] && !e.parameters[k].identifiable && e.fallback.is_none()).collect();
+        (1..PARAMS).filter(|&k| e.free[k] && !e.parameters[k].identifiable && !alpha_alone).collect();
     if cannot.is_empty() {
+        if alpha_alone {
+            alpha_as_estimate_gives(&mut e, lines, cfg, engine, progress)?;
+        }
         return Ok(e);
     }
     let said: Vec<String> =
         cannot.iter().map(|&k| format!("{} ({})", NAMES[k], e.parameters[k].why.join("; "))).collect();
-    let free: fit::Free = std::array::from_fn(|k| cfg.free[k] && !cannot.contains(&k));
+    let free: fit::Free = std::array::from_fn(|k| e.free[k] && !cannot.contains(&k));
     let mut again = estimate_joint_free(lines, &JointConfig { free, ..cfg.clone() }, engine, progress)?;
+
     let note = format!("these lines cannot tell {}: fitted without them, held at 0", said.join(", "));
-    again.fallback = Some(match again.fallback.take() {
-        Some(f) => format!("{note}; then {f}"),
-        None => note,
-    });
-    for &k in &cannot {
+    let notes: Vec<String> = e.fallback.iter().cloned().chain([note]).chain(again.fallback.take()).collect();
+    again.fallback = Some(notes.join("; then "));
+    for k in (1..PARAMS).filter(|&k| cfg.free[k] && !free[k]) {
+        again.parameters[k].identifiable = false;
         again.parameters[k].why = e.parameters[k].why.clone();
     }
+    if again.free == alpha_only && cfg.free != alpha_only {
+        alpha_as_estimate_gives(&mut again, lines, cfg, engine, progress)?;
+    }
     Ok(again)
+}
+
+/// Where the joint fit falls back to α alone, α is what `estimate` gives: the paper's
+/// crossing with its error bar. The joint model's own α-only fit ignores the roll scale and
+/// latency it could not fit as much as the crossing does, but its error bar does not show
+/// what they do to it: on a line of replayed motion with a roll scale of 0.029 and a latency
+/// of 26 ms (the coverage benchmark's draw 57, seed 1) it gave −0.830° ± 0.017° for a true
+/// −0.694°, the crossing −0.139° ± 0.420°.
+fn alpha_as_estimate_gives(
+    j: &mut JointEstimate,
+    lines: &[Line],
+    cfg: &JointConfig,
+    engine: &dyn Engine,
+    progress: Progress,
+) -> Result<(), EstimateError> {
+    let p = &mut j.parameters[0];
+    match crate::estimate::estimate(lines, &cfg.estimate, engine, progress) {
+        Ok(a) => {
+            p.value = a.alpha_deg;
+            p.stderr = a.alpha_stderr_deg;
+            p.z = a.alpha_z;
+            p.identifiable = a.identifiable;
+            p.why = a.why.clone();
+            p.within_bounds = a.alpha_deg.abs() <= cfg.bounds.to_array()[0];
+            p.present = j.converged
+                && a.misalignment_significant
+                && p.within_bounds
+                && p.effect_pct_depth >= MIN_EFFECT_PCT_DEPTH;
+        }
+        Err(EstimateError::CannotTell { why }) => {
+            p.identifiable = false;
+            p.present = false;
+            p.why = why;
+        }
+        Err(e @ EstimateError::NoCrossing { .. }) => {
+            p.identifiable = false;
+            p.present = false;
+            p.why = vec![e.to_string()];
+        }
+        Err(e) => return Err(e),
+    }
+    j.alpha_deg = p.value;
+    j.alpha_stderr_deg = p.stderr;
+    j.identifiable = p.identifiable;
+    j.why = p.why.clone();
+    j.misalignment_significant = p.present;
+    j.present = j.parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
+    if let Some(f) = j.fallback.as_mut() {
+        f.push_str(", as `estimate` does: its crossing and error bar");
+    }
+    Ok(())
 }
 
 /// [`estimate_joint`] with the parameters `cfg.free` free, as it is.
@@ -398,18 +465,39 @@ fn estimate_joint_free(
         }
         other => other?,
     };
+    // A parameter other than α that runs to its bound is one these lines do not determine
+    // (a z lever arm on one line of little roll, say): it is held at 0 and the rest fitted
+    // again. A fit that still fails, or fails otherwise, falls back to α alone.
     let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
-    let (chosen, free, fallback) = if full.converged || !cfg.free[0] || cfg.free == alpha_only {
-        (full, cfg.free, None)
-    } else {
-        let why = full.why_not.clone().unwrap_or_default();
-        (
-            fit_lines(&geoms, &d, cfg, &alpha_only, progress)?,
-            alpha_only,
-            Some(format!("the joint fit did not converge ({why}): α alone was fitted")),
-        )
-    };
-    let Fit { prepared, theta, converged, why_not, history, first_estimate, first_side } = chosen;
+    let mut chosen = full;
+    let mut free = cfg.free;
+    let mut held_at_bound: Vec<(usize, String)> = Vec::new();
+    let mut fallback = None;
+    while !chosen.converged && free[0] && free != alpha_only {
+        let why = chosen.why_not.clone().unwrap_or_default();
+        let bound: Vec<usize> = chosen.at_bound.iter().copied().filter(|&k| k != 0 && free[k]).collect();
+        if bound.is_empty() {
+            chosen = fit_lines(&geoms, &d, cfg, &alpha_only, progress)?;
+            free = alpha_only;
+            fallback = Some(format!("the joint fit did not converge ({why}): α alone was fitted"));
+            break;
+        }
+        for &k in &bound {
+            free[k] = false;
+            held_at_bound.push((k, why.clone()));
+        }
+        chosen = fit_lines(&geoms, &d, cfg, &free, progress)?;
+    }
+    if !held_at_bound.is_empty() {
+        let names: Vec<&str> = held_at_bound.iter().map(|(k, _)| NAMES[*k]).collect();
+        let (it, its) = if names.len() == 1 { ("it", "its bound") } else { ("them", "their bounds") };
+        let note = format!("these lines cannot tell {}: the fit ran {it} to {its}; held at 0", names.join(", "));
+        fallback = Some(match fallback {
+            Some(f) => format!("{note}; then {f}"),
+            None => note,
+        });
+    }
+    let Fit { prepared, theta, converged, why_not, history, first_estimate, first_side, .. } = chosen;
 
     // Linearised block bootstrap: θ* = θ̂ + Newton step of the resampled sums.
     progress("bootstrap", 0, 1);
@@ -433,7 +521,10 @@ fn estimate_joint_free(
     let parameters: Vec<Parameter> = (0..PARAMS)
         .map(|k| {
             let z = t[k] / stderr[k];
-            let id = parameter_identifiability(k, &free, &motions, &stderr, &correlation, &cfg.bounds);
+            let mut id = parameter_identifiability(k, &free, &motions, &stderr, &correlation, &cfg.bounds);
+            if let Some((_, why)) = held_at_bound.iter().find(|(h, _)| *h == k) {
+                id = Identifiability::from_reasons(vec![format!("the fit with it free did not converge ({why})")]);
+            }
             let within_bounds = t[k].abs() <= cfg.bounds.to_array()[k];
             let present = free[k]
                 && converged
@@ -534,6 +625,7 @@ fn estimate_joint_free(
         lever_arm_m,
         converged,
         within_bounds: within,
+        free,
         fallback,
         not_converged_because: why_not,
         bounds: cfg.bounds,

@@ -181,3 +181,45 @@ fn both_engines_evaluate_joint_candidates_alike() {
         }
     }
 }
+
+#[test]
+fn a_parameter_run_to_its_bound_is_held_at_0_and_the_others_fitted_again() {
+    // Lever arm corrections bounded to a micrometre: the fit runs every one to its bound, so
+    // they are held at 0 and α, the roll scale and the latency are fitted without them.
+    let line = simulate(&SimConfig { alpha_deg: 1.0, roll_scale: 0.02, pings: 1200, ..Default::default() }).recorded;
+    let mut cfg = JointConfig { grid_points: 0, ..Default::default() };
+    cfg.bounds.lever_m = 1e-6;
+    let e = estimate_joint(std::slice::from_ref(&line), &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate");
+    let said = e.fallback.clone().unwrap_or_default();
+    println!("{said}; α {} ± {}, s {} ± {}", e.alpha_deg, e.alpha_stderr_deg, e.roll_scale, e.roll_scale_stderr);
+    assert!(said.contains("ran them to their bounds; held at 0"), "{said}");
+    assert!(e.converged, "{:?}", e.not_converged_because);
+    for p in &e.parameters[3..] {
+        assert!(!p.identifiable && !p.present && p.value == 0.0, "{}: {p:?}", p.name);
+        assert!(p.why.iter().any(|w| w.contains("did not converge") && w.contains("reached its bound")), "{:?}", p.why);
+    }
+    assert!(e.parameters[1].identifiable && e.parameters[1].present, "{:?}", e.parameters[1]);
+    assert!((e.roll_scale - 0.02).abs() <= 3.0 * e.roll_scale_stderr, "s {} ± {}", e.roll_scale, e.roll_scale_stderr);
+    // The sand waves of this seed put α 0.005° off on every model (README, Trust).
+    assert!((e.alpha_deg - 1.0).abs() <= 0.01, "α {} ± {}", e.alpha_deg, e.alpha_stderr_deg);
+}
+
+#[test]
+fn a_joint_fit_fallen_back_to_alpha_alone_gives_what_estimate_gives() {
+    // One re-detrending allowed: the trend cannot settle, the joint fit falls back to α alone,
+    // and α, its error bar and whether the line can tell it are those of `estimate`.
+    let line = simulate(&SimConfig { alpha_deg: 1.0, roll_scale: 0.02, pings: 1200, ..Default::default() }).recorded;
+    let cfg = JointConfig { grid_points: 0, max_iterations: 1, ..Default::default() };
+    let e = estimate_joint(std::slice::from_ref(&line), &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate");
+    let a = estimate(std::slice::from_ref(&line), &cfg.estimate, &CpuEngine, &|_, _, _| {}).expect("estimate");
+    let said = e.fallback.clone().unwrap_or_default();
+    assert!(said.contains("α alone was fitted, as `estimate` does"), "{said}");
+    assert_eq!((e.alpha_deg, e.alpha_stderr_deg), (a.alpha_deg, a.alpha_stderr_deg));
+    assert_eq!((e.parameters[0].value, e.parameters[0].stderr), (a.alpha_deg, a.alpha_stderr_deg));
+    assert_eq!(e.identifiable, a.identifiable);
+    // A fit that did not converge reports nothing as present.
+    assert!(!e.converged && e.present.is_empty(), "{:?}", e.present);
+    for p in &e.parameters[1..] {
+        assert!(!p.identifiable && p.value == 0.0, "{}: {p:?}", p.name);
+    }
+}

@@ -391,6 +391,12 @@ fn alpha_as_estimate_gives(
 ) -> Result<(), EstimateError> {
     let p = &mut j.parameters[0];
     match crate::estimate::estimate(lines, &cfg.estimate, engine, progress) {
+        // No crossing at all: the joint model's own α stays, said not to be told.
+        Ok(a) if !a.alpha_deg.is_finite() => {
+            p.identifiable = false;
+            p.present = false;
+            p.why = if a.why.is_empty() { vec!["the slope does not cross zero".into()] } else { a.why.clone() };
+        }
         Ok(a) => {
             p.value = a.alpha_deg;
             p.stderr = a.alpha_stderr_deg;

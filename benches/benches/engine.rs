@@ -1,5 +1,5 @@
 //! Beam-candidate evaluations per second of each engine (criterion).
-//! `cargo bench --bench engine`; throughput is reported in elements = beam-candidate evaluations.
+//! `cargo bench -p mrualign-benches --bench engine`; throughput is reported in elements = beam-candidate evaluations.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mrualign::bench::synthetic_input;

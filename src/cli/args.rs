@@ -315,6 +315,10 @@ pub struct EstimateArgs {
     /// With --joint: the largest correction of each lever arm component, metres.
     #[arg(long, default_value_t = 5.0, value_parser = positive_finite)]
     pub max_lever_m: f64,
+    /// With --joint: also evaluate the refinement grid on the engine, every beam under every
+    /// grid point (the check of the moments; the GPU's kind of work).
+    #[arg(long)]
+    pub engine_grid: bool,
     /// Write the estimate as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,

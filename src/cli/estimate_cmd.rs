@@ -166,14 +166,15 @@ pub(super) fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
             g.distance_steps,
             n = g.points_per_axis
         );
-        say!(
-            "  on {}: least variance at α {:.4}°, s {:.5}, τ {:.5} s ({:.2} standard errors from the solution)",
-            g.engine,
-            g.engine_minimum[0],
-            g.engine_minimum[1],
-            g.engine_minimum[2],
-            g.engine_distance_stderr
-        );
+        if let Some(engine) = &g.engine {
+            say!(
+                "  on {engine}: least variance at α {:.4}°, s {:.5}, τ {:.5} s ({:.2} standard errors from the solution)",
+                g.engine_minimum[0],
+                g.engine_minimum[1],
+                g.engine_minimum[2],
+                g.engine_distance_stderr
+            );
+        }
     }
     say!(
         "residual RMS {:.3}% → {:.3}% of depth; {} iterations, {} beams, {} in {:.2} s",
@@ -200,7 +201,7 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         guard_outputs(&inputs.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &outs)?;
     }
     let cfg = EstimateConfig { window_beams: a.window_beams, ..estimate_config(&a.options)? };
-    let chosen = a.backend.choose(a.joint || cfg.metric == Metric::Robust)?;
+    let chosen = a.backend.choose((a.joint && a.engine_grid) || cfg.metric == Metric::Robust)?;
     let model = if a.joint { pipeline::Model::Joint(joint_config(a, cfg)?) } else { pipeline::Model::Alpha(cfg) };
     let survey = pipeline::SurveyConfig { model, stream: a.stream, partial: a.partial.clone() };
     let watch = BarWatch::new();
@@ -247,7 +248,7 @@ pub(super) fn joint_config(a: &EstimateArgs, estimate: EstimateConfig) -> Result
         latency_s: a.max_latency_s,
         lever_m: a.max_lever_m,
     };
-    Ok(crate::joint::JointConfig { estimate, free, bounds, ..Default::default() })
+    Ok(crate::joint::JointConfig { estimate, free, bounds, engine_grid: a.engine_grid, ..Default::default() })
 }
 
 /// A survey's progress on a bar (hidden when stderr is not a terminal), its warnings on

@@ -232,17 +232,24 @@ impl JointLine {
         let base = series.coefficients(base_params);
         let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
         let interior = 0..line.ping_count();
-        let r = geom.residuals(&base, &|geo| signatures(geom, &series, geo), detrend_cfg, frame.as_ref(), interior);
-        let moments = (0..line.ping_count())
-            .map(|p| {
-                let mut m = JointMoments::default();
-                for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
-                    let g: [f64; REGRESSORS] = std::array::from_fn(|k| r.regressors[k][i]);
-                    m.add_beam(r.eps0[i], &r.u[i], &g, r.side[i]);
-                }
-                m
-            })
-            .collect();
+        // Each block of pings reduced to its moments in the task that detrended it.
+        let to_moments = |r: crate::estimate::Residuals| -> Vec<JointMoments> {
+            (0..r.ping_offsets.len() - 1)
+                .map(|p| {
+                    let mut m = JointMoments::default();
+                    for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
+                        let g: [f64; REGRESSORS] = std::array::from_fn(|k| r.regressors[k][i]);
+                        m.add_beam(r.eps0[i], &r.u[i], &g, r.side[i]);
+                    }
+                    m
+                })
+                .collect()
+        };
+        let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
+        let blocks = geom.residual_blocks(&base, &signatures, detrend_cfg, frame.as_ref(), interior, &to_moments);
+        let mut moments: Vec<JointMoments> = blocks.into_iter().flatten().collect();
+        // A line without a swath frame has no residuals: no beam in any ping.
+        moments.resize(line.ping_count(), JointMoments::default());
         JointLine {
             name: line.name.clone(),
             series,

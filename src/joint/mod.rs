@@ -63,7 +63,9 @@ pub struct GridCheck {
     /// Its distance from the solution in standard errors (in grid steps along an axis whose
     /// step is larger than its standard error).
     pub engine_distance_stderr: f64,
-    pub engine: String,
+    /// The engine that evaluated it (`JointConfig::engine_grid`; none: not evaluated, and the
+    /// two fields above are null).
+    pub engine: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -141,8 +143,12 @@ pub struct JointEstimate {
 pub struct JointConfig {
     pub estimate: EstimateConfig,
     pub max_iterations: usize,
-    /// Points per axis of the refinement grid (0: none).
+    /// Points per axis of the refinement grid (0: none), evaluated from the moments.
     pub grid_points: usize,
+    /// Also evaluate that grid on the engine, every beam under every point: the check that
+    /// the moments hold (tests/suite/joint.rs, gpu_parity.rs), 0.29 s of the 1.03 s the joint
+    /// estimate of the default line took on two cores.
+    pub engine_grid: bool,
     /// The parameters to estimate; the others stay 0.
     pub free: fit::Free,
     /// The physical bounds the fit stays within.
@@ -156,6 +162,7 @@ impl Default for JointConfig {
             max_iterations: 8,
             // ±4σ in steps of one σ: enough to see a solution off the minimum.
             grid_points: 9,
+            engine_grid: false,
             free: fit::ALL_FREE,
             bounds: fit::Bounds::default(),
         }
@@ -572,16 +579,20 @@ fn estimate_joint_free(
     progress("refinement grid", 0, 1);
     let grid = if cfg.grid_points >= 3 && free[..3].iter().all(|f| *f) && stderr.iter().take(3).all(|s| s.is_finite()) {
         let mut g = refinement_grid(&prepared, &theta, &stderr, cfg.grid_points);
-        let (m, dist) = engine_grid(&geoms, &prepared, &d.config, &theta, &stderr, &g, engine)?;
-        g.engine_minimum = m;
-        g.engine_distance_stderr = dist;
-        g.engine = engine.name();
+        if cfg.engine_grid {
+            progress("engine grid", 0, 1);
+            let (m, dist) = engine_grid(&geoms, &prepared, &d.config, &theta, &stderr, &g, engine)?;
+            g.engine_minimum = m;
+            g.engine_distance_stderr = dist;
+            g.engine = Some(engine.name());
+        }
         Some(g)
     } else {
         None
     };
 
     // Each line's own solution, from the pooled one.
+    progress("each line", 0, 1);
     let lines_out: Vec<LineJoint> = prepared
         .iter()
         .map(|l| {
@@ -734,7 +745,7 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
         distance_steps,
         engine_minimum: [f64::NAN; 3],
         engine_distance_stderr: f64::NAN,
-        engine: String::new(),
+        engine: None,
     }
 }
 

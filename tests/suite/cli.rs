@@ -1,6 +1,6 @@
 //! The command line as scripts use it: names, JSON fields, exit codes and error messages.
 
-use crate::common::{json, mrualign, ok};
+use crate::common::{json, mrualign, ok, s};
 
 #[test]
 fn simulate_estimate_correct_diff() {
@@ -149,4 +149,32 @@ fn demo_runs_end_to_end() {
     }
     let e = json(&dir.path().join("estimate.json"));
     assert!((e["alpha_deg"].as_f64().unwrap() - 2.0).abs() <= 0.02);
+}
+
+#[test]
+fn the_joint_models_engine_grid_runs_only_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = dir.path().join("l.csv");
+    ok(&["simulate", "--out", s(&line), "--alpha-deg", "1.5", "--roll-scale", "0.02", "--pings", "600"]);
+    let j = dir.path().join("j.json");
+    let said = ok(&["estimate", s(&line), "--joint", "--json", s(&j), "--bootstrap", "50"]);
+    let grid = &json(&j)["grid"];
+    assert!(grid["minimum"].is_array() && grid["engine"].is_null(), "{grid}");
+    assert!(said.contains("refinement grid") && !said.contains("least variance"), "{said}");
+    let said = ok(&[
+        "estimate",
+        s(&line),
+        "--joint",
+        "--engine-grid",
+        "--backend",
+        "cpu",
+        "--json",
+        s(&j),
+        "--bootstrap",
+        "50",
+    ]);
+    let grid = &json(&j)["grid"];
+    assert!(grid["engine"].as_str().is_some_and(|e| e.starts_with("cpu")), "{grid}");
+    assert!(grid["engine_minimum"][0].is_number(), "{grid}");
+    assert!(said.contains("least variance at α"), "{said}");
 }

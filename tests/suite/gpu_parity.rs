@@ -216,12 +216,13 @@ fn the_joint_refinement_grid_finds_the_same_point_on_the_gpu() {
     use mrualign::sim::{simulate, SimConfig};
     let s =
         simulate(&SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, pings: 600, ..Default::default() });
-    let cfg = JointConfig { grid_points: 9, ..Default::default() };
+    let cfg = JointConfig { grid_points: 9, engine_grid: true, ..Default::default() };
     let lines = std::slice::from_ref(&s.recorded);
     let on_cpu = estimate_joint(lines, &cfg, &CpuEngine, &|_, _, _| {}).unwrap().grid.unwrap();
     let on_gpu = estimate_joint(lines, &cfg, g, &|_, _, _| {}).unwrap().grid.unwrap();
     eprintln!("grid minimum: cpu {:?}, gpu {:?}", on_cpu.engine_minimum, on_gpu.engine_minimum);
-    assert!(on_gpu.engine.starts_with("gpu"), "{}", on_gpu.engine);
+    let name = on_gpu.engine.clone().unwrap_or_default();
+    assert!(name.starts_with("gpu"), "{name}");
     assert_eq!(on_cpu.engine_minimum, on_gpu.engine_minimum, "the engines' grids disagree");
     assert!(on_gpu.engine_distance_stderr <= 2.0);
 }

@@ -11,7 +11,7 @@ use mrualign::sim::{simulate, SimConfig};
 use mrualign::survey::Line;
 
 fn joint(lines: &[Line], grid_points: usize) -> JointEstimate {
-    let cfg = JointConfig { grid_points, ..Default::default() };
+    let cfg = JointConfig { grid_points, engine_grid: grid_points > 0, ..Default::default() };
     estimate_joint(lines, &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate")
 }
 
@@ -50,7 +50,9 @@ fn alpha_roll_scale_and_latency_together_over_sand_waves() {
             assert!(g.distance_steps <= 1.0, "grid minimum {:?} vs solution", g.minimum);
             println!(
                 "engine grid on {}: {:?}, {} standard errors away",
-                g.engine, g.engine_minimum, g.engine_distance_stderr
+                g.engine.as_deref().unwrap_or("no engine"),
+                g.engine_minimum,
+                g.engine_distance_stderr
             );
             assert!(g.engine_distance_stderr <= 2.0, "engine grid minimum {:?}", g.engine_minimum);
         }

@@ -174,11 +174,29 @@ impl Default for JointConfig {
 /// millimetres of terrain) and matter to nobody.
 pub const MIN_EFFECT_PCT_DEPTH: f64 = spectrum::MIN_EFFECT_PCT_DEPTH;
 
+/// How far the solution may still move for the trend to count as settled: 0.001°, 1e-4 in
+/// scale, 0.1 ms, 1 mm.
+const SETTLED: [f64; PARAMS] = [0.001, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3];
+
 fn settled(a: &Params, b: &Params) -> bool {
     let (a, b) = (a.to_array(), b.to_array());
-    // 0.001°, 1e-4 in scale, 0.1 ms, 1 mm.
-    let tol = [0.001, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3];
-    (0..PARAMS).all(|k| (a[k] - b[k]).abs() < tol[k])
+    (0..PARAMS).all(|k| (a[k] - b[k]).abs() < SETTLED[k])
+}
+
+/// Whether the re-detrendings converge geometrically, each step at most half the one before
+/// in every parameter, fast enough that all the steps still to come (a geometric series,
+/// step·r/(1 − r)) stay within [`SETTLED`]: the re-detrending that would only confirm it is
+/// saved. On the default simulated line the z lever arm moved by 0.249, 0.0053 and 0.0001 m
+/// in its second to fourth re-detrendings (r ≈ 0.02): the fourth is not needed.
+fn settles_within_tolerance(before: &[f64; PARAMS], last: &[f64; PARAMS]) -> bool {
+    (0..PARAMS).all(|k| {
+        let (b, l) = (before[k].abs(), last[k].abs());
+        if l < 1e-3 * SETTLED[k] {
+            return true;
+        }
+        let r = l / b;
+        r.is_finite() && r <= 0.5 && l * r / (1.0 - r) < SETTLED[k]
+    })
 }
 
 fn t_values(r: &JointRegression) -> [f64; REGRESSORS] {
@@ -236,7 +254,9 @@ fn fit_lines(
         }
         let theta = fit::solve(&prepared, base, free, &cfg.bounds).ok_or_else(singular)?.theta;
         history.push(theta.to_array());
-        let done = settled(&theta, &base);
+        let step = |n: usize| -> [f64; PARAMS] { std::array::from_fn(|k| history[n][k] - history[n - 1][k]) };
+        let h = history.len();
+        let done = settled(&theta, &base) || (h >= 3 && settles_within_tolerance(&step(h - 2), &step(h - 1)));
         base = theta;
         if done {
             settled_once = true;

@@ -828,3 +828,24 @@ fn engine_grid(
     let dist = (0..3).map(|k| ((m[k] - t[k]) / stderr[k].max(step(k))).powi(2)).sum::<f64>().sqrt();
     Ok((m, dist))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn re_detrendings_stop_only_where_the_steps_to_come_stay_within_the_tolerance() {
+        // The default line's second and third steps (α, s, τ, dx, dy, dz): the z lever arm
+        // 0.249 m then 0.0053 m, r ≈ 0.02, so the rest is about 0.0001 m.
+        let second = [0.006731, 0.000337, -0.00001, 0.000599, 0.001628, 0.248724];
+        let third = [0.000069, 0.000007, 0.0, -0.000015, 0.000007, 0.005288];
+        assert!(settles_within_tolerance(&second, &third));
+        // Shrinking by only 0.9 a step: 0.0009 m now, 0.0081 m still to come.
+        assert!(!settles_within_tolerance(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.001], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0009]));
+        // Growing, or a parameter that moved from nothing: not settled.
+        assert!(!settles_within_tolerance(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.001], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.002]));
+        assert!(!settles_within_tolerance(&[0.0; PARAMS], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0009]));
+        // Steps far within the tolerance settle whatever their ratio.
+        assert!(settles_within_tolerance(&[0.0; PARAMS], &[1e-8; PARAMS]));
+    }
+}

@@ -455,7 +455,7 @@ fn alpha_as_estimate_gives(
     j.misalignment_significant = p.present;
     j.present = j.parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
     if let Some(f) = j.fallback.as_mut() {
-        f.push_str(", as `estimate` does: its crossing and error bar");
+        f.push_str("; α is what `estimate` gives: its crossing and error bar");
     }
     Ok(())
 }
@@ -509,15 +509,17 @@ fn estimate_joint_free(
     while !chosen.converged && free[0] && free != alpha_only {
         let why = chosen.why_not.clone().unwrap_or_default();
         let bound: Vec<usize> = chosen.at_bound.iter().copied().filter(|&k| k != 0 && free[k]).collect();
-        if bound.is_empty() {
+        // α at its bound is a fit run away, not one parameter these lines cannot tell.
+        if bound.is_empty() || chosen.at_bound.contains(&0) {
             chosen = fit_lines(&geoms, &d, cfg, &alpha_only, progress)?;
             free = alpha_only;
             fallback = Some(format!("the joint fit did not converge ({why}): α alone was fitted"));
             break;
         }
+        let (t, b) = (chosen.theta.to_array(), cfg.bounds.to_array());
         for &k in &bound {
             free[k] = false;
-            held_at_bound.push((k, why.clone()));
+            held_at_bound.push((k, format!("{} reached its bound ({} against ±{})", NAMES[k], t[k], b[k])));
         }
         chosen = fit_lines(&geoms, &d, cfg, &free, progress)?;
     }

@@ -215,7 +215,7 @@ fn a_joint_fit_fallen_back_to_alpha_alone_gives_what_estimate_gives() {
     let e = estimate_joint(std::slice::from_ref(&line), &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate");
     let a = estimate(std::slice::from_ref(&line), &cfg.estimate, &CpuEngine, &|_, _, _| {}).expect("estimate");
     let said = e.fallback.clone().unwrap_or_default();
-    assert!(said.contains("α alone was fitted, as `estimate` does"), "{said}");
+    assert!(said.contains("α alone was fitted; α is what `estimate` gives"), "{said}");
     assert_eq!((e.alpha_deg, e.alpha_stderr_deg), (a.alpha_deg, a.alpha_stderr_deg));
     assert_eq!((e.parameters[0].value, e.parameters[0].stderr), (a.alpha_deg, a.alpha_stderr_deg));
     assert_eq!(e.identifiable, a.identifiable);

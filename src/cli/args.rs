@@ -317,7 +317,7 @@ pub struct EstimateArgs {
     pub max_lever_m: f64,
     /// With --joint: also evaluate the refinement grid on the engine, every beam under every
     /// grid point (the check of the moments; the GPU's kind of work).
-    #[arg(long)]
+    #[arg(long, requires = "joint")]
     pub engine_grid: bool,
     /// Write the estimate as JSON.
     #[arg(long)]

@@ -618,6 +618,9 @@ fn options_beyond_their_range_are_refused_by_name_before_anything_runs() {
         (vec!["correct", l, "--lever", "1e308,0,0", "--out", o], "--lever"),
         (vec!["inject", l, "--alpha-deg", "inf", "--out", o], "--alpha-deg"),
         (vec!["report", l, "--alpha-deg", "nan", "--out", o], "--alpha-deg"),
+        (vec!["estimate", l, "--engine-grid"], "--engine-grid"),
+        (vec!["bench", "--only", "3"], "--only"),
+        (vec!["bench", "--coverage", "--quick", "--only", "20", "--json", o], "--only 20"),
     ];
     for (args, option) in cases {
         let run = mrualign(&args);

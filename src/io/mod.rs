@@ -63,10 +63,16 @@ pub fn take_stale_removed() -> Vec<PathBuf> {
     STALE_REMOVED.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
 }
 
-fn forget_temporary(p: &Path) {
-    if let Ok(mut t) = TEMPORARIES.lock() {
+/// `settle` (a rename over the output, or a removal) done to the temporary file `p`, which is
+/// then forgotten, under the registry's lock: a stop either removes the file first or finds
+/// it settled, never a file renamed or removed but still listed, or one left behind.
+fn settle_temporary(p: &Path, settle: impl FnOnce(&Path) -> io::Result<()>) -> io::Result<()> {
+    let registry = TEMPORARIES.lock();
+    let settled = settle(p);
+    if let Ok(mut t) = registry {
         t.retain(|x| x != p);
     }
+    settled
 }
 
 /// Writes `path` atomically: `write` fills a temporary file in the same folder, which is
@@ -77,18 +83,10 @@ pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> io::Resul
     let (tmp_path, mut tmp) = create_temp(path)?;
     let result = write(&mut tmp).and_then(|()| tmp.sync_all()).and_then(|()| {
         drop(tmp);
-        // Renamed and forgotten under the registry's lock: a stop either removes the
-        // temporary file first or finds the output whole.
-        let registry = TEMPORARIES.lock();
-        let renamed = std::fs::rename(&tmp_path, path);
-        if let Ok(mut t) = registry {
-            t.retain(|x| x != &tmp_path);
-        }
-        renamed
+        settle_temporary(&tmp_path, |p| std::fs::rename(p, path))
     });
-    forget_temporary(&tmp_path);
     if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp_path);
+        let _ = settle_temporary(&tmp_path, |p| std::fs::remove_file(p));
         return Err(e);
     }
     sync_dir(path);

@@ -201,7 +201,7 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
         guard_outputs(&inputs.iter().map(|f| f.as_path()).collect::<Vec<_>>(), &outs)?;
     }
     let cfg = EstimateConfig { window_beams: a.window_beams, ..estimate_config(&a.options)? };
-    let chosen = a.backend.choose((a.joint && a.engine_grid) || cfg.metric == Metric::Robust)?;
+    let chosen = a.backend.choose(a.engine_grid || cfg.metric == Metric::Robust)?;
     let model = if a.joint { pipeline::Model::Joint(joint_config(a, cfg)?) } else { pipeline::Model::Alpha(cfg) };
     let survey = pipeline::SurveyConfig { model, stream: a.stream, partial: a.partial.clone() };
     let watch = BarWatch::new();

@@ -247,9 +247,9 @@ impl JointLine {
         };
         let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
         let blocks = geom.residual_blocks(&base, &signatures, detrend_cfg, frame.as_ref(), interior, &to_moments);
-        let mut moments: Vec<JointMoments> = blocks.into_iter().flatten().collect();
-        // A line without a swath frame has no residuals: no beam in any ping.
-        moments.resize(line.ping_count(), JointMoments::default());
+        // Every ping of the line, in order (a line without a swath frame: every one empty).
+        let moments: Vec<JointMoments> = blocks.into_iter().flatten().collect();
+        debug_assert_eq!(moments.len(), line.ping_count());
         JointLine {
             name: line.name.clone(),
             series,
@@ -318,6 +318,8 @@ pub fn total_sums(lines: &[JointLine], params: &Params) -> JointSums {
 /// Which parameters a fit may move (the others stay where they start).
 pub type Free = [bool; PARAMS];
 pub const ALL_FREE: Free = [true; PARAMS];
+/// α alone free: the fall-back of a joint fit that does not converge.
+pub const ALPHA_ONLY: Free = [true, false, false, false, false, false];
 
 /// The Newton step that zeroes the free parameters' slopes, with the Jacobian from sums at θ
 /// and at θ + hₗeₗ (finite differences).

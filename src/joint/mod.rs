@@ -374,33 +374,38 @@ pub fn estimate_joint(
     engine: &dyn Engine,
     progress: Progress,
 ) -> Result<JointEstimate, EstimateError> {
-    let mut e = estimate_joint_free(lines, cfg, engine, progress)?;
-    let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
-    let alpha_alone = e.free == alpha_only && cfg.free != alpha_only;
-    let cannot: Vec<usize> =
-        (1..PARAMS).filter(|&k| e.free[k] && !e.parameters[k].identifiable && !alpha_alone).collect();
-    if cannot.is_empty() {
-        if alpha_alone {
-            alpha_as_estimate_gives(&mut e, lines, cfg, engine, progress)?;
+    let e = estimate_joint_free(lines, cfg, engine, progress)?;
+    let fell_back_to_alpha = |j: &JointEstimate| j.free == fit::ALPHA_ONLY && cfg.free != fit::ALPHA_ONLY;
+    let cannot: Vec<usize> = if fell_back_to_alpha(&e) {
+        Vec::new()
+    } else {
+        (1..PARAMS).filter(|&k| e.free[k] && !e.parameters[k].identifiable).collect()
+    };
+    let mut j = if cannot.is_empty() {
+        e
+    } else {
+        let said: Vec<String> =
+            cannot.iter().map(|&k| format!("{} ({})", NAMES[k], e.parameters[k].why.join("; "))).collect();
+        let free: fit::Free = std::array::from_fn(|k| e.free[k] && !cannot.contains(&k));
+        let mut again = estimate_joint_free(lines, &JointConfig { free, ..cfg.clone() }, engine, progress)?;
+        let note = format!("these lines cannot tell {}: fitted without them, held at 0", said.join(", "));
+        again.fallback = one_after_another(e.fallback.iter().cloned().chain([note]).chain(again.fallback.take()));
+        for k in (1..PARAMS).filter(|&k| cfg.free[k] && !free[k]) {
+            again.parameters[k].identifiable = false;
+            again.parameters[k].why = e.parameters[k].why.clone();
         }
-        return Ok(e);
+        again
+    };
+    if fell_back_to_alpha(&j) {
+        alpha_as_estimate_gives(&mut j, lines, cfg, engine, progress)?;
     }
-    let said: Vec<String> =
-        cannot.iter().map(|&k| format!("{} ({})", NAMES[k], e.parameters[k].why.join("; "))).collect();
-    let free: fit::Free = std::array::from_fn(|k| e.free[k] && !cannot.contains(&k));
-    let mut again = estimate_joint_free(lines, &JointConfig { free, ..cfg.clone() }, engine, progress)?;
+    Ok(j)
+}
 
-    let note = format!("these lines cannot tell {}: fitted without them, held at 0", said.join(", "));
-    let notes: Vec<String> = e.fallback.iter().cloned().chain([note]).chain(again.fallback.take()).collect();
-    again.fallback = Some(notes.join("; then "));
-    for k in (1..PARAMS).filter(|&k| cfg.free[k] && !free[k]) {
-        again.parameters[k].identifiable = false;
-        again.parameters[k].why = e.parameters[k].why.clone();
-    }
-    if again.free == alpha_only && cfg.free != alpha_only {
-        alpha_as_estimate_gives(&mut again, lines, cfg, engine, progress)?;
-    }
-    Ok(again)
+/// What a fit held or fell back to, in the order it happened, as one sentence.
+fn one_after_another(notes: impl IntoIterator<Item = String>) -> Option<String> {
+    let notes: Vec<String> = notes.into_iter().collect();
+    (!notes.is_empty()).then(|| notes.join("; then "))
 }
 
 /// Where the joint fit falls back to α alone, α is what `estimate` gives: the paper's
@@ -430,7 +435,7 @@ fn alpha_as_estimate_gives(
             p.z = a.alpha_z;
             p.identifiable = a.identifiable;
             p.why = a.why.clone();
-            p.within_bounds = a.alpha_deg.abs() <= cfg.bounds.to_array()[0];
+            p.within_bounds = a.alpha_deg.abs() <= cfg.bounds.alpha_deg;
             p.present = j.converged
                 && a.misalignment_significant
                 && p.within_bounds
@@ -453,6 +458,7 @@ fn alpha_as_estimate_gives(
     j.identifiable = p.identifiable;
     j.why = p.why.clone();
     j.misalignment_significant = p.present;
+    j.within_bounds = j.parameters.iter().all(|p| p.within_bounds);
     j.present = j.parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
     if let Some(f) = j.fallback.as_mut() {
         f.push_str("; α is what `estimate` gives: its crossing and error bar");
@@ -501,18 +507,17 @@ fn estimate_joint_free(
     // A parameter other than α that runs to its bound is one these lines do not determine
     // (a z lever arm on one line of little roll, say): it is held at 0 and the rest fitted
     // again. A fit that still fails, or fails otherwise, falls back to α alone.
-    let alpha_only: fit::Free = std::array::from_fn(|k| k == 0);
     let mut chosen = full;
     let mut free = cfg.free;
     let mut held_at_bound: Vec<(usize, String)> = Vec::new();
     let mut fallback = None;
-    while !chosen.converged && free[0] && free != alpha_only {
+    while !chosen.converged && free[0] && free != fit::ALPHA_ONLY {
         let why = chosen.why_not.clone().unwrap_or_default();
         let bound: Vec<usize> = chosen.at_bound.iter().copied().filter(|&k| k != 0 && free[k]).collect();
         // α at its bound is a fit run away, not one parameter these lines cannot tell.
         if bound.is_empty() || chosen.at_bound.contains(&0) {
-            chosen = fit_lines(&geoms, &d, cfg, &alpha_only, progress)?;
-            free = alpha_only;
+            chosen = fit_lines(&geoms, &d, cfg, &fit::ALPHA_ONLY, progress)?;
+            free = fit::ALPHA_ONLY;
             fallback = Some(format!("the joint fit did not converge ({why}): α alone was fitted"));
             break;
         }
@@ -527,10 +532,7 @@ fn estimate_joint_free(
         let names: Vec<&str> = held_at_bound.iter().map(|(k, _)| NAMES[*k]).collect();
         let (it, its) = if names.len() == 1 { ("it", "its bound") } else { ("them", "their bounds") };
         let note = format!("these lines cannot tell {}: the fit ran {it} to {its}; held at 0", names.join(", "));
-        fallback = Some(match fallback {
-            Some(f) => format!("{note}; then {f}"),
-            None => note,
-        });
+        fallback = one_after_another([note].into_iter().chain(fallback));
     }
     let Fit { prepared, theta, converged, why_not, history, first_estimate, first_side, .. } = chosen;
 

@@ -1,9 +1,13 @@
 //! Beyond the paper: misalignment, roll scale, latency and lever arm corrections estimated
 //! jointly from the lines themselves, with block-bootstrap uncertainties and correlations
 //! (Hughes Clarke 2003 lists the family; the paper removes the roll scale and α one after
-//! the other). `model` maps parameters to per-ping coefficients, `fit` solves for them.
+//! the other). `model` maps parameters to per-ping coefficients, `fit` solves for them,
+//! `settle` says when the re-detrendings have settled, `fallback` what a fit with fewer
+//! parameters free reports.
 
+mod fallback;
 pub mod fit;
+mod settle;
 /// The mounting error model, at its old path.
 pub use crate::mounting as model;
 
@@ -13,9 +17,11 @@ use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, P
 use crate::mounting::{Params, NAMES, PARAMS};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
+use fallback::{alpha_as_estimate_gives, one_after_another};
 use fit::{JointLine, JointRegression, REGRESSORS, REGRESSOR_NAMES};
 use rayon::prelude::*;
 use serde::Serialize;
+use settle::{settled, settles_within_tolerance};
 
 /// One estimated parameter.
 #[derive(Debug, Clone, Serialize)]
@@ -173,31 +179,6 @@ impl Default for JointConfig {
 /// effects can be statistically significant on a long line (the lever arm signatures pick up
 /// millimetres of terrain) and matter to nobody.
 pub const MIN_EFFECT_PCT_DEPTH: f64 = spectrum::MIN_EFFECT_PCT_DEPTH;
-
-/// How far the solution may still move for the trend to count as settled: 0.001°, 1e-4 in
-/// scale, 0.1 ms, 1 mm.
-const SETTLED: [f64; PARAMS] = [0.001, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3];
-
-fn settled(a: &Params, b: &Params) -> bool {
-    let (a, b) = (a.to_array(), b.to_array());
-    (0..PARAMS).all(|k| (a[k] - b[k]).abs() < SETTLED[k])
-}
-
-/// Whether the re-detrendings converge geometrically, each step at most half the one before
-/// in every parameter, fast enough that all the steps still to come (a geometric series,
-/// step·r/(1 − r)) stay within [`SETTLED`]: the re-detrending that would only confirm it is
-/// saved. On the default simulated line the z lever arm moved by 0.249, 0.0053 and 0.0001 m
-/// in its second to fourth re-detrendings (r ≈ 0.02): the fourth is not needed.
-fn settles_within_tolerance(before: &[f64; PARAMS], last: &[f64; PARAMS]) -> bool {
-    (0..PARAMS).all(|k| {
-        let (b, l) = (before[k].abs(), last[k].abs());
-        if l < 1e-3 * SETTLED[k] {
-            return true;
-        }
-        let r = l / b;
-        r.is_finite() && r <= 0.5 && l * r / (1.0 - r) < SETTLED[k]
-    })
-}
 
 fn t_values(r: &JointRegression) -> [f64; REGRESSORS] {
     std::array::from_fn(|k| r.slopes[k] / r.ols_stderr[k])
@@ -400,70 +381,6 @@ pub fn estimate_joint(
         alpha_as_estimate_gives(&mut j, lines, cfg, engine, progress)?;
     }
     Ok(j)
-}
-
-/// What a fit held or fell back to, in the order it happened, as one sentence.
-fn one_after_another(notes: impl IntoIterator<Item = String>) -> Option<String> {
-    let notes: Vec<String> = notes.into_iter().collect();
-    (!notes.is_empty()).then(|| notes.join("; then "))
-}
-
-/// Where the joint fit falls back to α alone, α is what `estimate` gives: the paper's
-/// crossing with its error bar. The joint model's own α-only fit ignores the roll scale and
-/// latency it could not fit as much as the crossing does, but its error bar does not show
-/// what they do to it: on a line of replayed motion with a roll scale of 0.029 and a latency
-/// of 26 ms (the coverage benchmark's draw 57, seed 1) it gave −0.830° ± 0.017° for a true
-/// −0.694°, the crossing −0.139° ± 0.420°.
-fn alpha_as_estimate_gives(
-    j: &mut JointEstimate,
-    lines: &[Line],
-    cfg: &JointConfig,
-    engine: &dyn Engine,
-    progress: Progress,
-) -> Result<(), EstimateError> {
-    let p = &mut j.parameters[0];
-    match crate::estimate::estimate(lines, &cfg.estimate, engine, progress) {
-        // No crossing at all: the joint model's own α stays, said not to be told.
-        Ok(a) if !a.alpha_deg.is_finite() => {
-            p.identifiable = false;
-            p.present = false;
-            p.why = if a.why.is_empty() { vec!["the slope does not cross zero".into()] } else { a.why.clone() };
-        }
-        Ok(a) => {
-            p.value = a.alpha_deg;
-            p.stderr = a.alpha_stderr_deg;
-            p.z = a.alpha_z;
-            p.identifiable = a.identifiable;
-            p.why = a.why.clone();
-            p.within_bounds = a.alpha_deg.abs() <= cfg.bounds.alpha_deg;
-            p.present = j.converged
-                && a.misalignment_significant
-                && p.within_bounds
-                && p.effect_pct_depth >= MIN_EFFECT_PCT_DEPTH;
-        }
-        Err(EstimateError::CannotTell { why }) => {
-            p.identifiable = false;
-            p.present = false;
-            p.why = why;
-        }
-        Err(e @ EstimateError::NoCrossing { .. }) => {
-            p.identifiable = false;
-            p.present = false;
-            p.why = vec![e.to_string()];
-        }
-        Err(e) => return Err(e),
-    }
-    j.alpha_deg = p.value;
-    j.alpha_stderr_deg = p.stderr;
-    j.identifiable = p.identifiable;
-    j.why = p.why.clone();
-    j.misalignment_significant = p.present;
-    j.within_bounds = j.parameters.iter().all(|p| p.within_bounds);
-    j.present = j.parameters.iter().filter(|p| p.present).map(|p| p.name).collect();
-    if let Some(f) = j.fallback.as_mut() {
-        f.push_str("; α is what `estimate` gives: its crossing and error bar");
-    }
-    Ok(())
 }
 
 /// [`estimate_joint`] with the parameters `cfg.free` free, as it is.
@@ -831,25 +748,4 @@ fn engine_grid(
     let step = |k: usize| 2.0 * grid.half_width[k] / (n - 1) as f64;
     let dist = (0..3).map(|k| ((m[k] - t[k]) / stderr[k].max(step(k))).powi(2)).sum::<f64>().sqrt();
     Ok((m, dist))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn re_detrendings_stop_only_where_the_steps_to_come_stay_within_the_tolerance() {
-        // The default line's second and third steps (α, s, τ, dx, dy, dz): the z lever arm
-        // 0.249 m then 0.0053 m, r ≈ 0.02, so the rest is about 0.0001 m.
-        let second = [0.006731, 0.000337, -0.00001, 0.000599, 0.001628, 0.248724];
-        let third = [0.000069, 0.000007, 0.0, -0.000015, 0.000007, 0.005288];
-        assert!(settles_within_tolerance(&second, &third));
-        // Shrinking by only 0.9 a step: 0.0009 m now, 0.0081 m still to come.
-        assert!(!settles_within_tolerance(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.001], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0009]));
-        // Growing, or a parameter that moved from nothing: not settled.
-        assert!(!settles_within_tolerance(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.001], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.002]));
-        assert!(!settles_within_tolerance(&[0.0; PARAMS], &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0009]));
-        // Steps far within the tolerance settle whatever their ratio.
-        assert!(settles_within_tolerance(&[0.0; PARAMS], &[1e-8; PARAMS]));
-    }
 }

@@ -478,7 +478,7 @@ pub struct InjectArgs {
 
 #[derive(Args, Debug)]
 pub struct DumpArgs {
-    /// The GSF file.
+    /// The GSF, .kmall or .all file.
     pub file: PathBuf,
     /// Where to write the JSON (default: standard output).
     #[arg(long)]

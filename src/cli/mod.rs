@@ -133,7 +133,16 @@ pub(super) fn write_line(path: &Path, line: &Line) -> Result<()> {
             let bytes = gsf::file_from_line(line, &path.display().to_string())?;
             io::write_atomic(path, &bytes).with_context(|| format!("{}: cannot write", path.display()))
         }
+        Format::Kmall | Format::All => bail!(not_written(path)),
     }
+}
+
+/// Why a Kongsberg path is no output.
+pub(super) fn not_written(path: &Path) -> String {
+    format!(
+        "{}: .kmall and .all are what a system records and are only read: write the line as .gsf or .csv",
+        path.display()
+    )
 }
 
 pub(super) fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {

@@ -78,9 +78,15 @@ pub(super) fn dump_cmd(a: &DumpArgs) -> Result<()> {
     if let Some(j) = &a.json {
         guard_outputs(&[&a.file], &[("--json", j)])?;
     }
-    let file = gsf::read(&a.file)?;
-    warn_all(&file.warnings);
-    let value = gsf::dump_json(&file);
+    let value = match source::format(&a.file)? {
+        Format::Kmall => io::kongsberg::dump::kmall_json(&io::kongsberg::kmall::read(&a.file)?),
+        Format::All => io::kongsberg::dump::all_json(&io::kongsberg::all::read(&a.file)?),
+        _ => {
+            let file = gsf::read(&a.file)?;
+            warn_all(&file.warnings);
+            gsf::dump_json(&file)
+        }
+    };
     match &a.json {
         Some(path) => write_json(path, &value),
         None => {

@@ -2,6 +2,7 @@
 //! Every writer goes through [`write_atomic_with`]: the output appears whole or not at all.
 
 pub mod gsf;
+pub mod kongsberg;
 pub mod source;
 pub mod text;
 

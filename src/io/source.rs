@@ -1,10 +1,11 @@
 //! Line sources: the paths a user gives, as lines. A folder stands for the lines it holds
-//! (sorted by name); the format comes from the extension (`.csv`/`.txt` text, `.gsf`); an
+//! (sorted by name); the format comes from the extension (`.csv`/`.txt` text, `.gsf`,
+//! Kongsberg `.kmall` and `.all`; a folder may mix them); an
 //! input must be a regular file (a FIFO reads as empty or blocks, `/dev/zero` has no end).
 //! A reader's findings (values set aside, records it could not use) come back beside the
 //! line, for the caller to say: the library prints nothing.
 
-use crate::io::{gsf, text};
+use crate::io::{gsf, kongsberg, text};
 use crate::survey::Line;
 use std::path::{Path, PathBuf};
 
@@ -17,12 +18,24 @@ pub const IN_MEMORY_GSF_BYTES: u64 = 256 << 20;
 pub enum Format {
     Text,
     Gsf,
+    /// Kongsberg `.kmall` (read only).
+    Kmall,
+    /// Kongsberg `.all` (read only).
+    All,
+}
+
+impl Format {
+    /// Whether lines can be written in this format (the Kongsberg formats are what a system
+    /// recorded: they are read, never written).
+    pub fn writable(self) -> bool {
+        matches!(self, Format::Text | Format::Gsf)
+    }
 }
 
 /// Why a path gives no line.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
-    #[error("{}: unknown format (expected .csv or .gsf)", .0.display())]
+    #[error("{}: unknown format (expected .csv, .gsf, .kmall or .all)", .0.display())]
     UnknownFormat(PathBuf),
     #[error("{}: not a regular file (a FIFO, socket or device): give a file", .0.display())]
     NotRegular(PathBuf),
@@ -32,7 +45,7 @@ pub enum SourceError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{}: the folder holds no line (.csv or .gsf)", .0.display())]
+    #[error("{}: the folder holds no line (.csv, .gsf, .kmall or .all)", .0.display())]
     EmptyFolder(PathBuf),
     #[error("{}: no pings", .0.display())]
     NoPings(PathBuf),
@@ -40,6 +53,8 @@ pub enum SourceError {
     Text(#[from] text::TextError),
     #[error(transparent)]
     Gsf(#[from] gsf::GsfError),
+    #[error(transparent)]
+    Kongsberg(#[from] kongsberg::KongsbergError),
 }
 
 /// A line and what its reader found on the way.
@@ -53,6 +68,8 @@ pub fn format_of(path: &Path) -> Option<Format> {
     match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
         Some("csv") | Some("txt") => Some(Format::Text),
         Some("gsf") => Some(Format::Gsf),
+        Some("kmall") => Some(Format::Kmall),
+        Some("all") => Some(Format::All),
         _ => None,
     }
 }
@@ -110,6 +127,14 @@ pub fn read_line(path: &Path) -> Result<ReadLine, SourceError> {
         Format::Gsf => {
             let (_, read, warnings) = read_gsf(path)?;
             Ok(ReadLine { line: read.line, warnings })
+        }
+        Format::Kmall => {
+            let (_, read) = kongsberg::kmall::read_line(path)?;
+            Ok(ReadLine { line: read.line, warnings: read.warnings })
+        }
+        Format::All => {
+            let (_, read) = kongsberg::all::read_line(path)?;
+            Ok(ReadLine { line: read.line, warnings: read.warnings })
         }
     }
 }

@@ -14,6 +14,7 @@ mod gsf_stream;
 mod gsf_stream_correct;
 mod gsf_survey;
 mod joint;
+mod kongsberg;
 mod layers;
 mod recovery;
 mod report_chromium;

@@ -1,0 +1,171 @@
+//! Swaths of either Kongsberg format → [`Line`] (the conventions: the module comment of
+//! `io::kongsberg`).
+
+use super::{attitude_at, AttitudeSample, Installation};
+use crate::geometry::{induced_heave_m, level_rotation, vessel_from_mru, BeamPosition, RollPitch};
+use crate::survey::{Beams, Line, Pings};
+use nalgebra::Vector3;
+
+/// A sounding farther than this from the vessel in any coordinate is no sounding (the
+/// deepest ocean is 11 km, the widest swath a few times the depth).
+const MAX_SOUNDING_M: f64 = 100_000.0;
+
+/// The longest two-way travel time kept (a 12 km slant range at 1,500 m/s is 16 s).
+const MAX_TRAVEL_TIME_S: f64 = 60.0;
+
+/// What a format's soundings are measured from, and what its attitude already holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Convention {
+    /// The transducer from the soundings' origin, in the vessel frame, metres.
+    pub transducer_from_origin_m: [f64; 3],
+    /// Whether z is already from the transducer (`.all`), not from the origin (`.kmall`).
+    pub vertical_from_transducer: bool,
+    /// Whether the file's attitude has the motion sensor's installation angles and delay
+    /// applied (`.all` attitude 65), rather than as the sensor gave it (`.kmall` #SKM).
+    pub attitude_offsets_applied: bool,
+}
+
+/// One swath of a ping as a file gives it: soundings in a level, heading-aligned frame
+/// (x forward, y starboard, z down), metres.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Swath {
+    pub time_s: f64,
+    pub heading_deg: f64,
+    pub latitude_deg: Option<f64>,
+    pub longitude_deg: Option<f64>,
+    pub x_m: Vec<f64>,
+    pub y_m: Vec<f64>,
+    pub z_m: Vec<f64>,
+    pub valid: Vec<bool>,
+    /// Beam angles as the file gives them (Kongsberg: positive to port), where known.
+    pub beam_angle_deg: Option<Vec<f64>>,
+    pub travel_time_s: Option<Vec<f64>>,
+}
+
+/// What [`line_from_swaths`] gives: the line, the transducer's position and the per-ping
+/// attitude the system applied (to turn a line back into the file's coordinates), and what
+/// it found.
+#[derive(Debug, Clone)]
+pub struct KongsbergLine {
+    pub line: Line,
+    pub convention: Convention,
+    pub warnings: Vec<String>,
+}
+
+impl KongsbergLine {
+    /// The file's coordinates of beam `b` of ping `i` of `line` (this one's line, or one in its
+    /// convention): the inverse of the conversion that made the line.
+    pub fn file_coordinates(&self, line: &Line, i: usize, b: BeamPosition) -> [f64; 3] {
+        let att = RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] };
+        let t = level_rotation(att) * Vector3::from(self.convention.transducer_from_origin_m);
+        let t_z = if self.convention.vertical_from_transducer { 0.0 } else { t.z };
+        let vertical = b.depth_m + line.pings.heave_m[i] + induced_heave_m(line.lever_arm_m, att);
+        [b.along_m + t.x, b.across_m + t.y, vertical + t_z]
+    }
+}
+
+/// The line of `swaths` (any order: the line is in time order), with the attitude of
+/// `samples` (sorted by time) and the installation `inst`. Swaths with no attitude within
+/// reach are left out, and counted in a warning.
+pub fn line_from_swaths(
+    name: &str,
+    mut swaths: Vec<Swath>,
+    convention: Convention,
+    samples: &[AttitudeSample],
+    inst: &Installation,
+) -> KongsbergLine {
+    let mut warnings = Vec::new();
+    let lever_arm_m = inst.lever_arm_m().unwrap_or_else(|| {
+        warnings.push(format!(
+            "{name}: the installation does not place both the transducer and the motion sensor: lever arm 0 \
+             (give --lever to say what the system applied)"
+        ));
+        [0.0; 3]
+    });
+    let [r_off, p_off, h_off] = inst.motion_sensor_angles_deg;
+    let unapplied = r_off != 0.0 || p_off != 0.0 || inst.motion_sensor_delay_s != 0.0;
+    if unapplied && !convention.attitude_offsets_applied {
+        warnings.push(format!(
+            "{name}: the motion sensor's roll offset {r_off}°, pitch offset {p_off}° and delay {} s are not applied to \
+             the attitude read",
+            inst.motion_sensor_delay_s
+        ));
+    }
+    // The heading offset the system applied: to be turned back where the file's attitude is
+    // the sensor's; already in the attitude where the system recorded it applied.
+    let alpha = if convention.attitude_offsets_applied { 0.0 } else { h_off.to_radians() };
+    swaths.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    let mut pings = Pings { latitude_deg: Some(Vec::new()), longitude_deg: Some(Vec::new()), ..Pings::default() };
+    let mut beams = Beams {
+        beam_angle_deg: swaths.iter().all(|s| s.beam_angle_deg.is_some()).then(Vec::new),
+        travel_time_s: swaths.iter().all(|s| s.travel_time_s.is_some()).then(Vec::new),
+        ..Beams::default()
+    };
+    let mut ping_offsets = vec![0];
+    let (mut without_attitude, mut not_numbers) = (0, 0);
+    let t = Vector3::from(convention.transducer_from_origin_m);
+    for s in &swaths {
+        let Some(a) = attitude_at(samples, s.time_s) else {
+            without_attitude += 1;
+            continue;
+        };
+        let measured = RollPitch { roll: a.roll_deg.to_radians(), pitch: a.pitch_deg.to_radians() };
+        let vessel = if alpha != 0.0 { vessel_from_mru(measured, alpha) } else { measured };
+        let heave_m = -a.heave_down_m;
+        let t_level = level_rotation(vessel) * t;
+        let t_z = if convention.vertical_from_transducer { 0.0 } else { t_level.z };
+        let below = heave_m + induced_heave_m(lever_arm_m, vessel);
+        pings.time_s.push(s.time_s);
+        pings.roll.push(vessel.roll);
+        pings.pitch.push(vessel.pitch);
+        pings.heave_m.push(heave_m);
+        let heading_deg = if s.heading_deg.is_finite() { s.heading_deg } else { a.heading_deg };
+        pings.heading.push(heading_deg.to_radians());
+        let (lat, lon) = (s.latitude_deg.unwrap_or(f64::NAN), s.longitude_deg.unwrap_or(f64::NAN));
+        pings.latitude_deg.as_mut().expect("set").push(lat);
+        pings.longitude_deg.as_mut().expect("set").push(lon);
+        for j in 0..s.z_m.len() {
+            let possible = [s.x_m[j], s.y_m[j], s.z_m[j]].iter().all(|c| c.abs() <= MAX_SOUNDING_M);
+            if !possible {
+                // In the line as an invalid beam at the transducer: no value is not a number.
+                not_numbers += 1;
+                beams.along_m.push(0.0);
+                beams.across_m.push(0.0);
+                beams.depth_m.push(0.0);
+                beams.valid.push(false);
+                continue;
+            }
+            beams.along_m.push(s.x_m[j] - t_level.x);
+            beams.across_m.push(s.y_m[j] - t_level.y);
+            beams.depth_m.push(s.z_m[j] - t_z - below);
+            beams.valid.push(s.valid[j]);
+        }
+        // Angles positive to starboard; an impossible angle or time reads as 0 (its beam is
+        // used all the same: the estimate does not take them).
+        if let (Some(out), Some(a)) = (beams.beam_angle_deg.as_mut(), &s.beam_angle_deg) {
+            out.extend(a.iter().map(|&x| if x.abs() <= 180.0 { -x } else { 0.0 }));
+        }
+        if let (Some(out), Some(t)) = (beams.travel_time_s.as_mut(), &s.travel_time_s) {
+            out.extend(t.iter().map(|&x| if (0.0..=MAX_TRAVEL_TIME_S).contains(&x) { x } else { 0.0 }));
+        }
+        ping_offsets.push(beams.depth_m.len());
+    }
+    if not_numbers > 0 {
+        warnings.push(format!(
+            "{name}: {not_numbers} soundings whose x, y or z is not a number or beyond {MAX_SOUNDING_M} m are set aside"
+        ));
+    }
+    if without_attitude > 0 {
+        warnings.push(format!(
+            "{name}: {without_attitude} of {} pings have no attitude sample within {} s and are left out",
+            swaths.len(),
+            super::REACH_S
+        ));
+    }
+    if pings.latitude_deg.as_ref().is_some_and(|l| l.iter().all(|x| x.is_nan())) {
+        pings.latitude_deg = None;
+        pings.longitude_deg = None;
+    }
+    let line = Line { name: name.to_string(), lever_arm_m, applied_alpha_deg: h_off, pings, ping_offsets, beams };
+    KongsbergLine { line, convention, warnings }
+}

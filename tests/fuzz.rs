@@ -1,5 +1,6 @@
-//! Hostile input, in process: a deterministic corpus of mutants of the real GSF files in
-//! ../shared/data, of a simulated line in the text format and of a partial file, each run
+//! Hostile input, in process: a deterministic corpus of mutants of the real GSF and Kongsberg
+//! (.kmall, .all) files in ../shared/data, of a simulated line in the text format and of a
+//! partial file, each run
 //! through `dump`, `estimate`, `correct` and `merge` as the command line runs them.  For every
 //! mutant: no panic, the input byte for byte as it was, no temporary file left, a failed run
 //! leaves what stood at its output path, an error names the file, and the memory the run held
@@ -139,11 +140,10 @@ const EXTREMES: &[&[u8]] = &[
     &[0x00],
 ];
 
-fn mutate_gsf(original: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
-    let mut b = original.to_vec();
-    let records = gsf_records(original);
-    let rec = |rng: &mut Rng| records[rng.below(records.len())];
-    match rng.below(10) {
+/// What any file meets, whatever its format: `kind` 0 bits flipped, 1 a run of 0x00 or
+/// 0xFF (an unwritten sector, fill), 2 a copy cut short.
+fn damage(mut b: Vec<u8>, kind: usize, rng: &mut Rng) -> (Vec<u8>, String) {
+    match kind {
         0 => {
             let n = 1 + rng.below(8);
             for _ in 0..n {
@@ -159,11 +159,20 @@ fn mutate_gsf(original: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
             b[at..at + n].fill(fill);
             (b, format!("{n} bytes of {fill:#04x} at {at}"))
         }
-        2 => {
+        _ => {
             let at = rng.below(b.len());
             b.truncate(at);
             (b, format!("cut at {at}"))
         }
+    }
+}
+
+fn mutate_gsf(original: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
+    let mut b = original.to_vec();
+    let records = gsf_records(original);
+    let rec = |rng: &mut Rng| records[rng.below(records.len())];
+    match rng.below(10) {
+        k @ 0..=2 => damage(b, k, rng),
         3 => {
             let (at, _) = rec(rng);
             let size: u32 = match rng.below(6) {
@@ -538,8 +547,12 @@ struct Command {
 fn check_run(dir: &Path, name: &str, input: &[u8], command: &Command, extra: &[&Path], label: &str) -> Ran {
     let input_path = dir.join(name);
     fs::write(&input_path, input).unwrap();
-    // `correct` writes the input's format, the others JSON.
-    let ext = if command.name == "correct" { Path::new(name).extension().unwrap().to_str().unwrap() } else { "json" };
+    // `correct` writes the input's format, `correct-gsf` GSF, the others JSON.
+    let ext = match command.name {
+        "correct" => Path::new(name).extension().unwrap().to_str().unwrap(),
+        "correct-gsf" => "gsf",
+        _ => "json",
+    };
     let out_path = dir.join(format!("out-{}.{ext}", command.name));
     fs::write(&out_path, SENTINEL).unwrap();
     let ip = input_path.to_str().unwrap().to_owned();
@@ -721,5 +734,104 @@ fn partial_mutants_neither_panic_nor_lose_a_file() {
         &mut rng,
     );
     eprintln!("fuzz: a partial file: {n} mutants merged with another line's: {failed} refused, none panicked");
+    let _ = fs::remove_dir_all(&dir);
+}
+
+/// (offset, length) of every datagram of a Kongsberg file, as far as its framing holds: a
+/// `.kmall` length counts itself, a `.all` length the bytes after it.
+fn kongsberg_datagrams(bytes: &[u8], kmall: bool) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at + 4 <= bytes.len() {
+        let n = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        let len = if kmall { n } else { n + 4 };
+        if len < 8 || at + len > bytes.len() {
+            break;
+        }
+        out.push((at, len));
+        at += len;
+    }
+    out
+}
+
+fn mutate_kongsberg(original: &[u8], kmall: bool, rng: &mut Rng) -> (Vec<u8>, String) {
+    let mut b = original.to_vec();
+    let dgms = kongsberg_datagrams(original, kmall);
+    let dgm = |rng: &mut Rng| dgms[rng.below(dgms.len())];
+    match rng.below(8) {
+        k @ 0..=2 => damage(b, k, rng),
+        3 => {
+            let (at, len) = dgm(rng);
+            let v: u32 = [0, 1, 7, 23, len as u32 - 1, len as u32 + 1, u32::MAX, 1 << 30][rng.below(8)];
+            b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+            (b, format!("datagram at {at}: length {v}"))
+        }
+        4 => {
+            // A 2-byte count or size field somewhere in a datagram: its extremes.
+            let (at, len) = dgm(rng);
+            let off = at + 4 + rng.below(len.saturating_sub(6).max(1));
+            let v: u16 = [0, 1, 0x7FFF, 0xFFFF][rng.below(4)];
+            b[off..off + 2].copy_from_slice(&v.to_le_bytes());
+            (b, format!("u16 {v:#06x} at {off}"))
+        }
+        5 => {
+            let (at, len) = dgm(rng);
+            b.drain(at..at + len);
+            (b, format!("datagram at {at} removed"))
+        }
+        6 => {
+            let (at, len) = dgm(rng);
+            let copy = original[at..at + len].to_vec();
+            b.splice(at..at, copy);
+            (b, format!("datagram at {at} doubled"))
+        }
+        _ => {
+            let (a, la) = dgm(rng);
+            let (c, lc) = dgm(rng);
+            let (first, second) = if a <= c { ((a, la), (c, lc)) } else { ((c, lc), (a, la)) };
+            if first.0 + first.1 > second.0 {
+                return (b, "unchanged".into());
+            }
+            let mut out = original[..first.0].to_vec();
+            out.extend_from_slice(&original[second.0..second.0 + second.1]);
+            out.extend_from_slice(&original[first.0 + first.1..second.0]);
+            out.extend_from_slice(&original[first.0..first.0 + first.1]);
+            out.extend_from_slice(&original[second.0 + second.1..]);
+            (out, format!("datagrams at {} and {} swapped", first.0, second.0))
+        }
+    }
+}
+
+#[test]
+fn kongsberg_mutants_neither_panic_nor_lose_a_file() {
+    let Some(data) = shared_data().map(|d| d.join("kongsberg")).filter(|d| d.is_dir()) else {
+        eprintln!("notice: ../shared/data/kongsberg is not here; the Kongsberg mutants are not run");
+        return;
+    };
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("kongsberg");
+    let commands = [
+        Command { name: "dump", args: &["dump", "{in}", "--json", "{out}"] },
+        Command { name: "estimate", args: &["estimate", "{in}", "--backend", "moments", "--json", "{out}"] },
+        Command { name: "correct-gsf", args: &["correct", "{in}", "--alpha-deg", "1.0", "--out", "{out}"] },
+    ];
+    let mut rng = Rng(seed() ^ 3);
+    let mut total = 0;
+    for name in ["OS01.kmall", "eg.kmall", "EM122_0243.all", "EM2040_Belgica_0077.all"] {
+        let Ok(bytes) = fs::read(data.join(name)) else { continue };
+        let kmall = name.ends_with(".kmall");
+        // The first datagrams up to about 160 kB: pings, attitude and installation.
+        let end = kongsberg_datagrams(&bytes, kmall).iter().map(|&(a, l)| a + l).take_while(|&e| e <= 160 << 10).last();
+        let original = bytes[..end.unwrap_or(bytes.len())].to_vec();
+        let datagrams = kongsberg_datagrams(&original, kmall).len();
+        let (n, failed) =
+            fuzz(&dir, name, &original, &commands, &[], &|rng| mutate_kongsberg(&original, kmall, rng), &mut rng);
+        eprintln!(
+            "fuzz: {name} ({} bytes, {datagrams} datagrams): {n} mutants through dump, estimate, correct: {failed} runs refused with an error, none panicked",
+            original.len()
+        );
+        total += n;
+    }
+    assert!(total > 0);
     let _ = fs::remove_dir_all(&dir);
 }

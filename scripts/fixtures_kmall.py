@@ -30,9 +30,12 @@ fields = {"z_m": "z_reRefPoint_m", "y_m": "y_reRefPoint_m", "x_m": "x_reRefPoint
           "beam_angle_deg": "beamAngleReRx_deg", "travel_time_s": "twoWayTravelTime_sec",
           "detection_type": "detectionType"}
 
-os.makedirs(outdir, exist_ok=True)
-for name in ["OS01.kmall", "eg.kmall"]:
-    k = kmall(os.path.join(data, name))
+
+def decode(path, beams_for=3):
+    """The fixture of one .kmall file: every sounding's values for its first `beams_for`
+    #MRZ datagrams (all of them where None)."""
+    name = os.path.basename(path)
+    k = kmall(path)
     k.index_file()
     # The index names a type as str(bytes), e.g. "b'#MRZ'".
     types = [t[2:-1] for t in k.msgtype]
@@ -46,6 +49,7 @@ for name in ["OS01.kmall", "eg.kmall"]:
             # Soundings come as a dict of lists of Python floats / ints.
             n = rx["numSoundingsMaxMain"] + rx["numExtraDetections"]
             assert all(len(s[f]) == n for f in fields.values())
+            listed = beams_for is None or len(pings) < beams_for
             pings.append({
                 # pykmall's header time, time_sec + time_nanosec / 1e9.
                 "time_s": float(h["dgtime"]),
@@ -61,7 +65,7 @@ for name in ["OS01.kmall", "eg.kmall"]:
                 "number_main": int(rx["numSoundingsMaxMain"]),
                 # Added left to right in float64 (sum() compensates from Python 3.12 on).
                 "sums": {key: reduce(lambda a, b: a + b, s[f], 0) for key, f in fields.items()},
-                "beams": {key: list(s[f]) for key, f in fields.items()} if len(pings) < 3 else None,
+                "beams": {key: list(s[f]) for key, f in fields.items()} if listed else None,
             })
         elif t == "#SKM":
             km = k.read_EMdgmSKM()["sample"]["KMdefault"]
@@ -71,10 +75,17 @@ for name in ["OS01.kmall", "eg.kmall"]:
         elif t == "#IIP" and installation is None:
             installation = k.read_EMdgmIIP()["install_txt"]  # translate=False: the text itself
     k.closeFile()
+    return {"file": name, "reader": reader, "datagrams": dict(sorted(Counter(types).items())),
+            "pings": pings, "attitude": attitude, "installation": installation}
 
-    out = os.path.join(outdir, name + ".json")
-    with open(out, "w") as f:
-        json.dump({"file": name, "reader": reader, "datagrams": dict(sorted(Counter(types).items())),
-                   "pings": pings, "attitude": attitude, "installation": installation}, f, allow_nan=False)
-    print(f"wrote {out}: {len(pings)} pings, {sum(p['number_soundings'] for p in pings)} soundings, "
-          f"{len(attitude)} attitude samples, {os.path.getsize(out)} bytes, {reader}")
+
+if __name__ == "__main__":
+    os.makedirs(outdir, exist_ok=True)
+    for name in ["OS01.kmall", "eg.kmall"]:
+        fixture = decode(os.path.join(data, name))
+        out = os.path.join(outdir, name + ".json")
+        with open(out, "w") as f:
+            json.dump(fixture, f, allow_nan=False)
+        pings = fixture["pings"]
+        print(f"wrote {out}: {len(pings)} pings, {sum(p['number_soundings'] for p in pings)} soundings, "
+              f"{len(fixture['attitude'])} attitude samples, {os.path.getsize(out)} bytes, {reader}")

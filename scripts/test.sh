@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the tests need on a fresh machine, then runs them. This is the test command
 # of the README and of .ci/run. Tests that need an outside tool (libgsf through gsfpy,
-# headless Chromium, a Vulkan adapter) skip with a notice where it is missing, and fail instead when their
+# headless Chromium, a Vulkan adapter, pykmall) skip with a notice where it is missing, and fail instead when their
 # MRUALIGN_REQUIRE_* variable is set, as it is here where the tool could be installed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,6 +20,13 @@ if python3 -m pip install -q gsfpy >/dev/null 2>&1 || python3 -c "import gsfpy" 
     export MRUALIGN_REQUIRE_GSFPY=1
 else
     echo "notice: gsfpy could not be installed; the libgsf checks will skip" >&2
+fi
+
+# pykmall, an independent .kmall reader, must read every .kmall file mrualign writes.
+if python3 -m pip install -q pykmall >/dev/null 2>&1 || python3 -c "import KMALL" 2>/dev/null; then
+    export MRUALIGN_REQUIRE_PYKMALL=1
+else
+    echo "notice: pykmall could not be installed; the .kmall reading check will skip" >&2
 fi
 
 # The report is opened in Debian's headless Chromium (the figures' font is built in).

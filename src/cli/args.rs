@@ -91,7 +91,7 @@ pub(super) fn parse_level(s: &str) -> Result<usize, String> {
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Output line (.csv or .gsf).
+    /// Output line (.csv, .gsf or .kmall).
     #[arg(long)]
     pub out: PathBuf,
     /// Also write the same line without the misalignment.
@@ -463,7 +463,7 @@ pub struct CorrectArgs {
 
 #[derive(Args, Debug)]
 pub struct InjectArgs {
-    /// The line to treat as truth (.gsf or .csv).
+    /// The line to treat as truth (.gsf, .csv, .kmall or .all).
     pub file: PathBuf,
     /// The MRU's turn about z to inject, degrees.
     #[arg(long, allow_hyphen_values = true, value_parser = parse_alpha_deg)]
@@ -471,7 +471,7 @@ pub struct InjectArgs {
     /// Lever arm MRU → transducer that the sonar of the new line applies (default: the line's).
     #[arg(long, value_parser = parse_lever, allow_hyphen_values = true)]
     pub lever: Option<[f64; 3]>,
-    /// Output line (.gsf from a .gsf input, or .csv).
+    /// Output line (.gsf from a .gsf, .kmall or .all input, or .csv).
     #[arg(long)]
     pub out: PathBuf,
 }

@@ -201,8 +201,8 @@ pub(super) fn inject_cmd(a: &InjectArgs) -> Result<()> {
         }
         line
     } else {
-        if out_fmt == Format::Gsf {
-            bail!("{}: a GSF output needs a GSF input (simulate writes new GSF lines)", a.out.display());
+        if out_fmt == Format::Gsf && in_fmt == Format::Text {
+            bail!("{}: a GSF output needs a GSF or Kongsberg input (simulate writes new GSF lines)", a.out.display());
         }
         let line = read_line(&a.file)?;
         let turned = sim::inject_line(&line, a.alpha_deg, a.lever).with_context(|| a.file.display().to_string())?;

@@ -208,7 +208,20 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     let e = pipeline::estimate_survey(&a.files, &survey, chosen.engine(), &watch);
     watch.bar.finish_and_clear();
     match e? {
-        pipeline::SurveyEstimate::Alpha(e) => report_estimate(&e, a.json.as_deref()),
+        pipeline::SurveyEstimate::Alpha(e) => {
+            let advice = installation_advice(&a.files, &e)?;
+            if advice.is_empty() {
+                return report_estimate(&e, a.json.as_deref());
+            }
+            if let Some(j) = &a.json {
+                let mut v = serde_json::to_value(&*e)?;
+                v["installation"] = serde_json::to_value(&advice)?;
+                v["installation_convention"] = io::kongsberg::HEADING_OFFSET_CONVENTION.into();
+                write_json(j, &v)?;
+            }
+            print_estimate(&e)?;
+            say_advice(&advice)
+        }
         pipeline::SurveyEstimate::Joint(e) => {
             if let Some(j) = &a.json {
                 write_json(j, &e)?;
@@ -231,6 +244,41 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// For an estimate that can tell α, from Kongsberg lines, what each line's motion sensor
+/// heading offset should be (none for other formats, or where α cannot be told).
+fn installation_advice(files: &[PathBuf], e: &Estimate) -> Result<Vec<io::kongsberg::HeadingOffsetAdvice>> {
+    if !e.identifiable || !e.alpha_deg.is_finite() {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::new();
+    for f in expand_inputs(files)? {
+        if let Some(inst) = io::kongsberg::installation_of(&f)? {
+            out.push(io::kongsberg::heading_offset_advice(&f.display().to_string(), &inst, e.alpha_deg));
+        }
+    }
+    Ok(out)
+}
+
+/// The advice in a sentence per setting (lines that share one are said once).
+fn say_advice(advice: &[io::kongsberg::HeadingOffsetAdvice]) -> Result<()> {
+    let mut said: Vec<(&str, f64)> = Vec::new();
+    for a in advice {
+        if said.contains(&(a.parameter.as_str(), a.current_deg)) {
+            continue;
+        }
+        said.push((a.parameter.as_str(), a.current_deg));
+        say!(
+            "installation: {} is {:+.3}° ({}); for α to vanish set it to {:+.3}° ({})",
+            a.parameter,
+            a.current_deg,
+            a.file,
+            a.proposed_deg,
+            io::kongsberg::HEADING_OFFSET_CONVENTION
+        );
+    }
+    Ok(())
 }
 
 /// The joint model's settings from the command line.

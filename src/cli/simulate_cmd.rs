@@ -9,9 +9,9 @@ pub(super) fn simulate(a: &SimulateArgs) -> Result<()> {
     }
     guard_outputs(&[], &outs)?;
     let s = sim::simulate(&a.config()?);
-    write_line(&a.out, &s.recorded)?;
+    write_simulated(&a.out, &s.recorded)?;
     if let Some(t) = &a.truth {
-        write_line(t, &s.truth)?;
+        write_simulated(t, &s.truth)?;
     }
     say!(
         "simulated {} pings × {} beams, α = {}°, lever arm {:?} m, terrain {:?}, seed {} → {}",
@@ -24,6 +24,16 @@ pub(super) fn simulate(a: &SimulateArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// A simulated line written as its path says; as `.kmall` too (a new file the simulator
+/// made, not a raw file written over).
+fn write_simulated(path: &Path, line: &Line) -> Result<()> {
+    if format_or_bail(path)? == Format::Kmall {
+        let bytes = io::kongsberg::kmall_write::kmall_bytes(line)?;
+        return write_bytes(path, &bytes);
+    }
+    write_line(path, line)
 }
 
 pub(super) fn demo(a: &DemoArgs) -> Result<()> {

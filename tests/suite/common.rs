@@ -74,24 +74,31 @@ pub fn s(p: &Path) -> &str {
 /// notice, where python3 or gsfpy is missing, unless MRUALIGN_REQUIRE_GSFPY=1 says they
 /// must be there. A file libgsf cannot read fails the test.
 pub fn gsfpy(paths: &[&Path]) -> Option<Value> {
-    let required = std::env::var("MRUALIGN_REQUIRE_GSFPY").is_ok_and(|v| v == "1");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/check_gsfpy.py");
+    python_check("check_gsfpy.py", paths, "MRUALIGN_REQUIRE_GSFPY", "gsfpy")
+}
+
+/// The JSON a reader in Python (`scripts/{script}`, which exits with 2 where `package` is
+/// not installed) prints for `paths`; None, with a notice, where python3 or the package is
+/// missing, unless `require_var`=1 says they must be there. A file it cannot read fails.
+pub fn python_check(script: &str, paths: &[&Path], require_var: &str, package: &str) -> Option<Value> {
+    let required = std::env::var(require_var).is_ok_and(|v| v == "1");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts").join(script);
     let out = match Command::new("python3").arg(&script).args(paths).output() {
         Ok(o) => o,
         Err(e) => {
-            assert!(!required, "MRUALIGN_REQUIRE_GSFPY=1 but python3 cannot be run: {e}");
-            eprintln!("NOTICE: python3 cannot be run ({e}); skipping the libgsf check");
+            assert!(!required, "{require_var}=1 but python3 cannot be run: {e}");
+            eprintln!("NOTICE: python3 cannot be run ({e}); skipping the {package} check");
             return None;
         }
     };
     let err = String::from_utf8_lossy(&out.stderr);
     if out.status.code() == Some(2) {
-        assert!(!required, "MRUALIGN_REQUIRE_GSFPY=1 but gsfpy is missing: {err}");
-        eprintln!("NOTICE: gsfpy is not installed (pip install gsfpy); skipping the libgsf check");
+        assert!(!required, "{require_var}=1 but {package} is missing: {err}");
+        eprintln!("NOTICE: {package} is not installed (pip install {package}); skipping the check");
         return None;
     }
-    assert!(out.status.success(), "libgsf could not read {paths:?}: {err}");
-    Some(serde_json::from_slice(&out.stdout).expect("check_gsfpy.py JSON"))
+    assert!(out.status.success(), "{package} could not read {paths:?}: {err}");
+    Some(serde_json::from_slice(&out.stdout).expect("the check's JSON"))
 }
 
 /// Half a count of a field stored at `multiplier`, plus float rounding: two decodings of the

@@ -135,7 +135,7 @@ fn injection_into_a_text_line() {
     let a = json(&p("e.json"))["alpha_deg"].as_f64().unwrap();
     println!("injected -1.25° into a simulated line with none: α̂ = {a:.4}°");
     assert!((a + 1.25).abs() < 0.03, "{a}");
-    // A GSF output needs a GSF input.
+    // A GSF output needs a GSF (or Kongsberg) input.
     let err = fails(&["inject", s(&p("flat.csv")), "--alpha-deg", "1", "--out", s(&p("x.gsf"))]);
-    assert!(err.contains("GSF input"), "{err}");
+    assert!(err.contains("GSF or Kongsberg input"), "{err}");
 }

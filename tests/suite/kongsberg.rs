@@ -4,7 +4,7 @@
 //! both in tests/fixtures/kongsberg/. Each test prints a notice and checks nothing where the
 //! data folder is absent.
 
-use crate::common::{data_file, fails, gsfpy, json, ok, s};
+use crate::common::{data_file, fails, gsfpy, json, ok, python_check, s};
 use mrualign::geometry::{BeamPosition, PingFrame, RollPitch};
 use mrualign::io::kongsberg::{all, dump, kmall, KongsbergLine};
 use serde_json::Value;
@@ -318,6 +318,89 @@ fn kongsberg_lines_are_estimated_and_corrected_into_gsf() {
     if let Some(v) = gsfpy(&[&out_gsf]) {
         let pings = v["files"][0]["pings"].as_array().map(|p| p.len()).unwrap_or(0);
         assert_eq!(pings, k.line.ping_count(), "libgsf reads every ping of the corrected line: {v}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// What pykmall reads of `.kmall` files (`scripts/check_pykmall.py`), where it is installed
+/// (where MRUALIGN_REQUIRE_PYKMALL=1, it must be).
+fn pykmall(paths: &[&Path]) -> Option<Value> {
+    python_check("check_pykmall.py", paths, "MRUALIGN_REQUIRE_PYKMALL", "pykmall")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mrualign-kongsberg-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `simulate --out x.kmall` writes a line that `estimate` reads back to its α (within 0.01°)
+/// with the heading offset to enter, and that pykmall reads as mrualign does. A line whose
+/// installation already holds the right offset (the vessel's attitude written as the
+/// sensor's, turned by it) gives α ≈ 0 and proposes the offset it has: the writer and the
+/// reader turn the attitude the same way.
+#[test]
+fn simulated_kmall_gives_alpha_and_the_heading_offset_to_enter() {
+    let dir = scratch("simulated");
+    let x = dir.join("x.kmall");
+    ok(&["simulate", "--out", s(&x), "--alpha-deg", "1.5", "--pings", "1200", "--beams", "64"]);
+    let est = dir.join("x.json");
+    let said = ok(&["estimate", s(&x), "--json", s(&est)]);
+    let e = json(&est);
+    let alpha = num(&e["alpha_deg"]);
+    assert!((alpha - 1.5).abs() < 0.01, "α = {alpha}");
+    let advice = &e["installation"][0];
+    assert_eq!(advice["parameter"], "ATTI_1 H (#IIP)");
+    assert_eq!(num(&advice["current_deg"]), 0.0);
+    same(num(&advice["proposed_deg"]), alpha, "proposed heading offset");
+    assert!(said.contains("set it to +1.5"), "{said}");
+    eprintln!("x.kmall: α = {alpha}° ± {}°, proposed {}", num(&e["alpha_stderr_deg"]), advice["proposed_deg"]);
+
+    let sim = mrualign::sim::simulate(&mrualign::sim::SimConfig { pings: 1200, beams: 64, ..Default::default() });
+    let mut truth = sim.truth.clone();
+    truth.applied_alpha_deg = 1.5;
+    let y = dir.join("y.kmall");
+    std::fs::write(&y, mrualign::io::kongsberg::kmall_write::kmall_bytes(&truth).unwrap()).unwrap();
+    let est_y = dir.join("y.json");
+    ok(&["estimate", s(&y), "--json", s(&est_y)]);
+    let e = json(&est_y);
+    let residual = num(&e["alpha_deg"]);
+    assert!(residual.abs() < 0.01, "α = {residual} on a line whose offset is already right");
+    eprintln!("y.kmall (H = 1.5° already): α = {residual}°, proposed {}", e["installation"][0]["proposed_deg"]);
+    assert!((num(&e["installation"][0]["proposed_deg"]) - 1.5).abs() < 0.01, "{}", e["installation"]);
+
+    // pykmall reads the written file as mrualign's reader does.
+    if let Some(v) = pykmall(&[&x]) {
+        let theirs = &v["files"][0];
+        let ours = dump::kmall_json(&kmall::read(&x).unwrap());
+        assert_eq!(ours["datagrams"], theirs["datagrams"]);
+        let keys = ["time_s", "ping_counter", "heading_deg", "number_soundings", "number_main"];
+        let arrays = ["z_m", "y_m", "x_m", "beam_angle_deg", "travel_time_s", "detection_type"];
+        same_pings(&ours["pings"], &theirs["pings"], &keys, &arrays, "x.kmall");
+        same_rows(&ours["attitude"], &theirs["attitude"], 5, "x.kmall attitude");
+        assert_eq!(&ours["installation"].as_str().unwrap()[1..], theirs["installation"].as_str().unwrap());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `inject` takes a Kongsberg line (into GSF or the text format); the shared files are too
+/// short to tell α, and the estimate of the injected line says so, with its reason, exit 0.
+#[test]
+fn injected_kongsberg_lines_say_they_cannot_tell() {
+    let dir = scratch("inject");
+    for name in ["OS01.kmall", "EM2040_Belgica_0077.all"] {
+        let Some(path) = file(name) else { return };
+        for out in ["injected.gsf", "injected.csv"] {
+            let out = dir.join(format!("{name}.{out}"));
+            let said = ok(&["inject", s(&path), "--alpha-deg", "1.0", "--out", s(&out)]);
+            assert!(said.contains("injected α = 1°"), "{said}");
+            let est = dir.join("e.json");
+            ok(&["estimate", s(&out), "--json", s(&est)]);
+            let e = json(&est);
+            assert_eq!(e["identifiable"], false, "{name}: {e}");
+            assert!(!e["why"].as_array().unwrap().is_empty(), "{name}: a reason");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

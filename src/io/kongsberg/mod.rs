@@ -37,6 +37,9 @@
 //!   8), what `geometry::back_compute` expects: z − R(p, r)·t (`.kmall`) or z (`.all`) less
 //!   δm + δi at the ping's attitude. Re-georeferencing the vector this gives under the same
 //!   attitude gives the recorded sounding back (tests/suite/kongsberg.rs).
+//! * Written: `kmall_write` makes a new `.kmall` of a line (the simulator's), with the same
+//!   conventions; a file that was recorded is never written. The installation advice
+//!   ([`heading_offset_advice`]) is the recorded heading offset plus α.
 //! * Validity: `.kmall` soundings of detection type 0 (normal) with a detection method; extra
 //!   detections (type 1, in the water column) are not part of the line; rejected ones (type 2)
 //!   are in it, invalid. `.all`: a sounding whose detection info has bit 7 set is invalid.
@@ -44,6 +47,7 @@
 pub mod all;
 pub mod dump;
 pub mod kmall;
+pub mod kmall_write;
 mod line;
 
 pub use line::{line_from_swaths, Convention, KongsbergLine, Swath};
@@ -172,6 +176,74 @@ impl Installation {
     }
 }
 
+/// The sign convention of the installation advice, as printed and written in the JSON.
+pub const HEADING_OFFSET_CONVENTION: &str = "the motion sensor's heading offset is the turn of its axes from the \
+     vessel's, degrees clockwise seen from above (the sense of α): the value to enter is the one the file records plus α";
+
+/// What to enter in the acquisition system for α to vanish: the motion sensor's heading
+/// offset as the file records it, and as it should be.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct HeadingOffsetAdvice {
+    pub file: String,
+    /// The parameter's name in the acquisition system (`ATTI_1 H (#IIP)`, `MSG (…)`).
+    pub parameter: String,
+    pub current_deg: f64,
+    pub proposed_deg: f64,
+}
+
+/// The advice for a line of `file` with installation `inst` and estimate `alpha_deg`.
+pub fn heading_offset_advice(file: &str, inst: &Installation, alpha_deg: f64) -> HeadingOffsetAdvice {
+    let current = inst.motion_sensor_angles_deg[2];
+    let proposed = (current + alpha_deg + 180.0).rem_euclid(360.0) - 180.0;
+    HeadingOffsetAdvice {
+        file: file.to_string(),
+        parameter: inst.heading_offset_name.clone(),
+        current_deg: current,
+        proposed_deg: proposed,
+    }
+}
+
+/// The installation a Kongsberg file records (its first installation datagram, read without
+/// the rest of the file); None for another format or a file without one.
+pub fn installation_of(path: &std::path::Path) -> Result<Option<Installation>, KongsbergError> {
+    use std::io::Read;
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let kmall = match ext.as_deref() {
+        Some("kmall") => true,
+        Some("all") => false,
+        _ => return Ok(None),
+    };
+    let name = path.display().to_string();
+    let io = |source| KongsbergError::Io { file: name.clone(), source };
+    let mut f = std::io::BufReader::new(std::fs::File::open(path).map_err(io)?);
+    let mut head = [0u8; 10];
+    while f.read_exact(&mut head).is_ok() {
+        let n = u32::from_le_bytes(head[..4].try_into().expect("4 bytes")) as usize;
+        // .kmall: the length counts itself, the type is the 4 bytes at 4; .all: the length
+        // counts what follows it, STX at 4, the type at 5.
+        let (rest, is_installation) = if kmall {
+            (n.checked_sub(10), &head[4..8] == b"#IIP")
+        } else {
+            ((n + 4).checked_sub(10), matches!(head[5], 73 | 105))
+        };
+        let Some(rest) = rest.filter(|&r| r <= 64 << 20) else { return Ok(None) };
+        if is_installation {
+            let mut whole = head.to_vec();
+            whole.resize(10 + rest, 0);
+            f.read_exact(&mut whole[10..]).map_err(io)?;
+            // Text from 26 (.kmall: header, numBytesCmnPart, info, status) or 22 (.all:
+            // length, STX, the 15-byte header, the second serial) to the trailer.
+            let (from, to) =
+                if kmall { (26, whole.len().saturating_sub(4)) } else { (22, whole.len().saturating_sub(3)) };
+            let text = String::from_utf8_lossy(whole.get(from..to).unwrap_or_default());
+            let text = text.trim_end_matches('\0');
+            return Ok(Some(if kmall { kmall::installation(text) } else { all::installation(text) }));
+        }
+        f.seek_relative(rest as i64).map_err(io)?;
+    }
+    Ok(None)
+}
+
 /// `samples` (sorted by time) interpolated linearly at `t`; None where there are none, more
 /// than [`REACH_S`] before the first or after the last, or inside a gap of more than
 /// [`GAP_S`] between two.
@@ -186,6 +258,10 @@ pub(crate) fn attitude_at(samples: &[AttitudeSample], t: f64) -> Option<Attitude
     }
     let k = samples.partition_point(|s| s.time_s <= t);
     let (a, b) = (&samples[k - 1], &samples[k]);
+    if a.time_s == t {
+        // A sample at the ping's time (a sparse series: one a ping) is the attitude.
+        return Some(*a);
+    }
     if b.time_s - a.time_s > GAP_S {
         return None;
     }
@@ -265,8 +341,9 @@ mod tests {
         assert!((a.heading_deg - 0.0).abs() < 1e-9 || (a.heading_deg - 360.0).abs() < 1e-9);
         assert!(attitude_at(&s, 0.15).is_some() && attitude_at(&s, 0.25).is_none());
         assert!(attitude_at(&[], 0.0).is_none());
-        let gap = [sample(0.0, 1.0, 0.0), sample(5.0, 2.0, 0.0)];
+        let gap = [sample(0.0, 1.0, 0.0), sample(5.0, 2.0, 0.0), sample(10.0, 3.0, 0.0)];
         assert!(attitude_at(&gap, 2.5).is_none());
+        assert_eq!(attitude_at(&gap, 5.0).map(|a| a.roll_deg), Some(2.0), "a sample at the time itself");
     }
 
     #[test]

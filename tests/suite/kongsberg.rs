@@ -404,3 +404,50 @@ fn injected_kongsberg_lines_say_they_cannot_tell() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A Kongsberg file cut short or with a byte changed is refused with an error that names the
+/// file, the datagram, its type and byte offset, and the field; never a panic.
+#[test]
+fn truncated_and_corrupted_files_name_the_datagram_and_offset() {
+    let dir = scratch("corrupt");
+    for name in KMALL.iter().chain(&ALL) {
+        let Some(path) = file(name) else { return };
+        let bytes = std::fs::read(&path).unwrap();
+        let bad = dir.join(name);
+        let read = |b: &[u8]| {
+            std::fs::write(&bad, b).unwrap();
+            if name.ends_with(".kmall") {
+                kmall::read(&bad).map(|_| ()).map_err(|e| e.to_string())
+            } else {
+                all::read(&bad).map(|_| ()).map_err(|e| e.to_string())
+            }
+        };
+        // Cut inside the second datagram, and 7 bytes before the end.
+        for cut in [bytes.len() / 3, bytes.len() - 7] {
+            let e = read(&bytes[..cut]).unwrap_err();
+            assert!(
+                e.contains(s(&bad)) && e.contains("datagram") && e.contains("byte offset"),
+                "{name} cut at {cut}: {e}"
+            );
+            assert!(e.contains("truncated"), "{name} cut at {cut}: {e}");
+        }
+        // The first datagram's length made absurd.
+        let mut b = bytes.clone();
+        b[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+        let e = read(&b).unwrap_err();
+        assert!(e.contains("datagram 0") && e.contains("byte offset 0"), "{name}: {e}");
+        // A byte of the last datagram changed: .all's checksum, .kmall's repeated length.
+        let mut b = bytes.clone();
+        let at = b.len() - 2;
+        b[at] ^= 0x10;
+        let e = read(&b).unwrap_err();
+        let expected = if name.ends_with(".all") { "checksum" } else { "repeated at the end" };
+        assert!(e.contains(expected) && e.contains("byte offset"), "{name}: {e}");
+    }
+    // Not a Kongsberg file at all.
+    let gsf = dir.join("not.kmall");
+    std::fs::write(&gsf, b"this is a text file, not a datagram stream\n").unwrap();
+    let e = fails(&["estimate", s(&gsf)]);
+    assert!(e.contains("not.kmall") && e.contains("datagram 0"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -421,6 +421,61 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
 mod tests {
     use super::*;
 
+    /// A #MRZ split in two parts (as the processing unit sends one over UDP) reads as the
+    /// whole one; parts out of order are refused.
+    #[test]
+    fn a_split_mrz_is_joined() {
+        let sim = crate::sim::simulate(&crate::sim::SimConfig { pings: 3, beams: 40, ..Default::default() });
+        let whole = super::super::kmall_write::kmall_bytes(&sim.recorded).unwrap();
+        // The file with its first #MRZ split after its partition into two parts.
+        let split = |reversed: bool| {
+            let (mut at, mut out, mut done) = (0, Vec::new(), false);
+            while at < whole.len() {
+                let n = u32::from_le_bytes(whole[at..at + 4].try_into().unwrap()) as usize;
+                let d = &whole[at..at + n];
+                if &d[4..8] == b"#MRZ" && !done {
+                    let data = &d[24..n - 4];
+                    let (a, b) = data.split_at(data.len() / 2);
+                    let mut parts = vec![(1u16, a), (2u16, b)];
+                    if reversed {
+                        parts.reverse();
+                    }
+                    for (k, part) in parts {
+                        let len = (24 + part.len() + 4) as u32;
+                        out.extend_from_slice(&len.to_le_bytes());
+                        out.extend_from_slice(&d[4..20]);
+                        out.extend_from_slice(&2u16.to_le_bytes());
+                        out.extend_from_slice(&k.to_le_bytes());
+                        out.extend_from_slice(part);
+                        out.extend_from_slice(&len.to_le_bytes());
+                    }
+                    done = true;
+                } else {
+                    out.extend_from_slice(d);
+                }
+                at += n;
+            }
+            out
+        };
+        let dir = std::env::temp_dir().join(format!("mrualign-split-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, bytes: &[u8]| {
+            let p = dir.join(name);
+            std::fs::write(&p, bytes).unwrap();
+            p
+        };
+        let a = read(&write("whole.kmall", &whole)).unwrap();
+        let b = read(&write("split.kmall", &split(false))).unwrap();
+        assert_eq!(a.pings.len(), 3);
+        assert_eq!(b.datagrams["#MRZ"], 4, "four parts of three pings counted");
+        let soundings = |f: &KmallFile| f.pings.iter().map(|p| p.soundings.clone()).collect::<Vec<_>>();
+        assert_eq!(soundings(&a), soundings(&b));
+        assert_eq!(a.pings[0].time_s, b.pings[0].time_s);
+        let e = read(&write("reversed.kmall", &split(true))).unwrap_err().to_string();
+        assert!(e.contains("out of order"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn installation_text_gives_lever_arm_and_angles() {
         let text = "SYSTEM:EM 2042,TRAI_TX1:N=5001;X=-0.2;Y=0.5;Z=1.0,TRAI_RX1:N=5003;X=-0.512;Y=-0.090;Z=1.714;R=0.045;H=177.920,\

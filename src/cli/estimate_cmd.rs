@@ -209,24 +209,34 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     watch.bar.finish_and_clear();
     match e? {
         pipeline::SurveyEstimate::Alpha(e) => {
-            let advice = installation_advice(&a.files, &e)?;
+            let advice = installation_advice(&a.files, &|f, inst| {
+                let tells = e.identifiable && e.alpha_deg.is_finite();
+                tells.then(|| io::kongsberg::heading_offset_advice(f, inst, e.alpha_deg)).into_iter().collect()
+            })?;
             if advice.is_empty() {
                 return report_estimate(&e, a.json.as_deref());
             }
             if let Some(j) = &a.json {
                 let mut v = serde_json::to_value(&*e)?;
                 v["installation"] = serde_json::to_value(&advice)?;
-                v["installation_convention"] = io::kongsberg::HEADING_OFFSET_CONVENTION.into();
+                v["installation_convention"] = io::kongsberg::ADVICE_CONVENTION.into();
                 write_json(j, &v)?;
             }
             print_estimate(&e)?;
             say_advice(&advice)
         }
         pipeline::SurveyEstimate::Joint(e) => {
+            let advice = installation_advice(&a.files, &|f, inst| joint_advice(&e, f, inst))?;
             if let Some(j) = &a.json {
-                write_json(j, &e)?;
+                let mut v = serde_json::to_value(&*e)?;
+                if !advice.is_empty() {
+                    v["installation"] = serde_json::to_value(&advice)?;
+                    v["installation_convention"] = io::kongsberg::ADVICE_CONVENTION.into();
+                }
+                write_json(j, &v)?;
             }
-            print_joint(&e)
+            print_joint(&e)?;
+            say_advice(&advice)
         }
         pipeline::SurveyEstimate::CannotTell { why } => {
             // An answer: written as such, exit 0; `correct --from` refuses it.
@@ -246,37 +256,65 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
     }
 }
 
-/// For an estimate that can tell α, from Kongsberg lines, what each line's motion sensor
-/// heading offset should be (none for other formats, or where α cannot be told).
-fn installation_advice(files: &[PathBuf], e: &Estimate) -> Result<Vec<io::kongsberg::HeadingOffsetAdvice>> {
-    if !e.identifiable || !e.alpha_deg.is_finite() {
-        return Ok(Vec::new());
-    }
+/// What each Kongsberg line's settings should be (`advise` of the file and its
+/// installation; none for other formats).
+fn installation_advice(
+    files: &[PathBuf],
+    advise: &dyn Fn(&str, &io::kongsberg::Installation) -> Vec<io::kongsberg::SettingAdvice>,
+) -> Result<Vec<io::kongsberg::SettingAdvice>> {
     let mut out = Vec::new();
     for f in expand_inputs(files)? {
         if let Some(inst) = io::kongsberg::installation_of(&f)? {
-            out.push(io::kongsberg::heading_offset_advice(&f.display().to_string(), &inst, e.alpha_deg));
+            out.extend(advise(&f.display().to_string(), &inst));
         }
     }
     Ok(out)
 }
 
+/// A joint estimate's advice: the heading offset, roll scale and delay of the parameters it
+/// finds present (converged, identifiable and mattering).
+fn joint_advice(
+    e: &crate::joint::JointEstimate,
+    file: &str,
+    inst: &io::kongsberg::Installation,
+) -> Vec<io::kongsberg::SettingAdvice> {
+    let present = |name: &str| e.parameters.iter().any(|p| p.name == name && p.present);
+    let mut out = Vec::new();
+    if present("alpha_deg") {
+        out.push(io::kongsberg::heading_offset_advice(file, inst, e.alpha_deg));
+    }
+    if present("roll_scale") {
+        out.extend(io::kongsberg::roll_scale_advice(file, inst, e.roll_scale));
+    }
+    if present("latency_s") {
+        out.push(io::kongsberg::delay_advice(file, inst, e.latency_s));
+    }
+    out
+}
+
 /// The advice in a sentence per setting (lines that share one are said once).
-fn say_advice(advice: &[io::kongsberg::HeadingOffsetAdvice]) -> Result<()> {
+fn say_advice(advice: &[io::kongsberg::SettingAdvice]) -> Result<()> {
     let mut said: Vec<(&str, f64)> = Vec::new();
     for a in advice {
-        if said.contains(&(a.parameter.as_str(), a.current_deg)) {
+        if said.contains(&(a.parameter.as_str(), a.current)) {
             continue;
         }
-        said.push((a.parameter.as_str(), a.current_deg));
+        said.push((a.parameter.as_str(), a.current));
+        let unit = match a.unit {
+            "deg" => "°",
+            "ms" => " ms",
+            _ => "",
+        };
         say!(
-            "installation: {} is {:+.3}° ({}); for α to vanish set it to {:+.3}° ({})",
+            "installation: {} is {:+.3}{unit} ({}); for its error to vanish set it to {:+.3}{unit}",
             a.parameter,
-            a.current_deg,
+            a.current,
             a.file,
-            a.proposed_deg,
-            io::kongsberg::HEADING_OFFSET_CONVENTION
+            a.proposed
         );
+    }
+    if !advice.is_empty() {
+        say!("  ({})", io::kongsberg::ADVICE_CONVENTION);
     }
     Ok(())
 }

@@ -352,10 +352,10 @@ fn simulated_kmall_gives_alpha_and_the_heading_offset_to_enter() {
     assert!((alpha - 1.5).abs() < 0.01, "α = {alpha}");
     let advice = &e["installation"][0];
     assert_eq!(advice["parameter"], "ATTI_1 H (#IIP)");
-    assert_eq!(num(&advice["current_deg"]), 0.0);
-    same(num(&advice["proposed_deg"]), alpha, "proposed heading offset");
+    assert_eq!(num(&advice["current"]), 0.0);
+    same(num(&advice["proposed"]), alpha, "proposed heading offset");
     assert!(said.contains("set it to +1.5"), "{said}");
-    eprintln!("x.kmall: α = {alpha}° ± {}°, proposed {}", num(&e["alpha_stderr_deg"]), advice["proposed_deg"]);
+    eprintln!("x.kmall: α = {alpha}° ± {}°, proposed {}", num(&e["alpha_stderr_deg"]), advice["proposed"]);
 
     let sim = mrualign::sim::simulate(&mrualign::sim::SimConfig { pings: 1200, beams: 64, ..Default::default() });
     let mut truth = sim.truth.clone();
@@ -367,8 +367,8 @@ fn simulated_kmall_gives_alpha_and_the_heading_offset_to_enter() {
     let e = json(&est_y);
     let residual = num(&e["alpha_deg"]);
     assert!(residual.abs() < 0.01, "α = {residual} on a line whose offset is already right");
-    eprintln!("y.kmall (H = 1.5° already): α = {residual}°, proposed {}", e["installation"][0]["proposed_deg"]);
-    assert!((num(&e["installation"][0]["proposed_deg"]) - 1.5).abs() < 0.01, "{}", e["installation"]);
+    eprintln!("y.kmall (H = 1.5° already): α = {residual}°, proposed {}", e["installation"][0]["proposed"]);
+    assert!((num(&e["installation"][0]["proposed"]) - 1.5).abs() < 0.01, "{}", e["installation"]);
 
     // pykmall reads the written file as mrualign's reader does.
     if let Some(v) = pykmall(&[&x]) {
@@ -449,5 +449,48 @@ fn truncated_and_corrupted_files_name_the_datagram_and_offset() {
     std::fs::write(&gsf, b"this is a text file, not a datagram stream\n").unwrap();
     let e = fails(&["estimate", s(&gsf)]);
     assert!(e.contains("not.kmall") && e.contains("datagram 0"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `estimate --joint` on a `.kmall` line with a roll scale error and a latency says what to
+/// enter for the parameters it finds present: the heading offset and the delay, each the
+/// recorded value plus the estimate, and the sensor's own roll scale (#IIP has no setting).
+#[test]
+fn joint_estimate_on_kmall_proposes_the_delay_too() {
+    let dir = scratch("joint");
+    let x = dir.join("x.kmall");
+    ok(&[
+        "simulate",
+        "--out",
+        s(&x),
+        "--alpha-deg",
+        "1.5",
+        "--roll-scale",
+        "0.02",
+        "--latency-s",
+        "0.05",
+        "--seed",
+        "21",
+    ]);
+    let est = dir.join("j.json");
+    let said = ok(&["estimate", s(&x), "--joint", "--json", s(&est)]);
+    let e = json(&est);
+    let advice = e["installation"].as_array().expect("advice");
+    let find = |p: &str| advice.iter().find(|a| a["parameter"] == p);
+    let heading = find("ATTI_1 H (#IIP)").expect("the heading offset");
+    same(num(&heading["proposed"]), num(&e["alpha_deg"]), "heading offset");
+    if e["parameters"].as_array().unwrap().iter().any(|p| p["name"] == "latency_s" && p["present"] == true) {
+        let delay = find("ATTI_1 D (#IIP)").expect("the delay");
+        same(num(&delay["proposed"]), num(&e["latency_s"]) * 1e3, "delay in ms");
+        eprintln!(
+            "joint on x.kmall: τ = {} ± {} s → ATTI_1 D {} ms",
+            e["latency_s"], e["latency_stderr_s"], delay["proposed"]
+        );
+    }
+    assert!(
+        advice.iter().all(|a| !a["parameter"].as_str().unwrap().contains("MAS")),
+        "no roll scale setting in .kmall"
+    );
+    assert!(said.contains("installation: ATTI_1 H (#IIP)"), "{said}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -279,6 +279,8 @@ pub fn installation(text: &str) -> Installation {
         motion_sensor_angles_deg: [get("MSR").unwrap_or(0.0), get("MSP").unwrap_or(0.0), get("MSG").unwrap_or(0.0)],
         motion_sensor_delay_s: get("MSD").unwrap_or(0.0) * 1e-3,
         heading_offset_name: "MSG (installation parameters)".into(),
+        delay_name: "MSD (installation parameters)".into(),
+        roll_scale: Some(("MAS (installation parameters)".into(), get("MAS").unwrap_or(1.0))),
         active_motion_sensor: 0,
         text: text.to_string(),
     }

@@ -342,6 +342,9 @@ pub fn installation(text: &str) -> Installation {
         motion_sensor_angles_deg: [angle("R"), angle("P"), angle("H")],
         motion_sensor_delay_s: angle("D") * 1e-3,
         heading_offset_name: format!("ATTI_{sensor_number} H (#IIP)"),
+        delay_name: format!("ATTI_{sensor_number} D (#IIP)"),
+        // #IIP has no roll scale setting: a scale error is corrected in the sensor itself.
+        roll_scale: Some(("the motion sensor's roll scale (no #IIP setting; 1 assumed)".into(), 1.0)),
         active_motion_sensor: sensor_number - 1,
         text: text.to_string(),
     }

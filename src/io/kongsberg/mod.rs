@@ -162,6 +162,10 @@ pub struct Installation {
     pub motion_sensor_delay_s: f64,
     /// The name of the heading offset in the acquisition system (`ATTI_1 H`, `MSG`).
     pub heading_offset_name: String,
+    /// The name of the delay there (`ATTI_1 D`, `MSD`).
+    pub delay_name: String,
+    /// The roll scale setting and its value (`.all` `MAS`; for `.kmall` the sensor's own, 1).
+    pub roll_scale: Option<(String, f64)>,
     /// Which motion sensor is active (0 for the first).
     pub active_motion_sensor: usize,
     /// The installation text, as recorded.
@@ -176,30 +180,56 @@ impl Installation {
     }
 }
 
-/// The sign convention of the installation advice, as printed and written in the JSON.
-pub const HEADING_OFFSET_CONVENTION: &str = "the motion sensor's heading offset is the turn of its axes from the \
-     vessel's, degrees clockwise seen from above (the sense of α): the value to enter is the one the file records plus α";
+/// The sign conventions of the installation advice, as printed and written in the JSON.
+pub const ADVICE_CONVENTION: &str = "the heading offset is the turn of the motion sensor's axes from the vessel's, \
+     degrees clockwise seen from above (the sense of α): enter the recorded one plus α; the roll scale multiplies the \
+     sensor's roll: enter the recorded one times 1 + s; the delay is how late the sensor's time stamps are: enter the \
+     recorded one plus τ";
 
-/// What to enter in the acquisition system for α to vanish: the motion sensor's heading
-/// offset as the file records it, and as it should be.
+/// A setting of the acquisition system as the file records it, and what it should be for the
+/// estimate's error to vanish.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct HeadingOffsetAdvice {
+pub struct SettingAdvice {
     pub file: String,
     /// The parameter's name in the acquisition system (`ATTI_1 H (#IIP)`, `MSG (…)`).
     pub parameter: String,
-    pub current_deg: f64,
-    pub proposed_deg: f64,
+    /// Its unit there: `deg`, `ms` or `` (a factor).
+    pub unit: &'static str,
+    pub current: f64,
+    pub proposed: f64,
 }
 
-/// The advice for a line of `file` with installation `inst` and estimate `alpha_deg`.
-pub fn heading_offset_advice(file: &str, inst: &Installation, alpha_deg: f64) -> HeadingOffsetAdvice {
+/// The heading offset to enter for a line of `file` with installation `inst` and estimate
+/// `alpha_deg`.
+pub fn heading_offset_advice(file: &str, inst: &Installation, alpha_deg: f64) -> SettingAdvice {
     let current = inst.motion_sensor_angles_deg[2];
     let proposed = (current + alpha_deg + 180.0).rem_euclid(360.0) - 180.0;
-    HeadingOffsetAdvice {
+    SettingAdvice {
         file: file.to_string(),
         parameter: inst.heading_offset_name.clone(),
-        current_deg: current,
-        proposed_deg: proposed,
+        unit: "deg",
+        current,
+        proposed,
+    }
+}
+
+/// The roll scale to enter for a joint estimate's roll scale error `s` (r = (1 + s)·r′):
+/// `.all`'s `MAS`; for `.kmall`, whose #IIP has no such setting, the sensor's own, taken as 1.
+pub fn roll_scale_advice(file: &str, inst: &Installation, s: f64) -> Option<SettingAdvice> {
+    let (name, current) = inst.roll_scale.clone()?;
+    Some(SettingAdvice { file: file.to_string(), parameter: name, unit: "", current, proposed: current * (1.0 + s) })
+}
+
+/// The delay to enter for a joint estimate's latency `latency_s` (the vessel's attitude at t
+/// is the sensor's at t + τ).
+pub fn delay_advice(file: &str, inst: &Installation, latency_s: f64) -> SettingAdvice {
+    let current = inst.motion_sensor_delay_s * 1e3;
+    SettingAdvice {
+        file: file.to_string(),
+        parameter: inst.delay_name.clone(),
+        unit: "ms",
+        current,
+        proposed: current + latency_s * 1e3,
     }
 }
 
@@ -354,5 +384,21 @@ mod tests {
         let e = f.u32(1, "pingInfo.heading").unwrap_err().to_string();
         assert!(e.contains("datagram 3 (#MRZ) at byte offset 99") && e.contains("pingInfo.heading"), "{e}");
         assert!(f.slice(usize::MAX, 2, "y").is_err());
+    }
+
+    #[test]
+    fn advice_adds_the_estimate_to_what_is_recorded() {
+        let inst = all::installation("MSX=0,MSY=0,MSZ=0,MSG=0.300,MSD=10,MAS=1.000,S1X=1,S1Y=0,S1Z=2,");
+        let h = heading_offset_advice("f", &inst, -0.5);
+        assert_eq!((h.parameter.as_str(), h.current), ("MSG (installation parameters)", 0.3));
+        assert!((h.proposed + 0.2).abs() < 1e-12);
+        let r = roll_scale_advice("f", &inst, 0.02).unwrap();
+        assert!((r.proposed - 1.02).abs() < 1e-12 && r.parameter.starts_with("MAS"));
+        let d = delay_advice("f", &inst, 0.005);
+        assert!((d.current - 10.0).abs() < 1e-9 && (d.proposed - 15.0).abs() < 1e-9, "{d:?}");
+        // A heading offset stays in (−180°, 180°].
+        let turned =
+            heading_offset_advice("f", &Installation { motion_sensor_angles_deg: [0.0, 0.0, 179.5], ..inst }, 1.0);
+        assert!((turned.proposed + 179.5).abs() < 1e-9, "{turned:?}");
     }
 }

@@ -73,7 +73,25 @@ only scaled to metres, degrees and seconds, with the sign as stored):
           quality factor, +7 1S D corr, +8 4F two-way travel time (s), +12 2S reflectivity
           (0.1 dB), +14 1S real time cleaning info, +15 1U spare; then 1U spare, ETX,
           checksum: length 36 + 24 Ntx + 16 Nrx.
-  Position ('P', 80): counted only.
+  Position ('P', 80): the header counter is the position counter. 16 4S latitude (decimal
+          degrees * 20,000,000, negative in the southern hemisphere), 20 4S longitude
+          (decimal degrees * 10,000,000, negative in the western hemisphere), 24 2U measure of
+          position fix quality (cm), 26 2U speed over ground (cm/s), 28 2U course over ground
+          (0.01 deg), 30 2U heading (0.01 deg), 32 1U position system descriptor, 33 1U number
+          of bytes Nd of the input datagram, 34 Nd bytes of the position input datagram as
+          received (an NMEA sentence such as GGA); then 1U spare only where needed to make the
+          datagram size even (Nd even), ETX, checksum: length 37 + Nd, plus 1 where Nd is
+          even. Only the time, latitude, longitude and descriptor are kept; latitude and
+          longitude are stored as raw / 20,000,000 and raw / 10,000,000 (one division each),
+          the sign as stored.
+  Position system descriptor (80, the 1U at 32, written as stored, not decoded): bits 1-0
+          (mask 03h) give the positioning system, xxxx xx01 = system no 1, xxxx xx10 = no 2,
+          xxxx xx11 = no 3; bit 7 set (10xx xxxx or 11xx xxxx): this position system is the
+          active one (the format lists only these two patterns, so bit 7 clear marks a system
+          that is recorded but not active); bit 6, with bit 7 set, says which time the
+          datagram carries: 10xx xxxx = system time has been used, 11xx xxxx = the input
+          datagram's time has been used; bit 3 set (xxxx 1xxx): the position may have to be
+          derived from the input datagram, which is then in SIMRAD 90 format.
 
 Each JSON holds: "datagrams", the count of each datagram type (key: the type byte in
 decimal); "checksums_ok", the datagrams whose checksum was verified (all of them); "pings",
@@ -90,8 +108,10 @@ its rows); "installation", the text of the first type 73 datagram (else 105) or 
 P1X, P1Y, P1Z, P2X, P2Y, P2Z, P3X, P3Y, P3Z, S1X, S1Y, S1Z, MSX, MSY, MSZ, MSG, MSR, MSP and
 MSD (floats), each null where the text lacks it (all null with no installation datagram);
 "raw_range_angle", per type 78 datagram its ping counter, Nrx and the sums of the
-beam pointing angles (deg) and of the two-way travel times (s); "positions", the number of
-type 80 datagrams. Scaled values are raw / 100 (0.01 deg, cm) and raw / 10 (dm/s).
+beam pointing angles (deg) and of the two-way travel times (s); "positions", one row per
+type 80 datagram in file order, [time_s (from the header date and time), latitude_deg,
+longitude_deg, position system descriptor]. Scaled values are raw / 100 (0.01 deg, cm)
+and raw / 10 (dm/s).
 
 Run:  python3 scripts/fixtures_all.py  (standard library only)
 """
@@ -270,6 +290,13 @@ def installation_position(text):
     return out
 
 
+def decode_position(dg, bo, where):
+    _typ, _model, date, ms, _counter, _serial = header(dg, bo)
+    lat, lon, _fix, _sog, _cog, _heading, descriptor, nd = struct.unpack_from(bo + "iiHHHHBB", dg, 16)
+    expect_length(dg, 37 + nd + (1 if nd % 2 == 0 else 0), where)  # spare only if Nd is even
+    return [epoch_ms(date, ms) / 1000.0, lat / 20_000_000.0, lon / 10_000_000.0, descriptor]
+
+
 def decode_raw_range_angle(dg, bo, where):
     _typ, _model, _date, _ms, counter, _serial = header(dg, bo)
     _ssv, ntx, nrx, _valid, _fs, _dscale = struct.unpack_from(bo + "HHHHfI", dg, 16)
@@ -288,7 +315,7 @@ def decode_file(path):
         data = f.read()
     bo = byte_order(data)
     counts, checked = {}, 0
-    pings, attitude, network, installation, raw78, positions = [], [], [], {}, [], 0
+    pings, attitude, network, installation, raw78, positions = [], [], [], {}, [], []
     for i, off, dg in datagrams(data, bo):
         checked += 1
         typ = dg[1]
@@ -306,7 +333,7 @@ def decode_file(path):
             elif typ == RAWRA78:
                 raw78.append(decode_raw_range_angle(dg, bo, where))
             elif typ == POSITION:
-                positions += 1
+                positions.append(decode_position(dg, bo, where))
         except DatagramError:
             raise
         except (ValueError, struct.error) as e:

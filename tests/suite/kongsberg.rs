@@ -128,6 +128,21 @@ fn all_dump_agrees_with_the_specification_decoder() {
             }
         }
         assert_eq!(ours["installation"], theirs["installation"], "{name}");
+        same_rows(&ours["positions"], &theirs["positions"], 4, &format!("{name} positions"));
+        // Each ping's position is the active system's at its time.
+        let (_, read) = all::read_line(&path).unwrap();
+        let active: Vec<&Value> =
+            theirs["positions"].as_array().unwrap().iter().filter(|p| num(&p[3]) >= 128.0).collect();
+        let lat = read.line.pings.latitude_deg.as_ref().expect("positions");
+        let (lo, hi) = active
+            .iter()
+            .map(|p| num(&p[1]))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        assert!(
+            lat.iter().all(|l| l.is_nan() || (lo - 1e-9..=hi + 1e-9).contains(l)),
+            "{name}: {lat:?} outside {lo}..{hi}"
+        );
+        assert!(lat.iter().any(|l| !l.is_nan()), "{name}: no ping has a position");
         let (raw_ours, raw_theirs) =
             (ours["raw_range_angle"].as_array().unwrap(), theirs["raw_range_angle"].as_array().unwrap());
         assert_eq!(raw_ours.len(), raw_theirs.len(), "{name}: raw range and angle datagrams");
@@ -220,33 +235,42 @@ fn back_computation_gives_the_recorded_soundings_within_1_cm() {
 
 /// The straight-ray vector of each beam, back-computed with the attitude the line says the
 /// system applied, points across the swath at the angle the file recorded for the beam (re
-/// the receive array, positive to port), to what ray bending leaves; and it is as long as
-/// half the two-way travel time at 1500 m/s, to the sound speed's few per cent. The test
-/// that tells the attitude right: the ping's mean angle difference does not follow its roll
-/// (slope 0 where the roll applied is the system's, 1 where none was, 2 where its sign is
-/// wrong), within ±30° of the array's normal, where ray bending is least.
+/// the receive array, turned by the array's mounting roll), to what ray bending leaves; and it
+/// is as long as half the two-way travel time at 1500 m/s, to the sound speed's few per cent.
+/// The test that tells the attitude right: the ping's mean angle difference does not follow
+/// its roll (slope 0 where the roll applied is the system's, 1 where none was, 2 where its
+/// sign is wrong), within ±30° of the array's normal, where ray bending is least. The slope
+/// is held where the line's roll spans more than a degree.
 ///
-/// The `.kmall` files are held to it. `EM122_0243.all` is measured and printed, not held:
-/// its nine pings (3.5 km deep, two swaths a ping) give a mean difference of +0.60° that
-/// follows the roll at 1.46 per degree, also with the roll at each beam's receive time; what
-/// its system applied is not yet understood. `EM2040_Belgica_0077.all` is left out: its two
-/// receive arrays are rolled ±35°, so its angles re each array are not across-track angles.
+/// `EM122_0243.all` is measured and printed, not held: its nine pings (3.5 km deep, two
+/// swaths a ping) give a mean difference of +0.60° that follows the roll at 1.46 per degree,
+/// also with the roll at each beam's receive time; what its system applied is not yet
+/// understood.
 #[test]
 fn beams_point_where_the_recorded_angles_say() {
     const NEAR_NADIR_DEG: f64 = 30.0;
-    for name in ["OS01.kmall", "eg.kmall", "EM122_0243.all"] {
-        let held = name.ends_with(".kmall");
+    for name in ["OS01.kmall", "eg.kmall", "EM2040_Belgica_0077.all", "EM122_0243.all"] {
+        let held = name != "EM122_0243.all";
         let Some(path) = file(name) else { return };
         let (k, _) = line_and_recorded(name, &path);
         let line = &k.line;
         let angles = line.beams.beam_angle_deg.as_ref().expect("beam angles");
+        // A ping of two receivers holds the first one's beams first; the line's transducer is
+        // the first receiver, so the second's rays start 0.76 m from where they are taken to
+        // (EM2040_Belgica_0077.all): only the first receiver's are held to their angles.
+        let first_receiver =
+            if name.ends_with(".all") { all::read(&path).unwrap().pings[0].z_m.len() } else { usize::MAX };
         let times = line.beams.travel_time_s.as_ref().expect("travel times");
         let (mut per_ping, mut ratios) = (Vec::new(), Vec::new());
         for i in 0..line.ping_count() {
             let att = RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] };
             let frame = PingFrame::new(att, line.pings.heave_m[i], line.lever_arm_m);
             let mut d = Vec::new();
-            for j in line.beam_range(i).filter(|&j| line.beams.valid[j] && angles[j].abs() < NEAR_NADIR_DEG) {
+            let r = line.beam_range(i);
+            let first = r.start;
+            for j in
+                r.filter(|&j| line.beams.valid[j] && angles[j].abs() < NEAR_NADIR_DEG && j - first < first_receiver)
+            {
                 let b = &line.beams;
                 let v = frame.back_compute(BeamPosition {
                     along_m: b.along_m[j],
@@ -274,7 +298,9 @@ fn beams_point_where_the_recorded_angles_say() {
         if !held {
             continue;
         }
-        assert!(slope.abs() < 0.5, "{name}: the beams' angles follow the roll: {slope:+.3} per degree");
+        let span = per_ping.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max)
+            - per_ping.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+        assert!(span < 1.0 || slope.abs() < 0.5, "{name}: the beams' angles follow the roll: {slope:+.3} per degree");
         assert!(md.abs() < 1.0, "{name}: the beams are tilted by {md:+.3}°");
         assert!((ratio - 1.0).abs() < 0.03, "{name}: |v|/(c t/2) = {ratio}");
     }

@@ -16,7 +16,9 @@
 //! 65, then N bytes of the sensor's own record), installation parameters 73/105 (text from
 //! 18), raw range and angle 78 (18 Ntx u16, 20 Nrx u16; 24-byte sectors from 32, then
 //! 16-byte beams: angle i16 0.01° positive to port re the receive array, 8 two-way travel time
-//! f32 s). Position 80 and every other datagram are counted.
+//! f32 s), position 80 (16 latitude i32 in 1/20,000,000°, 20 longitude i32 in 1/10,000,000°,
+//! 32 position system descriptor u8, bit 7 the active system: each ping's position
+//! interpolated from the active system's). Every other datagram is counted.
 //!
 //! The conventions (the specification's notes on XYZ 88 and attitude 65): the soundings are
 //! from the transmit transducer vertically and from the active positioning system's
@@ -34,6 +36,8 @@ const ETX: u8 = 0x03;
 /// The smallest datagram: STX, the 15-byte header, ETX and the checksum.
 const MIN_DATAGRAM: usize = 20;
 const MAX_DATAGRAM: usize = 64 << 20;
+/// Position system descriptor bit 7: the active positioning system.
+const ACTIVE_POSITION: u8 = 0x80;
 /// Detection info bit 7: the sounding is invalid.
 const INVALID_SOUNDING: u8 = 0x80;
 
@@ -79,7 +83,42 @@ pub struct AllFile {
     pub attitude: Vec<(u8, AttitudeSample, u16)>,
     /// Network attitude 110 samples with their motion sensor.
     pub network_attitude: Vec<(u8, AttitudeSample)>,
+    /// Position 80: time, latitude and longitude (degrees) and the system descriptor.
+    pub positions: Vec<Position>,
     pub installation_text: Option<String>,
+}
+
+/// One position 80 datagram.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Position {
+    pub time_s: f64,
+    pub latitude_deg: f64,
+    pub longitude_deg: f64,
+    /// The position system descriptor (bit 7: the active system).
+    pub descriptor: u8,
+}
+
+/// The longest gap between positions interpolated across, seconds.
+const POSITION_GAP_S: f64 = 5.0;
+
+/// The active system's position at `t` (every system's where none says it is active),
+/// interpolated linearly; None outside their span or inside a gap of more than
+/// [`POSITION_GAP_S`].
+fn position_at(positions: &[Position], t: f64) -> Option<(f64, f64)> {
+    let k = positions.partition_point(|p| p.time_s <= t);
+    let (a, b) = (positions.get(k.checked_sub(1)?)?, positions.get(k));
+    if a.time_s == t {
+        return Some((a.latitude_deg, a.longitude_deg));
+    }
+    let b = b?;
+    if b.time_s - a.time_s > POSITION_GAP_S {
+        return None;
+    }
+    let w = (t - a.time_s) / (b.time_s - a.time_s);
+    Some((
+        a.latitude_deg + w * (b.latitude_deg - a.latitude_deg),
+        a.longitude_deg + w * (b.longitude_deg - a.longitude_deg),
+    ))
 }
 
 /// Days from 1970-01-01 to a proleptic Gregorian date (H. Hinnant's days_from_civil).
@@ -152,6 +191,7 @@ pub fn read(path: &Path) -> Result<AllFile, KongsbergError> {
             65 => parse_attitude(&body, &mut out)?,
             110 => parse_network_attitude(&body, &mut out)?,
             78 => out.raw_range_angle.push(parse_raw_range(&body)?),
+            80 => out.positions.push(parse_position(&body)?),
             73 | 105 if out.installation_text.is_none() => {
                 let text = body.slice(18, body.bytes.len().saturating_sub(18), "installation text")?;
                 out.installation_text = Some(String::from_utf8_lossy(text).trim_end_matches('\0').to_string());
@@ -242,6 +282,15 @@ fn parse_network_attitude(f: &super::Fields, out: &mut AllFile) -> Result<(), Ko
     Ok(())
 }
 
+fn parse_position(f: &super::Fields) -> Result<Position, KongsbergError> {
+    Ok(Position {
+        time_s: header_time_s(f)?,
+        latitude_deg: f64::from(f.u32(16, "latitude")? as i32) / 20_000_000.0,
+        longitude_deg: f64::from(f.u32(20, "longitude")? as i32) / 10_000_000.0,
+        descriptor: f.u8(32, "position system descriptor")?,
+    })
+}
+
 fn parse_raw_range(f: &super::Fields) -> Result<RawRangeAngle, KongsbergError> {
     let ntx = usize::from(f.u16(18, "number of transmit sectors")?);
     let nrx = usize::from(f.u16(20, "number of receiver beams")?);
@@ -273,8 +322,16 @@ pub fn installation(text: &str) -> Installation {
     };
     let xyz = |p: &str| Some([get(&format!("{p}X"))?, get(&format!("{p}Y"))?, get(&format!("{p}Z"))?]);
     let heads = matches!(get("STC").map(|s| s as i64), Some(1 | 2 | 5));
+    // The receivers by serial number: R1S/R2S name them where there are two (S2 and S3 the
+    // arrays of a transmitter with two receivers); otherwise one receiver, S2 (S1 a head).
+    let roll = |p: &str| get(&format!("{p}R")).unwrap_or(0.0);
+    let receiver_roll_deg = match (get("R1S"), get("R2S")) {
+        (Some(a), Some(b)) if !heads => vec![(a as u16, roll("S2")), (b as u16, roll("S3"))],
+        _ => vec![(0, if heads || get("S2X").is_none() { roll("S1") } else { roll("S2") })],
+    };
     Installation {
         transducer_m: if heads { xyz("S1") } else { xyz("S2").or_else(|| xyz("S1")) },
+        receiver_roll_deg,
         motion_sensor_m: xyz("MS"),
         motion_sensor_angles_deg: [get("MSR").unwrap_or(0.0), get("MSP").unwrap_or(0.0), get("MSG").unwrap_or(0.0)],
         motion_sensor_delay_s: get("MSD").unwrap_or(0.0) * 1e-3,
@@ -321,8 +378,29 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
         file.attitude.iter().map(|(s, a, _)| (*s, *a)).collect()
     };
     let samples = super::attitude_of(&attitude, 0);
+    let active = file.positions.iter().any(|p| p.descriptor & ACTIVE_POSITION != 0);
+    let mut positions: Vec<Position> = file
+        .positions
+        .iter()
+        .filter(|p| {
+            (!active || p.descriptor & ACTIVE_POSITION != 0)
+                && p.latitude_deg.abs() <= 90.0
+                && p.longitude_deg.abs() <= 180.0
+        })
+        .copied()
+        .collect();
+    positions.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let raw: BTreeMap<(u16, u16), &RawRangeAngle> =
         file.raw_range_angle.iter().map(|r| ((r.ping_counter, r.serial), r)).collect();
+    // A receiver's angles across the vessel: turned by its array's roll (by serial number;
+    // the only receiver's where one is given).
+    let roll_of = |serial: u16| {
+        let r = &inst.receiver_roll_deg;
+        r.iter().find(|(s, _)| *s == serial).or(if r.len() == 1 { r.first() } else { None }).map_or(0.0, |x| x.1)
+    };
+    let across = |r: &RawRangeAngle| {
+        r.beam_angle_deg.iter().map(|&a| super::across_angle_deg(a, roll_of(r.serial))).collect::<Vec<_>>()
+    };
     let mut swaths: Vec<Swath> = Vec::new();
     let mut counters: Vec<u16> = Vec::new();
     for p in &file.pings {
@@ -337,7 +415,7 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
             w.z_m.extend_from_slice(&p.z_m);
             w.valid.extend(valid);
             match (w.beam_angle_deg.as_mut(), matched) {
-                (Some(a), Some(r)) => a.extend_from_slice(&r.beam_angle_deg),
+                (Some(a), Some(r)) => a.extend(across(r)),
                 _ => w.beam_angle_deg = None,
             }
             match (w.travel_time_s.as_mut(), matched) {
@@ -347,16 +425,17 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
             continue;
         }
         counters.push(p.ping_counter);
+        let at = position_at(&positions, p.time_s);
         swaths.push(Swath {
             time_s: p.time_s,
             heading_deg: p.heading_deg,
-            latitude_deg: None,
-            longitude_deg: None,
+            latitude_deg: at.map(|a| a.0),
+            longitude_deg: at.map(|a| a.1),
             x_m: p.x_m.clone(),
             y_m: p.y_m.clone(),
             z_m: p.z_m.clone(),
             valid: valid.collect(),
-            beam_angle_deg: matched.map(|r| r.beam_angle_deg.clone()),
+            beam_angle_deg: matched.map(|r| across(r)),
             travel_time_s: matched.map(|r| r.travel_time_s.clone()),
         });
     }

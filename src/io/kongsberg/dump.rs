@@ -70,7 +70,8 @@ pub fn kmall_json(file: &KmallFile) -> Value {
 ///                  status, motion sensor], … ],
 ///   "network_attitude": [ [time_s, roll_deg, pitch_deg, heave_m, heading_deg, motion sensor], … ],
 ///   "installation": "…",
-///   "raw_range_angle": [ { "ping_counter", "serial", "beam_angle_deg", "travel_time_s" } ] }
+///   "raw_range_angle": [ { "ping_counter", "serial", "beam_angle_deg", "travel_time_s" } ],
+///   "positions": [ [time_s, latitude_deg, longitude_deg, descriptor], … ] }
 /// ```
 pub fn all_json(file: &AllFile) -> Value {
     let datagrams: Map<String, Value> = file.datagrams.iter().map(|(k, v)| (k.to_string(), Value::from(*v))).collect();
@@ -115,10 +116,13 @@ pub fn all_json(file: &AllFile) -> Value {
             })
         })
         .collect();
+    let positions: Vec<Value> =
+        file.positions.iter().map(|p| json!([p.time_s, p.latitude_deg, p.longitude_deg, p.descriptor])).collect();
     json!({
         "file": file_name(&file.name),
         "datagrams": datagrams,
         "checksums_ok": file.checksums_verified,
+        "positions": positions,
         "pings": pings,
         "attitude": attitude,
         "network_attitude": network,

@@ -334,10 +334,12 @@ pub fn installation(text: &str) -> Installation {
     let active =
         (1..=2).find(|n| entry(&format!("ATTI_{n}")).is_some_and(|i| i.iter().any(|(k, v)| k == "U" && v == "ACTIVE")));
     let sensor_number = active.unwrap_or(1);
+    let rx_roll = entry("TRAI_RX1").or_else(|| entry("TRAI_HD1")).and_then(|e| get(&e, "R")).unwrap_or(0.0);
     let sensor = entry(&format!("ATTI_{sensor_number}"));
     let angle = |key: &str| sensor.as_deref().and_then(|s| get(s, key)).unwrap_or(0.0);
     Installation {
         transducer_m: transducer.as_deref().and_then(xyz),
+        receiver_roll_deg: vec![(0, rx_roll)],
         motion_sensor_m: sensor.as_deref().and_then(xyz),
         motion_sensor_angles_deg: [angle("R"), angle("P"), angle("H")],
         motion_sensor_delay_s: angle("D") * 1e-3,
@@ -375,6 +377,9 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             file.invalid_attitude_samples
         ));
     }
+    let rx_roll = inst.receiver_roll_deg.first().map_or(0.0, |r| r.1);
+    let across =
+        |a: &[f64]| a.iter().map(move |&x| super::across_angle_deg(x, rx_roll)).collect::<Vec<_>>().into_iter();
     let mut swaths: Vec<Swath> = Vec::new();
     let mut keys: Vec<(u16, u8)> = Vec::new();
     for p in &file.pings {
@@ -390,7 +395,7 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             w.y_m.extend_from_slice(&s.y_m[..main]);
             w.z_m.extend_from_slice(&s.z_m[..main]);
             w.valid.extend(valid);
-            w.beam_angle_deg.as_mut().expect("set").extend_from_slice(&s.beam_angle_deg[..main]);
+            w.beam_angle_deg.as_mut().expect("set").extend(across(&s.beam_angle_deg[..main]));
             w.travel_time_s.as_mut().expect("set").extend_from_slice(&s.travel_time_s[..main]);
             continue;
         }
@@ -404,7 +409,7 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             y_m: s.y_m[..main].to_vec(),
             z_m: s.z_m[..main].to_vec(),
             valid: valid.collect(),
-            beam_angle_deg: Some(s.beam_angle_deg[..main].to_vec()),
+            beam_angle_deg: Some(across(&s.beam_angle_deg[..main]).collect()),
             travel_time_s: Some(s.travel_time_s[..main].to_vec()),
         });
     }

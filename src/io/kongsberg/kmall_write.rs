@@ -174,6 +174,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
             };
             let v = frame.back_compute(b);
             let [x, y, z] = k.file_coordinates(line, i, b);
+            // Re the receive array, which the installation mounts with no roll.
             let angle_port_deg = line.beams.beam_angle_deg.as_ref().map_or(-v.y.atan2(v.z).to_degrees(), |a| -a[j]);
             let twtt = line.beams.travel_time_s.as_ref().map_or(2.0 * v.norm() / SOUND_SPEED_M_S, |t| t[j]);
             let s = &mut d.0[at..];

@@ -37,9 +37,20 @@ pub struct Swath {
     pub y_m: Vec<f64>,
     pub z_m: Vec<f64>,
     pub valid: Vec<bool>,
-    /// Beam angles as the file gives them (Kongsberg: positive to port), where known.
+    /// Beam angles across the vessel, positive to starboard, where known: the file's angle re
+    /// the receive array (positive to port) turned by the array's mounting roll,
+    /// [`across_angle_deg`].
     pub beam_angle_deg: Option<Vec<f64>>,
     pub travel_time_s: Option<Vec<f64>>,
+}
+
+/// A beam's angle across the vessel, positive to starboard, from its angle re the receive
+/// array (positive to port, as both formats record it) and the array's mounting roll (`.kmall`
+/// `TRAI_RX1 R`, `.all` `S2R`/`S3R`): −(angle + roll). The sign is the one the two receive
+/// arrays of `EM2040_Belgica_0077.all`, rolled +35.54° and −34.13°, agree with: their
+/// beams then point where their soundings are within 0.25° (the other sign is 70° off).
+pub fn across_angle_deg(angle_re_array_deg: f64, array_roll_deg: f64) -> f64 {
+    -(angle_re_array_deg + array_roll_deg)
 }
 
 /// What [`line_from_swaths`] gives: the line, the transducer's position and the per-ping
@@ -140,10 +151,10 @@ pub fn line_from_swaths(
             beams.depth_m.push(s.z_m[j] - t_z - below);
             beams.valid.push(s.valid[j]);
         }
-        // Angles positive to starboard; an impossible angle or time reads as 0 (its beam is
+        // An impossible angle or time reads as 0 (its beam is
         // used all the same: the estimate does not take them).
         if let (Some(out), Some(a)) = (beams.beam_angle_deg.as_mut(), &s.beam_angle_deg) {
-            out.extend(a.iter().map(|&x| if x.abs() <= 180.0 { -x } else { 0.0 }));
+            out.extend(a.iter().map(|&x| if x.abs() <= 180.0 { x } else { 0.0 }));
         }
         if let (Some(out), Some(t)) = (beams.travel_time_s.as_mut(), &s.travel_time_s) {
             out.extend(t.iter().map(|&x| if (0.0..=MAX_TRAVEL_TIME_S).contains(&x) { x } else { 0.0 }));

@@ -18,8 +18,11 @@
 //!   (x forward, y starboard, z down). Its level-frame position at the ping, R(p, r)·t, is
 //!   taken off each sounding's horizontal coordinates, and for `.kmall` off z too. On a line
 //!   of two receivers (dual heads, or one transmitter and two receive arrays) the first one's
-//!   is used for all beams. Taking the transmitter instead tilts the back-computed beams of
-//!   `OS01.kmall` (transmitter and receiver 0.11 m apart across, 5 m deep) by 1.4°.
+//!   is used for all beams: the second's rays are back-computed from a point their
+//!   separation away, a tilt of about separation / depth. Beam angles are made across-vessel
+//!   angles, positive to starboard: −(angle re the array + the array's mounting roll).
+//!   Taking the transmitter instead tilts the back-computed beams of `OS01.kmall`
+//!   (transmitter and receiver 0.11 m apart across, 5 m deep) by 1.4°.
 //! * The attitude the system applied to a ping: the active motion sensor's samples (`.kmall`
 //!   #SKM KM binary samples, at their own sensor times; `.all` attitude 65) interpolated
 //!   linearly at the ping's time. Roll positive port up, pitch positive bow up (Kongsberg's
@@ -30,16 +33,22 @@
 //!   `MSY`, `MSZ`, `MSR`, `MSP`, `MSG`, `MSD`): its position gives the lever arm
 //!   transducer − sensor of eq. 5. A heading offset H (MSG) is the α the system already
 //!   applied: the line reads it as `applied_alpha_deg` with the attitude turned back to the
-//!   vessel's (`geometry::vessel_from_mru`), as GSF's `APPLIED_MRU_HEADING` is. Non-zero roll
-//!   and pitch offsets and a delay are not applied, and said in a warning: none of the files
-//!   at hand has one, so their sign has not been checked against a recording.
+//!   vessel's (`geometry::vessel_from_mru`) where the file's attitude is the sensor's
+//!   (`.kmall`), as GSF's `APPLIED_MRU_HEADING` is; `.all`'s attitude 65 has the offsets and
+//!   the delay applied already (the specification's note), so it is the vessel's as the system
+//!   took it. Non-zero roll and pitch offsets and a delay of a `.kmall` sensor are not applied,
+//!   and said in a warning: neither `.kmall` file at hand has one, so their sign has not been
+//!   checked against a recording.
 //! * A line's depth is the vertical from the transducer less heave and induced heave (eq. 4,
 //!   8), what `geometry::back_compute` expects: z − R(p, r)·t (`.kmall`) or z (`.all`) less
 //!   δm + δi at the ping's attitude. Re-georeferencing the vector this gives under the same
 //!   attitude gives the recorded sounding back (tests/suite/kongsberg.rs).
 //! * Written: `kmall_write` makes a new `.kmall` of a line (the simulator's), with the same
 //!   conventions; a file that was recorded is never written. The installation advice
-//!   ([`heading_offset_advice`]) is the recorded heading offset plus α.
+//!   ([`heading_offset_advice`], [`roll_scale_advice`], [`delay_advice`]) is the recorded
+//!   setting plus the estimate (times 1 + s for the roll scale).
+//! * Positions: `.kmall` pingInfo's latitude and longitude; `.all` position 80 of the active
+//!   system, interpolated at the ping's time.
 //! * Validity: `.kmall` soundings of detection type 0 (normal) with a detection method; extra
 //!   detections (type 1, in the water column) are not part of the line; rejected ones (type 2)
 //!   are in it, invalid. `.all`: a sounding whose detection info has bit 7 set is invalid.
@@ -50,7 +59,7 @@ pub mod kmall;
 pub mod kmall_write;
 mod line;
 
-pub use line::{line_from_swaths, Convention, KongsbergLine, Swath};
+pub use line::{across_angle_deg, line_from_swaths, Convention, KongsbergLine, Swath};
 
 use std::fmt;
 
@@ -151,8 +160,12 @@ pub struct AttitudeSample {
 /// Where the motion sensor and the transducer are installed, as the file says.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Installation {
-    /// The transmit transducer in the vessel frame (x forward, y starboard, z down), metres.
+    /// The receive array (the transducer of the line) in the vessel frame (x forward, y
+    /// starboard, z down), metres.
     pub transducer_m: Option<[f64; 3]>,
+    /// The receive arrays' mounting roll, degrees, by receiver (`.all`: by serial number; 0
+    /// for the only one of a `.kmall` line).
+    pub receiver_roll_deg: Vec<(u16, f64)>,
     /// The active motion sensor's position, metres.
     pub motion_sensor_m: Option<[f64; 3]>,
     /// The motion sensor's roll, pitch and heading offsets, degrees, as entered in the

@@ -141,7 +141,9 @@ pub(super) fn correct_one(input: &Path, out: &Path, c: &Correction, force_reappl
         let r = gsf::CorrectedFile { line, ..r };
         (r.line.valid_beam_count(), r.line.ping_count(), gsf_note(r.alpha_applied_deg, r.alpha_total_deg))
     } else {
-        let line = read_line(input)?;
+        let read = source::read_line(input)?;
+        warn_all(&read.warnings);
+        let line = read.line;
         if line.applied_alpha_deg != 0.0 && !force_reapply {
             bail!(
                 "{}: applied_mru_heading_deg {}: an MRU heading offset has already been applied to this line's beams; \
@@ -154,7 +156,7 @@ pub(super) fn correct_one(input: &Path, out: &Path, c: &Correction, force_reappl
         let applied = line.applied_alpha_deg + c.alpha_deg;
         let fixed = correct::correct_line(&line, c).with_context(|| input.display().to_string())?;
         let fixed = Line { applied_alpha_deg: applied, ..fixed };
-        write_line(out, &fixed)?;
+        write_line_with(out, &fixed, read.depth_corrector_m.as_deref())?;
         (fixed.valid_beam_count(), fixed.ping_count(), format!("α = {}°", c.alpha_deg))
     };
     let note = if c.roll_scale != 0.0 || c.latency_s != 0.0 {
@@ -204,9 +206,11 @@ pub(super) fn inject_cmd(a: &InjectArgs) -> Result<()> {
         if out_fmt == Format::Gsf && in_fmt == Format::Text {
             bail!("{}: a GSF output needs a GSF or Kongsberg input (simulate writes new GSF lines)", a.out.display());
         }
-        let line = read_line(&a.file)?;
-        let turned = sim::inject_line(&line, a.alpha_deg, a.lever).with_context(|| a.file.display().to_string())?;
-        write_line(&a.out, &turned)?;
+        let read = source::read_line(&a.file)?;
+        warn_all(&read.warnings);
+        let turned =
+            sim::inject_line(&read.line, a.alpha_deg, a.lever).with_context(|| a.file.display().to_string())?;
+        write_line_with(&a.out, &turned, read.depth_corrector_m.as_deref())?;
         turned
     };
     say!(

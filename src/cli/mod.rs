@@ -127,10 +127,16 @@ pub(super) fn read_line(path: &Path) -> Result<Line> {
 
 /// Writes a line; as GSF, a new file holding it (`gsf::file_from_line`).
 pub(super) fn write_line(path: &Path, line: &Line) -> Result<()> {
+    write_line_with(path, line, None)
+}
+
+/// [`write_line`], a GSF with each ping's depth corrector where `depth_corrector_m` gives
+/// them (a Kongsberg line's: its depths then below the water line).
+pub(super) fn write_line_with(path: &Path, line: &Line, depth_corrector_m: Option<&[f64]>) -> Result<()> {
     match format_or_bail(path)? {
         Format::Text => Ok(io::text::write_line(path, line)?),
         Format::Gsf => {
-            let bytes = gsf::file_from_line(line, &path.display().to_string())?;
+            let bytes = gsf::file_from_line_with(line, &path.display().to_string(), depth_corrector_m)?;
             io::write_atomic(path, &bytes).with_context(|| format!("{}: cannot write", path.display()))
         }
         Format::Kmall | Format::All => bail!(not_written(path)),

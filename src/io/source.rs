@@ -61,6 +61,10 @@ pub enum SourceError {
 pub struct ReadLine {
     pub line: Line,
     pub warnings: Vec<String>,
+    /// Per ping, metres from the line's depth to the file's depth below the water line, where
+    /// the line's depth is from the transducer (Kongsberg files): what a GSF written from the
+    /// line holds as its depth corrector.
+    pub depth_corrector_m: Option<Vec<f64>>,
 }
 
 /// The format of `path`, by its extension.
@@ -123,18 +127,18 @@ pub fn read_gsf(path: &Path) -> Result<(gsf::GsfFile, gsf::GsfLine, Vec<String>)
 pub fn read_line(path: &Path) -> Result<ReadLine, SourceError> {
     regular_file(path)?;
     match format(path)? {
-        Format::Text => Ok(ReadLine { line: text::read_line(path)?, warnings: Vec::new() }),
+        Format::Text => Ok(ReadLine { line: text::read_line(path)?, warnings: Vec::new(), depth_corrector_m: None }),
         Format::Gsf => {
             let (_, read, warnings) = read_gsf(path)?;
-            Ok(ReadLine { line: read.line, warnings })
+            Ok(ReadLine { line: read.line, warnings, depth_corrector_m: None })
         }
         Format::Kmall => {
             let (_, read) = kongsberg::kmall::read_line(path)?;
-            Ok(ReadLine { line: read.line, warnings: read.warnings })
+            Ok(ReadLine { line: read.line, warnings: read.warnings, depth_corrector_m: Some(read.depth_corrector_m) })
         }
         Format::All => {
             let (_, read) = kongsberg::all::read_line(path)?;
-            Ok(ReadLine { line: read.line, warnings: read.warnings })
+            Ok(ReadLine { line: read.line, warnings: read.warnings, depth_corrector_m: Some(read.depth_corrector_m) })
         }
     }
 }
@@ -146,7 +150,11 @@ pub fn read_line_for_estimate(path: &Path) -> Result<ReadLine, SourceError> {
         return read_line(path);
     }
     let (line, warnings) = gsf::read_whole(path, true)?;
-    Ok(ReadLine { line: line.ok_or_else(|| SourceError::NoPings(path.to_path_buf()))?, warnings })
+    Ok(ReadLine {
+        line: line.ok_or_else(|| SourceError::NoPings(path.to_path_buf()))?,
+        warnings,
+        depth_corrector_m: None,
+    })
 }
 
 /// Whether a line is estimated from its file pass by pass rather than read into memory once:

@@ -345,6 +345,29 @@ fn kongsberg_lines_are_estimated_and_corrected_into_gsf() {
         let pings = v["files"][0]["pings"].as_array().map(|p| p.len()).unwrap_or(0);
         assert_eq!(pings, k.line.ping_count(), "libgsf reads every ping of the corrected line: {v}");
     }
+    // Uncorrected into GSF, a line's depths are below the water line, as the system's are
+    // (z_reRefPoint − z_waterLevelReRefPoint), to the GSF depth corrector's 0.01 m.
+    let zero = dir.join("zero.gsf");
+    ok(&["correct", s(&input), "--alpha-deg", "0", "--out", s(&zero)]);
+    if let Some(v) = gsfpy(&[&zero]) {
+        let theirs = fixture("OS01.kmall");
+        let mut listed: Vec<&Value> = theirs["pings"].as_array().unwrap().iter().collect();
+        listed.sort_by(|a, b| num(&a["time_s"]).total_cmp(&num(&b["time_s"])));
+        let gsf_pings = v["files"][0]["pings"].as_array().unwrap();
+        let mut compared = 0;
+        for (p, g) in listed.iter().zip(gsf_pings).filter(|(p, _)| !p["beams"].is_null()) {
+            let (z, wl) = (p["beams"]["z_m"].as_array().unwrap(), num(&p["z_water_level_m"]));
+            let depth = g["depth"].as_array().unwrap();
+            for (k, (zk, d)) in z.iter().zip(depth).enumerate() {
+                if p["beams"]["detection_type"][k] == 0 {
+                    let want = num(zk) - wl;
+                    assert!((num(d) - want).abs() < 0.011, "beam {k}: libgsf reads {d}, the system's depth is {want}");
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 500, "{compared} beams compared");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -106,7 +106,40 @@ fn subrecord(out: &mut Vec<u8>, id: u8, content: &[u8]) {
 /// A new GSF file holding `line` (see the module comment); `file` names it in errors. A value
 /// that does not fit its field is a [`GsfError::ValueOutOfRange`] naming the ping and beam.
 pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
+    file_from_line_with(line, file, None)
+}
+
+/// [`file_from_line`], each ping's depths below the water line where `depth_corrector_m`
+/// gives, per ping, the metres from the line's depth to it (the transducer's depth below the
+/// water line): the header's depth corrector (to its 0.01 m) holds it and every depth has it
+/// added (GSF 4.3.4.1), so that libgsf reads depths below the water line and mrualign the
+/// line's depths again.
+pub fn file_from_line_with(line: &Line, file: &str, depth_corrector_m: Option<&[f64]>) -> Result<Vec<u8>, GsfError> {
     line.validate_shape().map_err(|source| GsfError::LineShape { file: file.to_string(), source })?;
+    let corrector_cm: Vec<i32> = match depth_corrector_m {
+        Some(c) if c.len() != line.ping_count() => {
+            return Err(invalid(
+                file,
+                0,
+                "depth corrector",
+                format!("{} values for {} pings", c.len(), line.ping_count()),
+            ))
+        }
+        Some(c) => {
+            c.iter().map(|&m| if m.is_finite() && m.abs() < 1e6 { (m * 100.0).round() as i32 } else { 0 }).collect()
+        }
+        None => vec![0; line.ping_count()],
+    };
+    let below_waterline: Vec<f64>;
+    let depths: &[f64] = if depth_corrector_m.is_some() {
+        below_waterline = (0..line.ping_count())
+            .flat_map(|i| line.beam_range(i).map(move |j| (i, j)))
+            .map(|(i, j)| line.beams.depth_m[j] + f64::from(corrector_cm[i]) / 100.0)
+            .collect();
+        &below_waterline
+    } else {
+        &line.beams.depth_m
+    };
     let mut out = frame_record(record_id::HEADER, VERSION.as_bytes(), false);
     // A line that says an α was applied keeps saying it (to the 0.01° of the parameter): its
     // headers hold the MRU's attitude, which the reader turns back into the line's.
@@ -120,7 +153,7 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
         })
         .collect();
     // Depths are unsigned: an offset keeps any beam above the reference storable.
-    let min_depth = line.beams.depth_m.iter().copied().filter(|d| d.is_finite()).fold(0.0f64, f64::min);
+    let min_depth = depths.iter().copied().filter(|d| d.is_finite()).fold(0.0f64, f64::min);
     let depth_offset = (-min_depth).ceil() as i32;
     let p = &line.pings;
     let record_of_ping = |i: usize| i + 2;
@@ -145,7 +178,7 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
         b.extend_from_slice(&0u16.to_be_bytes()); // ping flags
         b.extend_from_slice(&0u16.to_be_bytes()); // reserved
         b.extend_from_slice(&0i16.to_be_bytes()); // tide corrector
-        b.extend_from_slice(&0i32.to_be_bytes()); // depth corrector
+        b.extend_from_slice(&corrector_cm[i].to_be_bytes()); // depth corrector (cm)
         b.extend_from_slice(&(heading as u16).to_be_bytes());
         b.extend_from_slice(&centi_i16(file, rec, "pitch", turned[i].1.to_degrees())?.to_be_bytes());
         b.extend_from_slice(&centi_i16(file, rec, "roll", turned[i].0.to_degrees())?.to_be_bytes());
@@ -159,7 +192,7 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
 
         let bm = &line.beams;
         let mut arrays = vec![
-            array(DEPTH.id, DEPTH.name, &bm.depth_m[r.clone()], 4, false, scale(4, 1000, depth_offset)),
+            array(DEPTH.id, DEPTH.name, &depths[r.clone()], 4, false, scale(4, 1000, depth_offset)),
             array(ACROSS.id, ACROSS.name, &bm.across_m[r.clone()], 4, true, scale(4, 1000, 0)),
             array(ALONG.id, ALONG.name, &bm.along_m[r.clone()], 4, true, scale(4, 1000, 0)),
         ];

@@ -90,7 +90,7 @@ mod tests;
 /// temporary file in the target's directory, which is synced and renamed over the target, so
 /// no half-written output exists on error.
 pub use super::write_atomic;
-pub use build::file_from_line;
+pub use build::{file_from_line, file_from_line_with};
 pub use dump::dump_json;
 pub use line::{
     attitude_series, correct, inject, line_edits, line_from_gsf, parse_offset_triplet, CorrectedFile, GsfLine,

@@ -437,6 +437,7 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
             valid: valid.collect(),
             beam_angle_deg: matched.map(|r| across(r)),
             travel_time_s: matched.map(|r| r.travel_time_s.clone()),
+            to_waterline_m: if p.tx_transducer_depth_m.is_finite() { p.tx_transducer_depth_m } else { 0.0 },
         });
     }
     let t = inst.transducer_m.unwrap_or([0.0; 3]);

@@ -411,6 +411,7 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             valid: valid.collect(),
             beam_angle_deg: Some(across(&s.beam_angle_deg[..main]).collect()),
             travel_time_s: Some(s.travel_time_s[..main].to_vec()),
+            to_waterline_m: if p.z_water_level_m.is_finite() { -p.z_water_level_m } else { 0.0 },
         });
     }
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| name.clone());

@@ -131,7 +131,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
         vertical_from_transducer: false,
         attitude_offsets_applied: false,
     };
-    let k = KongsbergLine { line: Line::default(), convention, warnings: Vec::new() };
+    let k = KongsbergLine { line: Line::default(), convention, depth_corrector_m: Vec::new(), warnings: Vec::new() };
     for i in 0..pings {
         let frame = PingFrame::new(
             RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] },

@@ -42,6 +42,9 @@ pub struct Swath {
     /// [`across_angle_deg`].
     pub beam_angle_deg: Option<Vec<f64>>,
     pub travel_time_s: Option<Vec<f64>>,
+    /// What turns the file's z into the depth below the water line (`.kmall`:
+    /// −z_waterLevelReRefPoint_m; `.all`: the transmit transducer's depth).
+    pub to_waterline_m: f64,
 }
 
 /// A beam's angle across the vessel, positive to starboard, from its angle re the receive
@@ -60,6 +63,8 @@ pub fn across_angle_deg(angle_re_array_deg: f64, array_roll_deg: f64) -> f64 {
 pub struct KongsbergLine {
     pub line: Line,
     pub convention: Convention,
+    /// Per ping, metres from the line's depth to the file's depth below the water line.
+    pub depth_corrector_m: Vec<f64>,
     pub warnings: Vec<String>,
 }
 
@@ -113,6 +118,7 @@ pub fn line_from_swaths(
         ..Beams::default()
     };
     let mut ping_offsets = vec![0];
+    let mut depth_corrector_m = Vec::new();
     let (mut without_attitude, mut not_numbers) = (0, 0);
     let t = Vector3::from(convention.transducer_from_origin_m);
     for s in &swaths {
@@ -126,6 +132,8 @@ pub fn line_from_swaths(
         let t_level = level_rotation(vessel) * t;
         let t_z = if convention.vertical_from_transducer { 0.0 } else { t_level.z };
         let below = heave_m + induced_heave_m(lever_arm_m, vessel);
+        // Below the water line: z + to_waterline = (line depth + below + t_z) + to_waterline.
+        depth_corrector_m.push(below + t_z + s.to_waterline_m);
         pings.time_s.push(s.time_s);
         pings.roll.push(vessel.roll);
         pings.pitch.push(vessel.pitch);
@@ -178,5 +186,5 @@ pub fn line_from_swaths(
         pings.longitude_deg = None;
     }
     let line = Line { name: name.to_string(), lever_arm_m, applied_alpha_deg: h_off, pings, ping_offsets, beams };
-    KongsbergLine { line, convention, warnings }
+    KongsbergLine { line, convention, depth_corrector_m, warnings }
 }

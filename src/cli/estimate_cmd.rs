@@ -82,12 +82,13 @@ pub(super) fn print_estimate(e: &Estimate) -> Result<()> {
     if e.lines.len() > 1 {
         for l in &e.lines {
             let f = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.4}"));
-            let tell = if l.identifiability.identifiable {
-                String::new()
+            if l.identifiability.identifiable {
+                say!("  {}: α = {}° ± {}°", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
             } else {
-                format!(" (cannot tell: {})", l.identifiability.sentence())
-            };
-            say!("  {}: α = {}° ± {}°{tell}", l.file, f(l.alpha_deg), f(l.alpha_stderr_deg));
+                // A value whose error bar is hundreds of degrees is no answer: the reason is
+                // (the JSON keeps the numbers, marked not identifiable).
+                say!("  {}: cannot tell α: {}", l.file, l.identifiability.sentence());
+            }
         }
         if let Some(b) = &e.between_lines {
             say!(

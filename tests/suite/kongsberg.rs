@@ -325,9 +325,17 @@ fn kongsberg_lines_are_estimated_and_corrected_into_gsf() {
         std::fs::copy(other, dir.join(other.file_name().unwrap())).unwrap();
     }
     let survey = dir.join("survey.json");
-    ok(&["estimate", s(&dir), "--json", s(&survey)]);
+    let said = ok(&["estimate", s(&dir), "--json", s(&survey)]);
     let lines = json(&survey)["lines"].as_array().unwrap().len();
     assert_eq!(lines, 3, "a .kmall, a .all and a .gsf line");
+    // Lines too short to tell say so, without a value (the JSON keeps it, not identifiable).
+    for l in json(&survey)["lines"].as_array().unwrap() {
+        if l["identifiable"] == false {
+            let file = l["file"].as_str().unwrap();
+            assert!(said.contains(&format!("  {file}: cannot tell α: ")), "{said}");
+            assert!(!said.contains(&format!("  {file}: α = ")), "{said}");
+        }
+    }
 
     let (out_gsf, out_csv) = (dir.join("os01.gsf"), dir.join("os01.csv"));
     ok(&["correct", s(&input), "--alpha-deg", "0.5", "--out", s(&out_gsf)]);

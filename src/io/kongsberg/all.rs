@@ -192,16 +192,20 @@ pub fn read(path: &Path) -> Result<AllFile, KongsbergError> {
             110 => parse_network_attitude(&body, &mut out)?,
             78 => out.raw_range_angle.push(parse_raw_range(&body)?),
             80 => out.positions.push(parse_position(&body)?),
-            73 | 105 if out.installation_text.is_none() => {
-                let text = body.slice(18, body.bytes.len().saturating_sub(18), "installation text")?;
-                out.installation_text = Some(String::from_utf8_lossy(text).trim_end_matches('\0').to_string());
-            }
+            73 | 105 if out.installation_text.is_none() => out.installation_text = Some(installation_text(&body)?),
             _ => {}
         }
         offset += 4 + len as u64;
         index += 1;
     }
     Ok(out)
+}
+
+/// The text of an installation parameters datagram 73/105 (`body`: from STX to before
+/// ETX): from byte 18, after the header and the second serial number.
+pub(crate) fn installation_text(body: &super::Fields) -> Result<String, KongsbergError> {
+    let text = body.slice(18, body.bytes.len().saturating_sub(18), "installation text")?;
+    Ok(String::from_utf8_lossy(text).trim_end_matches('\0').to_string())
 }
 
 /// The header's date and time, seconds since 1970.

@@ -148,19 +148,13 @@ pub fn read(path: &Path) -> Result<KmallFile, KongsbergError> {
         *out.datagrams.entry(loc.kind.clone()).or_insert(0) += 1;
         let fields = Fields { bytes: &buf[..len - TRAILER_BYTES], loc: &loc };
         match loc.kind.as_str() {
-            "#MRZ" => {
-                if let Some(whole) = join_parts(&mut joined, &fields)? {
-                    let first = joined.take().map_or(loc.clone(), |p| p.loc);
-                    out.pings.push(parse_mrz(&Fields { bytes: &whole, loc: &first })?);
-                }
-            }
+            "#MRZ" => match join_parts(&mut joined, &fields)? {
+                Joined::Whole => out.pings.push(parse_mrz(&fields)?),
+                Joined::Done(p) => out.pings.push(parse_mrz(&Fields { bytes: &p.bytes, loc: &p.loc })?),
+                Joined::Pending => {}
+            },
             "#SKM" => parse_skm(&fields, &mut out)?,
-            "#IIP" if out.installation_text.is_none() => {
-                // numBytesCmnPart counts itself, info and status (6 bytes) and the text.
-                let n = usize::from(fields.u16(20, "numBytesCmnPart")?).saturating_sub(6);
-                let text = fields.slice(26, n, "install_txt")?;
-                out.installation_text = Some(String::from_utf8_lossy(text).trim_end_matches('\0').to_string());
-            }
+            "#IIP" if out.installation_text.is_none() => out.installation_text = Some(installation_text(&fields)?),
             _ => {}
         }
         offset += len as u64;
@@ -184,16 +178,26 @@ struct Partial {
     bytes: Vec<u8>,
 }
 
-/// The whole #MRZ once its last part is read (the datagram itself when it is not split).
-/// The parts after the first add their bytes after the header and partition.
-fn join_parts(joined: &mut Option<Partial>, f: &Fields) -> Result<Option<Vec<u8>>, KongsbergError> {
+/// Where a #MRZ stands in its partition.
+enum Joined {
+    /// Not split: the datagram is the whole one.
+    Whole,
+    /// The last part read: the joined datagram, located at its first part.
+    Done(Partial),
+    /// A part read, more to come.
+    Pending,
+}
+
+/// Joins the parts of a split #MRZ: the parts after the first add their bytes after the
+/// header and partition.
+fn join_parts(joined: &mut Option<Partial>, f: &Fields) -> Result<Joined, KongsbergError> {
     let parts = f.u16(20, "partition.numOfDgms")?;
     let part = f.u16(22, "partition.dgmNum")?;
     if parts <= 1 {
         if joined.is_some() {
             return Err(f.invalid("partition", "a whole datagram where the parts of a split one were expected"));
         }
-        return Ok(Some(f.bytes.to_vec()));
+        return Ok(Joined::Whole);
     }
     match joined {
         None if part == 1 => {
@@ -205,8 +209,18 @@ fn join_parts(joined: &mut Option<Partial>, f: &Fields) -> Result<Option<Vec<u8>
         }
         _ => return Err(f.invalid("partition.dgmNum", format!("part {part} of {parts} out of order"))),
     }
-    let done = joined.as_ref().is_some_and(|p| p.parts_seen == p.parts);
-    Ok(if done { joined.as_ref().map(|p| p.bytes.clone()) } else { None })
+    if joined.as_ref().is_some_and(|p| p.parts_seen == p.parts) {
+        return Ok(Joined::Done(joined.take().expect("a partial")));
+    }
+    Ok(Joined::Pending)
+}
+
+/// The installation text of an #IIP datagram (without its trailing length): numBytesCmnPart
+/// counts itself, info and status (6 bytes) and the text from byte 26.
+pub(crate) fn installation_text(f: &Fields) -> Result<String, KongsbergError> {
+    let n = usize::from(f.u16(20, "numBytesCmnPart")?).saturating_sub(6);
+    let text = f.slice(26, n, "install_txt")?;
+    Ok(String::from_utf8_lossy(text).trim_end_matches('\0').to_string())
 }
 
 fn time_s(f: &Fields, at: usize, field: &str) -> Result<f64, KongsbergError> {

@@ -260,29 +260,38 @@ pub fn installation_of(path: &std::path::Path) -> Result<Option<Installation>, K
     let io = |source| KongsbergError::Io { file: name.clone(), source };
     let mut f = std::io::BufReader::new(std::fs::File::open(path).map_err(io)?);
     let mut head = [0u8; 10];
+    let (mut offset, mut datagram) = (0u64, 0usize);
     while f.read_exact(&mut head).is_ok() {
         let n = u32::from_le_bytes(head[..4].try_into().expect("4 bytes")) as usize;
         // .kmall: the length counts itself, the type is the 4 bytes at 4; .all: the length
         // counts what follows it, STX at 4, the type at 5.
-        let (rest, is_installation) = if kmall {
-            (n.checked_sub(10), &head[4..8] == b"#IIP")
-        } else {
-            ((n + 4).checked_sub(10), matches!(head[5], 73 | 105))
-        };
-        let Some(rest) = rest.filter(|&r| r <= 64 << 20) else { return Ok(None) };
+        let (len, is_installation) =
+            if kmall { (n, &head[4..8] == b"#IIP") } else { (n + 4, matches!(head[5], 73 | 105)) };
+        let Some(rest) = len.checked_sub(10).filter(|&r| r <= 64 << 20) else { return Ok(None) };
         if is_installation {
             let mut whole = head.to_vec();
-            whole.resize(10 + rest, 0);
+            whole.resize(len, 0);
             f.read_exact(&mut whole[10..]).map_err(io)?;
-            // Text from 26 (.kmall: header, numBytesCmnPart, info, status) or 22 (.all:
-            // length, STX, the 15-byte header, the second serial) to the trailer.
-            let (from, to) =
-                if kmall { (26, whole.len().saturating_sub(4)) } else { (22, whole.len().saturating_sub(3)) };
-            let text = String::from_utf8_lossy(whole.get(from..to).unwrap_or_default());
-            let text = text.trim_end_matches('\0');
-            return Ok(Some(if kmall { kmall::installation(text) } else { all::installation(text) }));
+            let kind = if kmall { "#IIP".to_string() } else { format!("type {}", head[5]) };
+            let loc = Loc { file: name.clone(), datagram, kind, offset };
+            // The reader's own text of the datagram: .kmall without its trailing length,
+            // .all from STX to before ETX.
+            let (text, inst): (_, fn(&str) -> Installation) = if kmall {
+                (
+                    kmall::installation_text(&Fields { bytes: &whole[..len.saturating_sub(4)], loc: &loc })?,
+                    kmall::installation,
+                )
+            } else {
+                (
+                    all::installation_text(&Fields { bytes: &whole[4..len.saturating_sub(3)], loc: &loc })?,
+                    all::installation,
+                )
+            };
+            return Ok(Some(inst(&text)));
         }
         f.seek_relative(rest as i64).map_err(io)?;
+        offset += len as u64;
+        datagram += 1;
     }
     Ok(None)
 }

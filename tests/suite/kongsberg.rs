@@ -221,7 +221,7 @@ fn back_computation_gives_the_recorded_soundings_within_1_cm() {
                     across_m: b.across_m[j],
                     depth_m: b.depth_m[j],
                 });
-                let got = k.file_coordinates(line, i, frame.georeference(v));
+                let got = k.convention.file_coordinates(line, i, frame.georeference(v));
                 let err = (0..3).map(|c| (got[c] - want[c]).abs()).fold(0.0, f64::max);
                 worst = worst.max(err);
                 checked += 1;

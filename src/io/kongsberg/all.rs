@@ -105,16 +105,7 @@ const POSITION_GAP_S: f64 = 5.0;
 /// interpolated linearly; None outside their span or inside a gap of more than
 /// [`POSITION_GAP_S`].
 fn position_at(positions: &[Position], t: f64) -> Option<(f64, f64)> {
-    let k = positions.partition_point(|p| p.time_s <= t);
-    let (a, b) = (positions.get(k.checked_sub(1)?)?, positions.get(k));
-    if a.time_s == t {
-        return Some((a.latitude_deg, a.longitude_deg));
-    }
-    let b = b?;
-    if b.time_s - a.time_s > POSITION_GAP_S {
-        return None;
-    }
-    let w = (t - a.time_s) / (b.time_s - a.time_s);
+    let (a, b, w) = super::bracket(positions, |p| p.time_s, t, POSITION_GAP_S)?;
     Some((
         a.latitude_deg + w * (b.latitude_deg - a.latitude_deg),
         a.longitude_deg + w * (b.longitude_deg - a.longitude_deg),

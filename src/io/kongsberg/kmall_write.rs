@@ -13,7 +13,7 @@
 //! and travel times are the line's where it has them, else the back-computed ray's (angle
 //! positive to port, 1,500 m/s).
 
-use super::{Convention, KongsbergError, KongsbergLine};
+use super::{Convention, KongsbergError};
 use crate::geometry::{mru_from_vessel, BeamPosition, PingFrame, RollPitch};
 use crate::survey::Line;
 
@@ -131,7 +131,6 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
         vertical_from_transducer: false,
         attitude_offsets_applied: false,
     };
-    let k = KongsbergLine { line: Line::default(), convention, depth_corrector_m: Vec::new(), warnings: Vec::new() };
     for i in 0..pings {
         let frame = PingFrame::new(
             RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] },
@@ -173,7 +172,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
                 depth_m: line.beams.depth_m[j],
             };
             let v = frame.back_compute(b);
-            let [x, y, z] = k.file_coordinates(line, i, b);
+            let [x, y, z] = convention.file_coordinates(line, i, b);
             // Re the receive array, which the installation mounts with no roll.
             let angle_port_deg = line.beams.beam_angle_deg.as_ref().map_or(-v.y.atan2(v.z).to_degrees(), |a| -a[j]);
             let twtt = line.beams.travel_time_s.as_ref().map_or(2.0 * v.norm() / SOUND_SPEED_M_S, |t| t[j]);

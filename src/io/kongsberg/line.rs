@@ -68,13 +68,13 @@ pub struct KongsbergLine {
     pub warnings: Vec<String>,
 }
 
-impl KongsbergLine {
-    /// The file's coordinates of beam `b` of ping `i` of `line` (this one's line, or one in its
-    /// convention): the inverse of the conversion that made the line.
+impl Convention {
+    /// The file's coordinates of beam `b` of ping `i` of `line` (a line in this convention):
+    /// the inverse of the conversion that made it.
     pub fn file_coordinates(&self, line: &Line, i: usize, b: BeamPosition) -> [f64; 3] {
         let att = RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] };
-        let t = level_rotation(att) * Vector3::from(self.convention.transducer_from_origin_m);
-        let t_z = if self.convention.vertical_from_transducer { 0.0 } else { t.z };
+        let t = level_rotation(att) * Vector3::from(self.transducer_from_origin_m);
+        let t_z = if self.vertical_from_transducer { 0.0 } else { t.z };
         let vertical = b.depth_m + line.pings.heave_m[i] + induced_heave_m(line.lever_arm_m, att);
         [b.along_m + t.x, b.across_m + t.y, vertical + t_z]
     }

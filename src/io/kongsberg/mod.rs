@@ -296,6 +296,21 @@ pub fn installation_of(path: &std::path::Path) -> Result<Option<Installation>, K
     Ok(None)
 }
 
+/// The items of `items` (sorted by `time_s`) either side of `t`, and the weight of the later
+/// one: the item at `t` itself twice (weight 0) where there is one; None before the first,
+/// after the last, or across a gap of more than `gap_s`.
+pub(crate) fn bracket<T>(items: &[T], time_s: impl Fn(&T) -> f64, t: f64, gap_s: f64) -> Option<(&T, &T, f64)> {
+    let k = items.partition_point(|x| time_s(x) <= t);
+    let a = items.get(k.checked_sub(1)?)?;
+    let ta = time_s(a);
+    if ta == t {
+        return Some((a, a, 0.0));
+    }
+    let b = items.get(k)?;
+    let tb = time_s(b);
+    (tb - ta <= gap_s).then(|| (a, b, (t - ta) / (tb - ta)))
+}
+
 /// `samples` (sorted by time) interpolated linearly at `t`; None where there are none, more
 /// than [`REACH_S`] before the first or after the last, or inside a gap of more than
 /// [`GAP_S`] between two.
@@ -308,16 +323,8 @@ pub(crate) fn attitude_at(samples: &[AttitudeSample], t: f64) -> Option<Attitude
     if t >= last.time_s {
         return (t - last.time_s <= REACH_S).then_some(AttitudeSample { time_s: t, ..*last });
     }
-    let k = samples.partition_point(|s| s.time_s <= t);
-    let (a, b) = (&samples[k - 1], &samples[k]);
-    if a.time_s == t {
-        // A sample at the ping's time (a sparse series: one a ping) is the attitude.
-        return Some(*a);
-    }
-    if b.time_s - a.time_s > GAP_S {
-        return None;
-    }
-    let w = if b.time_s > a.time_s { (t - a.time_s) / (b.time_s - a.time_s) } else { 0.0 };
+    // A sample at the ping's time (a sparse series: one a ping) is the attitude: weight 0.
+    let (a, b, w) = bracket(samples, |s| s.time_s, t, GAP_S)?;
     let lerp = |x: f64, y: f64| x + w * (y - x);
     // Heading wraps at 360°: interpolate the short way round.
     let dh = (b.heading_deg - a.heading_deg + 540.0).rem_euclid(360.0) - 180.0;

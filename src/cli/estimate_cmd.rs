@@ -214,28 +214,13 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
                 let tells = e.identifiable && e.alpha_deg.is_finite();
                 tells.then(|| io::kongsberg::heading_offset_advice(f, inst, e.alpha_deg)).into_iter().collect()
             })?;
-            if advice.is_empty() {
-                return report_estimate(&e, a.json.as_deref());
-            }
-            if let Some(j) = &a.json {
-                let mut v = serde_json::to_value(&*e)?;
-                v["installation"] = serde_json::to_value(&advice)?;
-                v["installation_convention"] = io::kongsberg::ADVICE_CONVENTION.into();
-                write_json(j, &v)?;
-            }
+            write_estimate_json(a.json.as_deref(), &*e, &advice)?;
             print_estimate(&e)?;
             say_advice(&advice)
         }
         pipeline::SurveyEstimate::Joint(e) => {
             let advice = installation_advice(&a.files, &|f, inst| joint_advice(&e, f, inst))?;
-            if let Some(j) = &a.json {
-                let mut v = serde_json::to_value(&*e)?;
-                if !advice.is_empty() {
-                    v["installation"] = serde_json::to_value(&advice)?;
-                    v["installation_convention"] = io::kongsberg::ADVICE_CONVENTION.into();
-                }
-                write_json(j, &v)?;
-            }
+            write_estimate_json(a.json.as_deref(), &*e, &advice)?;
             print_joint(&e)?;
             say_advice(&advice)
         }
@@ -255,6 +240,23 @@ pub(super) fn estimate_cmd(a: &EstimateArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// An estimate's JSON at `path`, with the installation advice where there is any (and then
+/// its sign conventions); as the estimate alone serialises where there is none.
+fn write_estimate_json(
+    path: Option<&Path>,
+    e: &impl serde::Serialize,
+    advice: &[io::kongsberg::SettingAdvice],
+) -> Result<()> {
+    let Some(path) = path else { return Ok(()) };
+    if advice.is_empty() {
+        return write_json(path, e);
+    }
+    let mut v = serde_json::to_value(e)?;
+    v["installation"] = serde_json::to_value(advice)?;
+    v["installation_convention"] = io::kongsberg::ADVICE_CONVENTION.into();
+    write_json(path, &v)
 }
 
 /// What each Kongsberg line's settings should be (`advise` of the file and its

@@ -167,6 +167,40 @@ fn damage(mut b: Vec<u8>, kind: usize, rng: &mut Rng) -> (Vec<u8>, String) {
     }
 }
 
+/// What a bad splice does to a file of framed `units` ((offset, length) each, a record or a
+/// datagram): `kind` 0 one removed, 1 one doubled, 2 two swapped.
+fn rearrange(original: &[u8], units: &[(usize, usize)], kind: usize, unit: &str, rng: &mut Rng) -> (Vec<u8>, String) {
+    let mut pick = || units[rng.below(units.len())];
+    match kind {
+        0 => {
+            let (at, len) = pick();
+            let mut b = original.to_vec();
+            b.drain(at..at + len);
+            (b, format!("{unit} at {at} removed"))
+        }
+        1 => {
+            let (at, len) = pick();
+            let mut b = original.to_vec();
+            b.splice(at..at, original[at..at + len].iter().copied());
+            (b, format!("{unit} at {at} doubled"))
+        }
+        _ => {
+            let (a, la) = pick();
+            let (c, lc) = pick();
+            let ((first, lf), (second, ls)) = if a <= c { ((a, la), (c, lc)) } else { ((c, lc), (a, la)) };
+            if first + lf > second {
+                return (original.to_vec(), "unchanged".into());
+            }
+            let mut out = original[..first].to_vec();
+            out.extend_from_slice(&original[second..second + ls]);
+            out.extend_from_slice(&original[first + lf..second]);
+            out.extend_from_slice(&original[first..first + lf]);
+            out.extend_from_slice(&original[second + ls..]);
+            (out, format!("{unit}s at {first} and {second} swapped"))
+        }
+    }
+}
+
 fn mutate_gsf(original: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
     let mut b = original.to_vec();
     let records = gsf_records(original);
@@ -199,31 +233,7 @@ fn mutate_gsf(original: &[u8], rng: &mut Rng) -> (Vec<u8>, String) {
             b[at + 4..at + 8].copy_from_slice(&id.to_be_bytes());
             (b, format!("record at {at}: identifier {id:#x}"))
         }
-        5 => {
-            let (at, len) = rec(rng);
-            b.drain(at..at + len);
-            (b, format!("record at {at} removed"))
-        }
-        6 => {
-            let (at, len) = rec(rng);
-            let copy = original[at..at + len].to_vec();
-            b.splice(at..at, copy);
-            (b, format!("record at {at} doubled"))
-        }
-        7 => {
-            let (a, la) = rec(rng);
-            let (c, lc) = rec(rng);
-            let (first, lf, second, ls) = if a <= c { (a, la, c, lc) } else { (c, lc, a, la) };
-            if first + lf > second {
-                return (b, "unchanged".into());
-            }
-            let mut out = original[..first].to_vec();
-            out.extend_from_slice(&original[second..second + ls]);
-            out.extend_from_slice(&original[first + lf..second]);
-            out.extend_from_slice(&original[first..first + lf]);
-            out.extend_from_slice(&original[second + ls..]);
-            (out, format!("records at {first} and {second} swapped"))
-        }
+        k @ 5..=7 => rearrange(original, &records, k - 5, "record", rng),
         _ => {
             // Extreme values at even offsets within a record's data: fill values, counts and
             // scale factors at their limits.
@@ -774,31 +784,7 @@ fn mutate_kongsberg(original: &[u8], kmall: bool, rng: &mut Rng) -> (Vec<u8>, St
             b[off..off + 2].copy_from_slice(&v.to_le_bytes());
             (b, format!("u16 {v:#06x} at {off}"))
         }
-        5 => {
-            let (at, len) = dgm(rng);
-            b.drain(at..at + len);
-            (b, format!("datagram at {at} removed"))
-        }
-        6 => {
-            let (at, len) = dgm(rng);
-            let copy = original[at..at + len].to_vec();
-            b.splice(at..at, copy);
-            (b, format!("datagram at {at} doubled"))
-        }
-        _ => {
-            let (a, la) = dgm(rng);
-            let (c, lc) = dgm(rng);
-            let (first, second) = if a <= c { ((a, la), (c, lc)) } else { ((c, lc), (a, la)) };
-            if first.0 + first.1 > second.0 {
-                return (b, "unchanged".into());
-            }
-            let mut out = original[..first.0].to_vec();
-            out.extend_from_slice(&original[second.0..second.0 + second.1]);
-            out.extend_from_slice(&original[first.0 + first.1..second.0]);
-            out.extend_from_slice(&original[first.0..first.0 + first.1]);
-            out.extend_from_slice(&original[second.0 + second.1..]);
-            (out, format!("datagrams at {} and {} swapped", first.0, second.0))
-        }
+        k => rearrange(original, &dgms, k - 5, "datagram", rng),
     }
 }
 

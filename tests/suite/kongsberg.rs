@@ -242,15 +242,14 @@ fn back_computation_gives_the_recorded_soundings_within_1_cm() {
 /// sign is wrong), within ±30° of the array's normal, where ray bending is least. The slope
 /// is held where the line's roll spans more than a degree.
 ///
-/// `EM122_0243.all` is measured and printed, not held: its nine pings (3.5 km deep, two
-/// swaths a ping) give a mean difference of +0.60° that follows the roll at 1.46 per degree,
-/// also with the roll at each beam's receive time; what its system applied is not yet
-/// understood.
+/// `EM122_0243.all` (3.5 km deep, 5 s from a ping to its beams' reception) is the one that
+/// tells at what time: with the attitude at the ping's time its nine pings gave a mean
+/// difference of +0.65° that followed the roll at 1.46 per degree; at the median beam's
+/// reception, −0.007° and +0.04 per degree.
 #[test]
 fn beams_point_where_the_recorded_angles_say() {
     const NEAR_NADIR_DEG: f64 = 30.0;
     for name in ["OS01.kmall", "eg.kmall", "EM2040_Belgica_0077.all", "EM122_0243.all"] {
-        let held = name != "EM122_0243.all";
         let Some(path) = file(name) else { return };
         let (k, _) = line_and_recorded(name, &path);
         let line = &k.line;
@@ -295,9 +294,6 @@ fn beams_point_where_the_recorded_angles_say() {
             per_ping.iter().map(|p| p.0).fold(f64::INFINITY, f64::min),
             per_ping.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max)
         );
-        if !held {
-            continue;
-        }
         let span = per_ping.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max)
             - per_ping.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
         assert!(span < 1.0 || slope.abs() < 0.5, "{name}: the beams' angles follow the roll: {slope:+.3} per degree");

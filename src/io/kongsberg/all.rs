@@ -14,9 +14,9 @@
 //! system descriptor u8, bits 4–5 the motion sensor: 0 the first), network attitude 110
 //! (16 N u16, 18 descriptor; entries from 20: time u16 ms, roll, pitch, heave, heading as in
 //! 65, then N bytes of the sensor's own record), installation parameters 73/105 (text from
-//! 18), raw range and angle 78 (18 Ntx u16, 20 Nrx u16; 24-byte sectors from 32, then
-//! 16-byte beams: angle i16 0.01° positive to port re the receive array, 8 two-way travel time
-//! f32 s), position 80 (16 latitude i32 in 1/20,000,000°, 20 longitude i32 in 1/10,000,000°,
+//! 18), raw range and angle 78 (18 Ntx u16, 20 Nrx u16; 24-byte sectors from 32: 8 sector
+//! transmit delay f32 s; then 16-byte beams: angle i16 0.01° positive to port re the
+//! receive array, 2 transmit sector number u8, 8 two-way travel time f32 s), position 80 (16 latitude i32 in 1/20,000,000°, 20 longitude i32 in 1/10,000,000°,
 //! 32 position system descriptor u8, bit 7 the active system: each ping's position
 //! interpolated from the active system's). Every other datagram is counted.
 //!
@@ -68,6 +68,10 @@ pub struct RawRangeAngle {
     pub serial: u16,
     pub beam_angle_deg: Vec<f64>,
     pub travel_time_s: Vec<f64>,
+    /// The transmit delay of each beam's sector (the sector's transmit delay, by the beam's
+    /// transmit sector number; 0 where the number names no sector), seconds from the ping's
+    /// time.
+    pub transmit_delay_s: Vec<f64>,
 }
 
 /// What a `.all` file holds for a line.
@@ -104,6 +108,14 @@ const POSITION_GAP_S: f64 = 5.0;
 /// The active system's position at `t` (every system's where none says it is active),
 /// interpolated linearly; None outside their span or inside a gap of more than
 /// [`POSITION_GAP_S`].
+impl RawRangeAngle {
+    /// Per beam, seconds from the ping's time to the beam's reception: its sector's transmit
+    /// delay plus its two-way travel time.
+    pub fn receive_offsets_s(&self) -> impl Iterator<Item = f64> + '_ {
+        self.transmit_delay_s.iter().zip(&self.travel_time_s).map(|(d, t)| d + t)
+    }
+}
+
 fn position_at(positions: &[Position], t: f64) -> Option<(f64, f64)> {
     let (a, b, w) = super::bracket(positions, |p| p.time_s, t, POSITION_GAP_S)?;
     Some((
@@ -296,11 +308,15 @@ fn parse_raw_range(f: &super::Fields) -> Result<RawRangeAngle, KongsbergError> {
         serial: f.u16(14, "serial number")?,
         beam_angle_deg: Vec::with_capacity(nrx),
         travel_time_s: Vec::with_capacity(nrx),
+        transmit_delay_s: Vec::with_capacity(nrx),
     };
+    let delays = (0..ntx).map(|k| f.f32(32 + 24 * k + 8, "sector transmit delay")).collect::<Result<Vec<_>, _>>()?;
     for k in 0..nrx {
         let at = first + 16 * k;
         r.beam_angle_deg.push(f64::from(f.i16(at, "beam pointing angle")?) * 0.01);
         r.travel_time_s.push(f.f32(at + 8, "two way travel time")?);
+        let sector = usize::from(f.u8(at + 2, "transmit sector number")?);
+        r.transmit_delay_s.push(delays.get(sector).copied().unwrap_or(0.0));
     }
     Ok(r)
 }
@@ -417,6 +433,10 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
                 (Some(t), Some(r)) => t.extend_from_slice(&r.travel_time_s),
                 _ => w.travel_time_s = None,
             }
+            match (w.receive_offset_s.as_mut(), matched) {
+                (Some(t), Some(r)) => t.extend(r.receive_offsets_s()),
+                _ => w.receive_offset_s = None,
+            }
             continue;
         }
         counters.push(p.ping_counter);
@@ -432,6 +452,7 @@ pub fn read_line(path: &Path) -> Result<(AllFile, KongsbergLine), KongsbergError
             valid: valid.collect(),
             beam_angle_deg: matched.map(|r| across(r)),
             travel_time_s: matched.map(|r| r.travel_time_s.clone()),
+            receive_offset_s: matched.map(|r| r.receive_offsets_s().collect()),
             to_waterline_m: if p.tx_transducer_depth_m.is_finite() { p.tx_transducer_depth_m } else { 0.0 },
         });
     }

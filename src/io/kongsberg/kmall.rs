@@ -12,8 +12,9 @@
 //! Decoded: #MRZ (M partition: datagrams split in parts are joined; cmnPart: pingCnt,
 //! rxFansPerPing, rxFanIndex, swathsPerPing, swathAlongPosition, txTransducerInd; pingInfo:
 //! headingVessel_deg, soundSpeedAtTxDepth_mPerSec, txTransducerDepth_m,
-//! z_waterLevelReRefPoint_m, latitude_deg, longitude_deg; rxInfo: numSoundingsMaxMain,
-//! numExtraDetections; every sounding: detectionType, detectionMethod, beamAngleReRx_deg,
+//! z_waterLevelReRefPoint_m, latitude_deg, longitude_deg; txSectorInfo:
+//! sectorTransmitDelay_sec; rxInfo: numSoundingsMaxMain, numExtraDetections; every
+//! sounding: txSectorNumb, detectionType, detectionMethod, beamAngleReRx_deg,
 //! twoWayTravelTime_sec, z/y/x_reRefPoint_m), #SKM (infoPart: sensorSystem,
 //! numSamplesArray, numBytesPerSample; each KM binary sample: time_sec, time_nanosec,
 //! status, roll_deg, pitch_deg, heading_deg, heave_m) and #IIP (install_txt). Every other
@@ -51,6 +52,10 @@ pub struct Soundings {
     pub x_m: Vec<f64>,
     pub beam_angle_deg: Vec<f64>,
     pub travel_time_s: Vec<f64>,
+    /// The transmit delay of the sounding's sector (txSectorInfo.sectorTransmitDelay_sec of
+    /// its sounding.txSectorNumb; 0 where the number names no sector), seconds from the
+    /// datagram's time.
+    pub transmit_delay_s: Vec<f64>,
     pub detection_type: Vec<u8>,
     pub detection_method: Vec<u8>,
 }
@@ -246,6 +251,12 @@ fn parse_mrz(f: &Fields) -> Result<MrzPing, KongsbergError> {
     let sectors = usize::from(f.u16(pi + 92, "pingInfo.numTxSectors")?);
     let sector_bytes = usize::from(f.u16(pi + 94, "pingInfo.numBytesPerTxSector")?);
     let rx = pi + info_bytes + sectors * sector_bytes;
+    let mut delays = Vec::with_capacity(sectors);
+    if sector_bytes >= 8 {
+        for k in 0..sectors {
+            delays.push(f.f32(pi + info_bytes + k * sector_bytes + 4, "txSectorInfo.sectorTransmitDelay_sec")?);
+        }
+    }
     let rx_bytes = part_size(f, rx, "rxInfo.numBytesRxInfo", MIN_RX_INFO)?;
     let main = usize::from(f.u16(rx + 2, "rxInfo.numSoundingsMaxMain")?);
     let sounding_bytes = part_size(f, rx + 6, "rxInfo.numBytesPerSounding", MIN_SOUNDING)?;
@@ -262,6 +273,8 @@ fn parse_mrz(f: &Fields) -> Result<MrzPing, KongsbergError> {
         s.detection_method.push(f.u8(at + 4, "sounding.detectionMethod")?);
         s.beam_angle_deg.push(f.f32(at + 72, "sounding.beamAngleReRx_deg")?);
         s.travel_time_s.push(f.f32(at + 80, "sounding.twoWayTravelTime_sec")?);
+        let sector = usize::from(f.u8(at + 2, "sounding.txSectorNumb")?);
+        s.transmit_delay_s.push(delays.get(sector).copied().unwrap_or(0.0));
         s.z_m.push(f.f32(at + 96, "sounding.z_reRefPoint_m")?);
         s.y_m.push(f.f32(at + 100, "sounding.y_reRefPoint_m")?);
         s.x_m.push(f.f32(at + 104, "sounding.x_reRefPoint_m")?);
@@ -369,6 +382,12 @@ pub fn installation(text: &str) -> Installation {
 /// The line of a `.kmall` file: one ping a swath (the receive fans of a swath joined), the
 /// main soundings only (extra detections are in the water column), the attitude of the
 /// active motion sensor. Also the file, for `dump`.
+/// Per main sounding, seconds from the ping's time to its reception: its sector's transmit
+/// delay plus its two-way travel time.
+fn receive_offsets(s: &Soundings, main: usize) -> impl Iterator<Item = f64> + '_ {
+    s.transmit_delay_s[..main].iter().zip(&s.travel_time_s[..main]).map(|(d, t)| d + t)
+}
+
 pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergError> {
     let file = read(path)?;
     let name = file.name.clone();
@@ -411,6 +430,7 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             w.valid.extend(valid);
             w.beam_angle_deg.as_mut().expect("set").extend(across(&s.beam_angle_deg[..main]));
             w.travel_time_s.as_mut().expect("set").extend_from_slice(&s.travel_time_s[..main]);
+            w.receive_offset_s.as_mut().expect("set").extend(receive_offsets(s, main));
             continue;
         }
         keys.push(key);
@@ -425,6 +445,7 @@ pub fn read_line(path: &Path) -> Result<(KmallFile, KongsbergLine), KongsbergErr
             valid: valid.collect(),
             beam_angle_deg: Some(across(&s.beam_angle_deg[..main]).collect()),
             travel_time_s: Some(s.travel_time_s[..main].to_vec()),
+            receive_offset_s: Some(receive_offsets(s, main).collect()),
             to_waterline_m: if p.z_water_level_m.is_finite() { -p.z_water_level_m } else { 0.0 },
         });
     }

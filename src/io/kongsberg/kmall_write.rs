@@ -1,6 +1,8 @@
 //! A line written as a new `.kmall` file (what `simulate --out line.kmall` makes, so that the
 //! estimate has a known answer on this format): one #IIP, #SKM datagrams of KM binary
-//! samples at the pings' times, one #MRZ a ping. The layouts are Rev. G–H's (#MRZ version 2:
+//! samples at the pings' times and their receptions (so that the reader, which takes roll
+//! and pitch at a ping's reception and heave at its time, finds the line's attitude), one
+//! #MRZ a ping. The layouts are Rev. G–H's (#MRZ version 2:
 //! pingInfo 152 bytes, one 48-byte transmit sector, rxInfo 32 bytes, 120-byte soundings, no
 //! seabed image; #SKM samples of 132 bytes with the delayed heave), which pykmall and this
 //! module's reader read alike.
@@ -13,7 +15,7 @@
 //! and travel times are the line's where it has them, else the back-computed ray's (angle
 //! positive to port, 1,500 m/s).
 
-use super::{Convention, KongsbergError};
+use super::{reception_offset_s, Convention, KongsbergError};
 use crate::geometry::{mru_from_vessel, BeamPosition, PingFrame, RollPitch};
 use crate::survey::Line;
 
@@ -74,6 +76,82 @@ fn installation_text(line: &Line) -> String {
     )
 }
 
+/// The two-way travel time written for beam `j` of ping `i`: the line's, else the
+/// back-computed ray's at 1,500 m/s.
+fn travel_time_s(line: &Line, i: usize, j: usize) -> f64 {
+    line.beams.travel_time_s.as_ref().map_or_else(
+        || {
+            let frame = PingFrame::new(
+                RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] },
+                line.pings.heave_m[i],
+                line.lever_arm_m,
+            );
+            let b = &line.beams;
+            let at = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
+            2.0 * frame.back_compute(at).norm() / SOUND_SPEED_M_S
+        },
+        |t| t[j],
+    )
+}
+
+/// One KM binary sample to write: the attitude series at `time_s`, with the position and
+/// heading of ping `ping` (the last at or before it).
+struct Sample {
+    time_s: f64,
+    ping: usize,
+    roll_deg: f64,
+    pitch_deg: f64,
+    heave_down_m: f64,
+}
+
+/// The samples that give each ping back the attitude of the line as the reader takes it: roll
+/// and pitch at the ping's reception (its time plus the median of its beams' travel times,
+/// as written: no transmit delay), heave at the ping's time. The two series are written at
+/// the union of their times, each interpolated linearly between its own knots, so the reader
+/// finds every knot as a sample of its own.
+fn attitude_samples(line: &Line, measured: &dyn Fn(usize) -> RollPitch) -> Vec<Sample> {
+    let pings = line.ping_count();
+    let reception: Vec<f64> = (0..pings)
+        .map(|i| {
+            let valid = line.beam_range(i).filter(|&j| line.beams.valid[j]);
+            line.pings.time_s[i] + reception_offset_s(valid.map(|j| f64::from(travel_time_s(line, i, j) as f32)))
+        })
+        .collect();
+    let mut angles: Vec<(f64, f64, f64)> = (0..pings)
+        .map(|i| {
+            let m = measured(i);
+            (reception[i], m.roll.to_degrees(), m.pitch.to_degrees())
+        })
+        .collect();
+    angles.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let heave: Vec<(f64, f64)> = (0..pings).map(|i| (line.pings.time_s[i], -line.pings.heave_m[i])).collect();
+    let mut times: Vec<f64> = reception.iter().chain(&line.pings.time_s).copied().collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let lerp = |knots: &[(f64, f64)], t: f64| {
+        let k = knots.partition_point(|x| x.0 < t);
+        match (knots.get(k.wrapping_sub(1)), knots.get(k)) {
+            (_, Some(b)) if b.0 == t => b.1,
+            (Some(a), Some(b)) => a.1 + (t - a.0) / (b.0 - a.0) * (b.1 - a.1),
+            (Some(a), None) => a.1,
+            (None, Some(b)) => b.1,
+            (None, None) => 0.0,
+        }
+    };
+    let roll: Vec<(f64, f64)> = angles.iter().map(|a| (a.0, a.1)).collect();
+    let pitch: Vec<(f64, f64)> = angles.iter().map(|a| (a.0, a.2)).collect();
+    times
+        .into_iter()
+        .map(|t| Sample {
+            time_s: t,
+            ping: line.pings.time_s.partition_point(|&p| p <= t).saturating_sub(1),
+            roll_deg: lerp(&roll, t),
+            pitch_deg: lerp(&pitch, t),
+            heave_down_m: lerp(&heave, t),
+        })
+        .collect()
+}
+
 /// The bytes of `line` as a `.kmall` file; an error where a ping has more beams than #MRZ
 /// counts (65,535).
 pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
@@ -100,28 +178,28 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
         }
     };
     let pings = line.ping_count();
-    for first in (0..pings).step_by(SAMPLES_PER_SKM) {
-        let these = first..(first + SAMPLES_PER_SKM).min(pings);
-        let mut skm = Datagram::new(b"#SKM", 1, line.pings.time_s[first]);
-        let info = [12u16.to_le_bytes(), [0, 0], 1u16.to_le_bytes(), (these.len() as u16).to_le_bytes()];
+    let samples = attitude_samples(line, &measured);
+    for chunk in samples.chunks(SAMPLES_PER_SKM) {
+        let mut skm = Datagram::new(b"#SKM", 1, chunk[0].time_s);
+        let info = [12u16.to_le_bytes(), [0, 0], 1u16.to_le_bytes(), (chunk.len() as u16).to_le_bytes()];
         info.iter().for_each(|f| skm.0.extend_from_slice(f));
         skm.0.extend_from_slice(&(SKM_SAMPLE_BYTES as u16).to_le_bytes());
         skm.0.extend_from_slice(&0b1110u16.to_le_bytes());
-        for i in these {
+        for k in chunk {
             let at = skm.0.len();
             skm.0.extend_from_slice(b"#KMB");
             skm.0.extend_from_slice(&120u16.to_le_bytes());
             skm.0.extend_from_slice(&1u16.to_le_bytes());
-            put_time(&mut skm.0, line.pings.time_s[i]);
+            put_time(&mut skm.0, k.time_s);
             skm.0.resize(at + SKM_SAMPLE_BYTES, 0);
             let s = &mut skm.0[at..];
-            let m = measured(i);
+            let i = k.ping;
             s[20..28].copy_from_slice(&line.pings.latitude_deg.as_ref().map_or(0.0, |l| l[i]).to_le_bytes());
             s[28..36].copy_from_slice(&line.pings.longitude_deg.as_ref().map_or(0.0, |l| l[i]).to_le_bytes());
-            put_f32(s, 40, m.roll.to_degrees());
-            put_f32(s, 44, m.pitch.to_degrees());
+            put_f32(s, 40, k.roll_deg);
+            put_f32(s, 44, k.pitch_deg);
             put_f32(s, 48, line.pings.heading[i].to_degrees().rem_euclid(360.0));
-            put_f32(s, 52, -line.pings.heave_m[i]);
+            put_f32(s, 52, k.heave_down_m);
         }
         skm.finish(&mut out);
     }
@@ -175,7 +253,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
             let [x, y, z] = convention.file_coordinates(line, i, b);
             // Re the receive array, which the installation mounts with no roll.
             let angle_port_deg = line.beams.beam_angle_deg.as_ref().map_or(-v.y.atan2(v.z).to_degrees(), |a| -a[j]);
-            let twtt = line.beams.travel_time_s.as_ref().map_or(2.0 * v.norm() / SOUND_SPEED_M_S, |t| t[j]);
+            let twtt = travel_time_s(line, i, j);
             let s = &mut d.0[at..];
             put_u16(s, 0, n as u16);
             let valid = line.beams.valid[j];
@@ -191,4 +269,39 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
         d.finish(&mut out);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{simulate, SimConfig};
+
+    /// A written line reads back with every ping's attitude (roll and pitch at its reception,
+    /// heave at its time) as the line holds it, to the file's f32: also where the reception
+    /// comes several pings later (2 km deep, 2.7 s) and where the pings are farther apart than
+    /// the reader interpolates across (2 s, more than `GAP_S`).
+    #[test]
+    fn the_attitude_reads_back_at_reception_and_ping() {
+        for (depth_m, ping_interval_s) in [(40.0, 0.2), (2000.0, 0.5), (60.0, 2.0)] {
+            let cfg = SimConfig { pings: 40, beams: 30, depth_m, ping_interval_s, ..Default::default() };
+            let line = simulate(&cfg).recorded;
+            let dir = std::env::temp_dir().join(format!("mrualign-kmall-write-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join(format!("d{depth_m}.kmall"));
+            std::fs::write(&path, kmall_bytes(&line).unwrap()).unwrap();
+            let back = super::super::kmall::read_line(&path).unwrap().1.line;
+            let _ = std::fs::remove_file(&path);
+            assert_eq!(back.ping_count(), line.ping_count(), "depth {depth_m} m");
+            let worst = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            let (roll, pitch) =
+                (worst(&back.pings.roll, &line.pings.roll), worst(&back.pings.pitch, &line.pings.pitch));
+            let heave = worst(&back.pings.heave_m, &line.pings.heave_m);
+            // f32 holds a few degrees to 1e-6° and metres to 1e-6 m.
+            assert!(
+                roll.to_degrees() < 1e-5 && pitch.to_degrees() < 1e-5,
+                "depth {depth_m} m: roll {roll}, pitch {pitch} rad"
+            );
+            assert!(heave < 1e-5, "depth {depth_m} m: heave {heave} m");
+        }
+    }
 }

@@ -42,6 +42,9 @@ pub struct Swath {
     /// [`across_angle_deg`].
     pub beam_angle_deg: Option<Vec<f64>>,
     pub travel_time_s: Option<Vec<f64>>,
+    /// Per beam, seconds from the ping's time to the beam's reception (its sector's transmit
+    /// delay plus its two-way travel time), where the file gives them.
+    pub receive_offset_s: Option<Vec<f64>>,
     /// What turns the file's z into the depth below the water line (`.kmall`:
     /// −z_waterLevelReRefPoint_m; `.all`: the transmit transducer's depth).
     pub to_waterline_m: f64,
@@ -55,6 +58,23 @@ pub struct Swath {
 pub fn across_angle_deg(angle_re_array_deg: f64, array_roll_deg: f64) -> f64 {
     -(angle_re_array_deg + array_roll_deg)
 }
+
+/// The time from a ping to the reception the line takes its roll and pitch at: the median of
+/// the valid beams' reception offsets (`offsets`, seconds; those that are no time left out),
+/// 0 where there is none. The `.kmall` writer stamps its samples with the same.
+pub fn reception_offset_s(offsets: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = offsets.filter(|t| (0.0..=MAX_TRAVEL_TIME_S).contains(t)).collect();
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
+    *m
+}
+
+/// RMS within-ping change of the pitch (the α term's, eq. 16) above which a line says it
+/// holds the attitude of its median beam only, degrees.
+const WITHIN_PING_DEG: f64 = 0.05;
 
 /// What [`line_from_swaths`] gives: the line, the transducer's position and the per-ping
 /// attitude the system applied (to turn a line back into the file's coordinates), and what
@@ -121,12 +141,42 @@ pub fn line_from_swaths(
     let mut depth_corrector_m = Vec::new();
     let (mut without_attitude, mut not_numbers) = (0, 0);
     let t = Vector3::from(convention.transducer_from_origin_m);
+    let (mut from_range, mut spread_pitch_deg, mut spread_s) = (0, 0.0f64, 0.0f64);
+    let (mut pitch_sq_deg2, mut spread_beams) = (0.0, 0usize);
     for s in &swaths {
-        let Some(a) = attitude_at(samples, s.time_s) else {
+        // Where the file has no reception times, the slant range from the transducer at
+        // 1,500 m/s gives them to the sound speed's few per cent.
+        let offsets: Vec<f64> = s.receive_offset_s.clone().unwrap_or_else(|| {
+            from_range += 1;
+            (0..s.z_m.len())
+                .map(|j| {
+                    let d = [
+                        s.x_m[j] - t.x,
+                        s.y_m[j] - t.y,
+                        s.z_m[j] - if convention.vertical_from_transducer { 0.0 } else { t.z },
+                    ];
+                    2.0 * d.iter().map(|c| c * c).sum::<f64>().sqrt() / 1500.0
+                })
+                .collect()
+        });
+        let valid_offsets = || offsets.iter().zip(&s.valid).filter(|(_, v)| **v).map(|(o, _)| *o);
+        let rx_s = reception_offset_s(valid_offsets());
+        let (Some(a), Some(rx)) = (attitude_at(samples, s.time_s), attitude_at(samples, s.time_s + rx_s)) else {
             without_attitude += 1;
             continue;
         };
-        let measured = RollPitch { roll: a.roll_deg.to_radians(), pitch: a.pitch_deg.to_radians() };
+        for o in valid_offsets().filter(|o| (0.0..=MAX_TRAVEL_TIME_S).contains(o)) {
+            if let Some(b) = attitude_at(samples, s.time_s + o) {
+                let dp = b.pitch_deg - rx.pitch_deg;
+                spread_pitch_deg = spread_pitch_deg.max(dp.abs());
+                spread_s = spread_s.max((o - rx_s).abs());
+                pitch_sq_deg2 += dp * dp;
+                spread_beams += 1;
+            }
+        }
+        // Roll and pitch at the reception, heave and heading at the ping (see the module's
+        // comment).
+        let measured = RollPitch { roll: rx.roll_deg.to_radians(), pitch: rx.pitch_deg.to_radians() };
         let vessel = if alpha != 0.0 { vessel_from_mru(measured, alpha) } else { measured };
         let heave_m = -a.heave_down_m;
         let t_level = level_rotation(vessel) * t;
@@ -172,6 +222,21 @@ pub fn line_from_swaths(
     if not_numbers > 0 {
         warnings.push(format!(
             "{name}: {not_numbers} soundings whose x, y or z is not a number or beyond {MAX_SOUNDING_M} m are set aside"
+        ));
+    }
+    if from_range > 0 {
+        warnings.push(format!(
+            "{name}: {from_range} pings have no two-way travel times (no raw range and angle): their beams' reception \
+             is taken from the slant range at 1,500 m/s"
+        ));
+    }
+    let rms_pitch_deg = (pitch_sq_deg2 / spread_beams.max(1) as f64).sqrt();
+    if rms_pitch_deg > WITHIN_PING_DEG {
+        warnings.push(format!(
+            "{name}: the beams of a ping are received up to {spread_s:.2} s from its median beam, and the pitch at \
+             their reception differs from the median beam's by {rms_pitch_deg:.2}° RMS (up to {spread_pitch_deg:.2}°); \
+             the line holds the median beam's attitude for all of them: to first order the difference is in \
+             quadrature with the pitch (scatter in the α term, not bias)"
         ));
     }
     if without_attitude > 0 {

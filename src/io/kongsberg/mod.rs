@@ -25,10 +25,21 @@
 //!   (transmitter and receiver 0.11 m apart across, 5 m deep) by 1.4°.
 //! * The attitude the system applied to a ping: the active motion sensor's samples (`.kmall`
 //!   #SKM KM binary samples, at their own sensor times; `.all` attitude 65) interpolated
-//!   linearly at the ping's time. Roll positive port up, pitch positive bow up (Kongsberg's
-//!   convention, the same as `crate::geometry`'s), heave positive down in the files and
-//!   positive up in the line. The transmit-to-receive motion (the receive attitude of every
-//!   beam) is not modelled: one attitude a ping, as for GSF.
+//!   linearly. A receive beam is formed, and its angle measured, with the roll at its
+//!   reception: the ping's time plus its sector's transmit delay (`.kmall`
+//!   txSectorInfo.sectorTransmitDelay_sec of sounding.txSectorNumb; `.all` 78's sector
+//!   transmit delay of the beam's transmit sector number) plus its two-way travel time. The
+//!   line holds one attitude a ping: roll and pitch at the median valid beam's reception,
+//!   heave and heading at the ping's time (the transducer depth and the reference point are
+//!   the ping's). Without travel times (an `.all` with no 78) the reception comes from the
+//!   slant range at 1,500 m/s. `EM122_0243.all`, 3.5 km deep, 5 s from ping to reception,
+//!   tells: with the attitude at the ping's time the back-computed beams were tilted by
+//!   +0.65° on average, following the roll at 1.46 per degree; at the reception, −0.007° and
+//!   +0.04 per degree (tests/suite/kongsberg.rs). Where the beams of a ping are received over
+//!   long enough for the attitude to change by more than 0.05°, the line says so in a
+//!   warning: its farthest beams' α term is taken with the median beam's pitch. Roll positive
+//!   port up, pitch positive bow up (Kongsberg's convention, the same as
+//!   `crate::geometry`'s), heave positive down in the files and positive up in the line.
 //! * The motion sensor's installation (`.kmall` `ATTI_n`: X, Y, Z, R, P, H, D; `.all` `MSX`,
 //!   `MSY`, `MSZ`, `MSR`, `MSP`, `MSG`, `MSD`): its position gives the lever arm
 //!   transducer − sensor of eq. 5. A heading offset H (MSG) is the α the system already
@@ -59,7 +70,7 @@ pub mod kmall;
 pub mod kmall_write;
 mod line;
 
-pub use line::{across_angle_deg, line_from_swaths, Convention, KongsbergLine, Swath};
+pub use line::{across_angle_deg, line_from_swaths, reception_offset_s, Convention, KongsbergLine, Swath};
 
 use std::fmt;
 
@@ -296,18 +307,25 @@ pub fn installation_of(path: &std::path::Path) -> Result<Option<Installation>, K
     Ok(None)
 }
 
+/// Times closer than this are the same time (a microsecond: `.kmall` stamps nanoseconds,
+/// `.all` milliseconds; a time and its sum with a travel time differ by rounding).
+const SAME_TIME_S: f64 = 1e-6;
+
 /// The items of `items` (sorted by `time_s`) either side of `t`, and the weight of the later
-/// one: the item at `t` itself twice (weight 0) where there is one; None before the first,
+/// one: the item at `t` itself twice (weight 0) where there is one within [`SAME_TIME_S`]; None before the first,
 /// after the last, or across a gap of more than `gap_s`.
 pub(crate) fn bracket<T>(items: &[T], time_s: impl Fn(&T) -> f64, t: f64, gap_s: f64) -> Option<(&T, &T, f64)> {
     let k = items.partition_point(|x| time_s(x) <= t);
     let a = items.get(k.checked_sub(1)?)?;
     let ta = time_s(a);
-    if ta == t {
+    if t - ta <= SAME_TIME_S {
         return Some((a, a, 0.0));
     }
     let b = items.get(k)?;
     let tb = time_s(b);
+    if tb - t <= SAME_TIME_S {
+        return Some((b, b, 0.0));
+    }
     (tb - ta <= gap_s).then(|| (a, b, (t - ta) / (tb - ta)))
 }
 

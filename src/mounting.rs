@@ -93,6 +93,23 @@ pub struct Delayed {
     pub pitch_sin_cos: Vec<(f64, f64)>,
 }
 
+impl Delayed {
+    /// Per ping, (sin, cos) of the MRU's roll scaled by 1 + `roll_scale` and of its pitch,
+    /// read late: what [`geometry::candidate_coefficients`] turns into a candidate's
+    /// coefficients without trigonometry, for any α.
+    pub fn scaled(&self, roll_scale: f64) -> Vec<[f64; 4]> {
+        let scale = 1.0 + roll_scale;
+        self.roll
+            .iter()
+            .zip(&self.pitch_sin_cos)
+            .map(|(&r, &(sp, cp))| {
+                let (sr, cr) = (scale * r).sin_cos();
+                [sr, cr, sp, cp]
+            })
+            .collect()
+    }
+}
+
 impl AttitudeSeries {
     /// The vessel's attitude at ping `i` under `params`.
     pub fn vessel(&self, i: usize, params: &Params) -> RollPitch {
@@ -134,19 +151,10 @@ impl AttitudeSeries {
     /// (its latency is `params`'s).
     pub fn coefficients_delayed(&self, delayed: &Delayed, params: &Params) -> Vec<[f64; 6]> {
         debug_assert_eq!(delayed.latency_s, params.latency_s);
+        let scaled = delayed.scaled(params.roll_scale);
         let lever = self.lever_arm(params);
         let (sa, ca) = params.alpha_deg.to_radians().sin_cos();
-        let scale = 1.0 + params.roll_scale;
-        // The engines' trig-free coefficients of the MRU's (1 + s)·r′ and p′ under α.
-        delayed
-            .roll
-            .iter()
-            .zip(&delayed.pitch_sin_cos)
-            .map(|(&r, &(sp, cp))| {
-                let (sr, cr) = (scale * r).sin_cos();
-                geometry::candidate_coefficients([sr, cr, sp, cp], sa, ca, lever)
-            })
-            .collect()
+        scaled.iter().map(|&sc| geometry::candidate_coefficients(sc, sa, ca, lever)).collect()
     }
 
     /// The roll rate of the MRU at each ping, rad/s (central differences).

@@ -34,6 +34,23 @@ pub struct PingMoments {
     pub uu: [f64; UU],
 }
 
+/// d·U·d of the symmetric U stored as its upper triangle row by row (`uu`: U₀₀, U₀₁, …,
+/// U₀₅, U₁₁, …): Σ d² of a beam's basis values, from their moments.
+#[inline]
+pub fn quadratic_form(d: &[f64; BASIS], uu: &[f64]) -> f64 {
+    let mut quad = 0.0;
+    let mut i = 0;
+    for k in 0..BASIS {
+        quad += d[k] * d[k] * uu[i];
+        i += 1;
+        for l in k + 1..BASIS {
+            quad += 2.0 * d[k] * d[l] * uu[i];
+            i += 1;
+        }
+    }
+    quad
+}
+
 impl PingMoments {
     /// Adds one beam: base residual `e0`, basis values `u`, detrended regressors `gp`, `gr`.
     #[inline]
@@ -82,16 +99,7 @@ impl PingMoments {
     #[inline]
     pub fn sums(&self, d: &[f64; BASIS]) -> CandidateSums {
         let dot = |a: &[f64; BASIS]| (0..BASIS).map(|k| d[k] * a[k]).sum::<f64>();
-        let mut quad = 0.0;
-        let mut i = 0;
-        for k in 0..BASIS {
-            quad += d[k] * d[k] * self.uu[i];
-            i += 1;
-            for l in k + 1..BASIS {
-                quad += 2.0 * d[k] * d[l] * self.uu[i];
-                i += 1;
-            }
-        }
+        let quad = quadratic_form(d, &self.uu);
         CandidateSums {
             eps: self.e0 + dot(&self.u),
             eps2: self.e0e0 + 2.0 * dot(&self.e0u) + quad,

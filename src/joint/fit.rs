@@ -125,17 +125,27 @@ impl JointMoments {
         }
     }
 
+    /// The parts of [`Self::sums`] that `d` changes, added into `to` (its n, g and gg left
+    /// as they are: the same under every candidate).
+    #[inline]
+    fn add_varying(&self, d: &[f64; BASIS], to: &mut JointSums) {
+        let quad = crate::engine::moments::quadratic_form(d, &self.uu);
+        let (mut du, mut de0u) = (0.0, 0.0);
+        for k in 0..BASIS {
+            du += d[k] * self.u[k];
+            de0u += d[k] * self.e0u[k];
+        }
+        to.e += self.e0 + du;
+        to.ee += self.e0e0 + 2.0 * de0u + quad;
+        for l in 0..REGRESSORS {
+            to.eg[l] += self.e0g[l] + (0..BASIS).map(|k| d[k] * self.ug[k][l]).sum::<f64>();
+        }
+    }
+
     /// The sums under per-ping coefficient differences `d` (ε = ε0 + d·u).
     pub fn sums(&self, d: &[f64; BASIS]) -> JointSums {
         let dot = |a: &[f64; BASIS]| (0..BASIS).map(|k| d[k] * a[k]).sum::<f64>();
-        let mut quad = 0.0;
-        let mut i = 0;
-        for k in 0..BASIS {
-            for l in k..BASIS {
-                quad += if k == l { 1.0 } else { 2.0 } * d[k] * d[l] * self.uu[i];
-                i += 1;
-            }
-        }
+        let quad = crate::engine::moments::quadratic_form(d, &self.uu);
         let eg = std::array::from_fn(|l| self.e0g[l] + (0..BASIS).map(|k| d[k] * self.ug[k][l]).sum::<f64>());
         JointSums {
             n: self.n,
@@ -282,6 +292,41 @@ impl JointLine {
                 s
             })
             .collect()
+    }
+
+    /// [`Self::sums`] of each of `params` (one latency and roll scale, any α and lever arm)
+    /// with the attitude read late and scaled already (`scaled`, [`Delayed::scaled`]): one
+    /// pass over the pings, each ping's moments read once for all of them, no trigonometry
+    /// (the refinement grid's α of each latency and scale).
+    pub fn sums_scaled(&self, scaled: &[[f64; 4]], params: &[Params]) -> Vec<JointSums> {
+        let each: Vec<([f64; 3], f64, f64)> = params
+            .iter()
+            .map(|p| {
+                let (sa, ca) = p.alpha_deg.to_radians().sin_cos();
+                (self.series.lever_arm(p), sa, ca)
+            })
+            .collect();
+        let mut out = vec![JointSums::default(); params.len()];
+        for ((m, sc), base) in self.moments.iter().zip(scaled).zip(&self.base) {
+            for (s, &(lever, sa, ca)) in out.iter_mut().zip(&each) {
+                let c = crate::geometry::candidate_coefficients(*sc, sa, ca, lever);
+                let d: [f64; BASIS] = std::array::from_fn(|k| c[k] - base[k]);
+                m.add_varying(&d, s);
+            }
+        }
+        // What no candidate changes, summed once.
+        let fixed = self.moments.iter().fold(JointSums::default(), |mut s, m| {
+            s.n += m.n;
+            (0..REGRESSORS).for_each(|k| s.g[k] += m.g[k]);
+            (0..GG).for_each(|k| s.gg[k] += m.gg[k]);
+            s
+        });
+        for s in &mut out {
+            s.n = fixed.n;
+            s.g = fixed.g;
+            s.gg = fixed.gg;
+        }
+        out
     }
 
     pub fn sums(&self, params: &Params) -> JointSums {
@@ -625,6 +670,31 @@ mod tests {
         assert!((s.e - e).abs() < 1e-15 && (s.ee - ee).abs() < 1e-15);
         for k in 0..REGRESSORS {
             assert!((s.eg[k] - eg[k]).abs() < 1e-15);
+        }
+    }
+
+    /// The refinement grid's sums (each latency and scale's attitude scaled once, each
+    /// ping's moments read once for all α) are the sums of each candidate on its own.
+    #[test]
+    fn scaled_sums_of_several_candidates_are_each_ones_sums() {
+        let cfg = crate::sim::SimConfig { pings: 200, beams: 40, alpha_deg: 1.0, ..Default::default() };
+        let line = crate::sim::simulate(&cfg).recorded;
+        let ecfg = crate::estimate::EstimateConfig::default();
+        let geom = LineGeometry::new(&line, ecfg.lever_arm_m).unwrap();
+        let d = Detrending::choose(std::slice::from_ref(&geom), &ecfg);
+        let prepared = JointLine::prepare(&geom, &Params::default(), &d.config);
+        assert!(prepared.beams_used() > 1000);
+        let at =
+            |alpha_deg: f64| Params { alpha_deg, roll_scale: 0.01, latency_s: 0.03, lever_delta_m: [0.1, -0.2, 0.3] };
+        let params: Vec<Params> = [-0.5, 0.7, 1.3].into_iter().map(at).collect();
+        let scaled = prepared.series.delayed(0.03).scaled(0.01);
+        for (p, got) in params.iter().zip(prepared.sums_scaled(&scaled, &params)) {
+            let want = prepared.sums(p);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-9);
+            assert_eq!(got.n, want.n);
+            assert!(close(got.e, want.e) && close(got.ee, want.ee), "α {}: {got:?} against {want:?}", p.alpha_deg);
+            assert!((0..REGRESSORS).all(|k| close(got.eg[k], want.eg[k]) && close(got.g[k], want.g[k])));
+            assert!((0..GG).all(|k| close(got.gg[k], want.gg[k])));
         }
     }
 

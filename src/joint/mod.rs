@@ -654,25 +654,40 @@ fn refinement_grid(lines: &[JointLine], theta: &Params, stderr: &[f64; PARAMS], 
     let half: [f64; 3] = std::array::from_fn(|k| (4.0 * stderr[k]).max(min_half[k]));
     let t = theta.to_array();
     let axis = |k: usize, i: usize| t[k] - half[k] + 2.0 * half[k] * i as f64 / (n - 1) as f64;
-    // Each line's attitude read late, once per latency of the grid.
+    // Each line's attitude read late once per latency of the grid, scaled once per scale; the
+    // α of each (latency, scale) from it without trigonometry.
     let delayed: Vec<Vec<crate::mounting::Delayed>> =
         (0..n).into_par_iter().map(|l| lines.iter().map(|line| line.series.delayed(axis(2, l))).collect()).collect();
-    let best = (0..n * n * n)
+    let best = (0..n * n)
         .into_par_iter()
-        .filter_map(|idx| {
-            let (i, j, l) = (idx / (n * n), (idx / n) % n, idx % n);
-            let mut a = t;
-            a[0] = axis(0, i);
-            a[1] = axis(1, j);
-            a[2] = axis(2, l);
-            let p = Params::from_array(a);
-            let mut sums = fit::JointSums::default();
-            for (line, d) in lines.iter().zip(&delayed[l]) {
-                sums += line.sums_delayed(d, &p);
+        .flat_map_iter(|lj| {
+            let (l, j) = (lj / n, lj % n);
+            let scaled: Vec<Vec<[f64; 4]>> = delayed[l].iter().map(|d| d.scaled(axis(1, j))).collect();
+            let points: Vec<[f64; PARAMS]> = (0..n)
+                .map(|i| {
+                    let mut a = t;
+                    a[0] = axis(0, i);
+                    a[1] = axis(1, j);
+                    a[2] = axis(2, l);
+                    a
+                })
+                .collect();
+            let params: Vec<Params> = points.iter().map(|&a| Params::from_array(a)).collect();
+            let mut sums = vec![fit::JointSums::default(); n];
+            for (line, sc) in lines.iter().zip(&scaled) {
+                for (total, s) in sums.iter_mut().zip(line.sums_scaled(sc, &params)) {
+                    *total += s;
+                }
             }
-            let r = fit::regress(&sums)?;
-            let q: f64 = (0..3).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum();
-            Some((q, [a[0], a[1], a[2]]))
+            points
+                .into_iter()
+                .zip(sums)
+                .filter_map(|(a, s)| {
+                    let r = fit::regress(&s)?;
+                    let q: f64 = (0..3).map(|k| (r.slopes[k] / r.ols_stderr[k]).powi(2)).sum();
+                    Some((q, [a[0], a[1], a[2]]))
+                })
+                .collect::<Vec<_>>()
         })
         .min_by(|x, y| x.0.total_cmp(&y.0))
         .map(|(_, p)| p)

@@ -12,6 +12,14 @@ use crate::detrend::{DetrendConfig, Resampler};
 use crate::engine::{self, BeamValues, EngineInput, BASIS};
 use rayon::prelude::*;
 
+/// The regressors of [`LineGeometry::residual_blocks_with`]: made from the beams
+/// georeferenced under the base and detrended with the depths, or detrended already (per
+/// beam, NaN where a beam has no trend: [`LineGeometry::detrended_regressors`]).
+pub enum Regressors<'a> {
+    Raw(&'a dyn Fn(&Georeferenced) -> Vec<Vec<f64>>),
+    Detrended(&'a [Vec<f64>]),
+}
+
 /// What one line contributes, prepared for the engine under one base candidate.
 pub struct PreparedLine {
     pub input: EngineInput,
@@ -83,8 +91,60 @@ impl LineGeometry<'_> {
         interior: std::ops::Range<usize>,
         finish: &(dyn Fn(Residuals) -> T + Sync),
     ) -> Vec<T> {
+        self.residual_blocks_with(coefs, Regressors::Raw(regressors), detrend_cfg, frame, interior, finish)
+    }
+
+    /// Every valid beam's regressors (`regressors` of the beams georeferenced under `coefs`)
+    /// less their trend, as [`residual_blocks`](Self::residual_blocks) detrends them: NaN
+    /// where a beam has no trend. What [`Regressors::Detrended`] takes.
+    pub fn detrended_regressors(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+    ) -> Vec<Vec<f64>> {
         let geo = self.georeference_all(coefs);
-        let raw = regressors(&geo);
+        let mut raw = regressors(&geo);
+        let Some(frame) = frame else {
+            raw.iter_mut().for_each(|r| r.fill(f64::NAN));
+            return raw;
+        };
+        let resampler = Resampler::new(frame.columns.grid, &self.ping_offsets, &geo.across, &self.valid);
+        let series: Vec<&[f64]> = raw.iter().map(|r| &r[..]).collect();
+        let trends = resampler.trends(&series, detrend_cfg, &frame.columns.usable);
+        raw.into_par_iter()
+            .zip(trends)
+            .map(|(values, trend)| {
+                let mut out = vec![f64::NAN; values.len()];
+                for p in 0..self.ping_count() {
+                    for j in self.beam_range(p).filter(|&j| self.valid[j]) {
+                        if let Some((t, _)) = trend.at(p, geo.across[j]) {
+                            out[j] = values[j] - t;
+                        }
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// [`residual_blocks`](Self::residual_blocks) with the regressors raw or detrended
+    /// already.
+    pub fn residual_blocks_with<T: Send>(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: Regressors<'_>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        finish: &(dyn Fn(Residuals) -> T + Sync),
+    ) -> Vec<T> {
+        let geo = self.georeference_all(coefs);
+        let (raw, detrended_already): (std::borrow::Cow<[Vec<f64>]>, bool) = match regressors {
+            Regressors::Raw(f) => (f(&geo).into(), false),
+            Regressors::Detrended(d) => (d.into(), true),
+        };
         let Some(frame) = frame else {
             let empty = Residuals {
                 first_ping: interior.start,
@@ -97,7 +157,9 @@ impl LineGeometry<'_> {
         let usable = &frame.columns.usable;
         let resampler = Resampler::new(frame.columns.grid, &self.ping_offsets, &geo.across, &self.valid);
         let mut series: Vec<&[f64]> = vec![&geo.depth];
-        series.extend(raw.iter().map(|r| &r[..]));
+        if !detrended_already {
+            series.extend(raw.iter().map(|r| &r[..]));
+        }
         let mut trends = resampler.trends(&series, detrend_cfg, usable);
         let trend = trends.remove(0);
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
@@ -134,6 +196,14 @@ impl LineGeometry<'_> {
                             }
                             _ => t0,
                         };
+                        if detrended_already {
+                            for (k, r) in raw.iter().enumerate() {
+                                if !r[j].is_finite() {
+                                    continue 'beams;
+                                }
+                                detrended[k] = r[j];
+                            }
+                        }
                         for (k, t) in trends.iter().enumerate() {
                             let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
                             detrended[k] = raw[k][j] - tk;

@@ -11,7 +11,7 @@
 
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::{Detrending, Georeferenced, LineGeometry, SwathFrame};
+use crate::estimate::{Detrending, Georeferenced, LineGeometry, Regressors, SwathFrame};
 use crate::mounting::{AttitudeSeries, Delayed, Params, PARAMS};
 use nalgebra::{SMatrix, SVector};
 use serde::Serialize;
@@ -60,6 +60,10 @@ impl Default for JointMoments {
         }
     }
 }
+
+/// Candidates of the refinement grid whose sums one pass over a line's moments makes, one a
+/// vector lane (the nine α of a latency and roll scale fit in one pass).
+pub const GRID_LANES: usize = 9;
 
 /// Sums of the joint regression under one candidate: additive over pings, blocks and lines.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,23 +126,6 @@ impl JointMoments {
         if side != 0.0 {
             self.side_e0 += side * e0;
             self.side_n += 1.0;
-        }
-    }
-
-    /// The parts of [`Self::sums`] that `d` changes, added into `to` (its n, g and gg left
-    /// as they are: the same under every candidate).
-    #[inline]
-    fn add_varying(&self, d: &[f64; BASIS], to: &mut JointSums) {
-        let quad = crate::engine::moments::quadratic_form(d, &self.uu);
-        let (mut du, mut de0u) = (0.0, 0.0);
-        for k in 0..BASIS {
-            du += d[k] * self.u[k];
-            de0u += d[k] * self.e0u[k];
-        }
-        to.e += self.e0 + du;
-        to.ee += self.e0e0 + 2.0 * de0u + quad;
-        for l in 0..REGRESSORS {
-            to.eg[l] += self.e0g[l] + (0..BASIS).map(|k| d[k] * self.ug[k][l]).sum::<f64>();
         }
     }
 
@@ -232,13 +219,44 @@ fn signatures(geom: &LineGeometry, series: &AttitudeSeries, geo: &Georeferenced)
 
 impl JointLine {
     pub fn prepare(geom: &LineGeometry, base_params: &Params, detrend_cfg: &DetrendConfig) -> JointLine {
+        Self::prepare_with(geom, base_params, detrend_cfg, None)
+    }
+
+    /// The line's six signatures detrended under `base_params`, per beam (NaN where a beam
+    /// has no trend): what [`Self::prepare_with`] can take instead of detrending them again.
+    pub fn detrended_signatures(
+        geom: &LineGeometry,
+        base_params: &Params,
+        detrend_cfg: &DetrendConfig,
+    ) -> Vec<Vec<f64>> {
+        let series = Self::series_of(geom);
+        let base = series.coefficients(base_params);
+        let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
+        let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
+        geom.detrended_regressors(&base, &signatures, detrend_cfg, frame.as_ref())
+    }
+
+    fn series_of(geom: &LineGeometry) -> AttitudeSeries {
         let line = geom.line;
-        let series = AttitudeSeries {
+        AttitudeSeries {
             time_s: line.pings.time_s.clone(),
             roll: line.pings.roll.clone(),
             pitch: line.pings.pitch.clone(),
             lever_arm_m: geom.lever_arm_m,
-        };
+        }
+    }
+
+    /// [`Self::prepare`], with the signatures detrended already where `signatures_detrended`
+    /// holds them ([`Self::detrended_signatures`]): only the depths are detrended under the
+    /// base.
+    pub fn prepare_with(
+        geom: &LineGeometry,
+        base_params: &Params,
+        detrend_cfg: &DetrendConfig,
+        signatures_detrended: Option<&[Vec<f64>]>,
+    ) -> JointLine {
+        let line = geom.line;
+        let series = Self::series_of(geom);
         let base = series.coefficients(base_params);
         let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
         let interior = 0..line.ping_count();
@@ -256,7 +274,11 @@ impl JointLine {
                 .collect()
         };
         let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
-        let blocks = geom.residual_blocks(&base, &signatures, detrend_cfg, frame.as_ref(), interior, &to_moments);
+        let regressors = match signatures_detrended {
+            Some(d) => Regressors::Detrended(d),
+            None => Regressors::Raw(&signatures),
+        };
+        let blocks = geom.residual_blocks_with(&base, regressors, detrend_cfg, frame.as_ref(), interior, &to_moments);
         // Every ping of the line, in order (a line without a swath frame: every one empty).
         let moments: Vec<JointMoments> = blocks.into_iter().flatten().collect();
         debug_assert_eq!(moments.len(), line.ping_count());
@@ -299,20 +321,9 @@ impl JointLine {
     /// pass over the pings, each ping's moments read once for all of them, no trigonometry
     /// (the refinement grid's α of each latency and scale).
     pub fn sums_scaled(&self, scaled: &[[f64; 4]], params: &[Params]) -> Vec<JointSums> {
-        let each: Vec<([f64; 3], f64, f64)> = params
-            .iter()
-            .map(|p| {
-                let (sa, ca) = p.alpha_deg.to_radians().sin_cos();
-                (self.series.lever_arm(p), sa, ca)
-            })
-            .collect();
-        let mut out = vec![JointSums::default(); params.len()];
-        for ((m, sc), base) in self.moments.iter().zip(scaled).zip(&self.base) {
-            for (s, &(lever, sa, ca)) in out.iter_mut().zip(&each) {
-                let c = crate::geometry::candidate_coefficients(*sc, sa, ca, lever);
-                let d: [f64; BASIS] = std::array::from_fn(|k| c[k] - base[k]);
-                m.add_varying(&d, s);
-            }
+        let mut out = Vec::with_capacity(params.len());
+        for chunk in params.chunks(GRID_LANES) {
+            out.extend_from_slice(&self.sums_scaled_lanes(scaled, chunk)[..chunk.len()]);
         }
         // What no candidate changes, summed once.
         let fixed = self.moments.iter().fold(JointSums::default(), |mut s, m| {
@@ -327,6 +338,60 @@ impl JointLine {
             s.gg = fixed.gg;
         }
         out
+    }
+
+    /// [`Self::sums_scaled`] of up to [`GRID_LANES`] candidates, one a lane (the arithmetic
+    /// of a ping runs across the lanes, in vectors; lanes past `params` repeat its last).
+    fn sums_scaled_lanes(&self, scaled: &[[f64; 4]], params: &[Params]) -> [JointSums; GRID_LANES] {
+        const L: usize = GRID_LANES;
+        let at = |c: usize| &params[c.min(params.len() - 1)];
+        let lever: [[f64; 3]; L] = std::array::from_fn(|c| self.series.lever_arm(at(c)));
+        let sin_cos: [(f64, f64); L] = std::array::from_fn(|c| at(c).alpha_deg.to_radians().sin_cos());
+        let (mut e, mut ee, mut eg) = ([0.0; L], [0.0; L], [[0.0; L]; REGRESSORS]);
+        for ((m, sc), base) in self.moments.iter().zip(scaled).zip(&self.base) {
+            // d[k][c]: the candidate's coefficient difference k in lane c.
+            let mut d = [[0.0; L]; BASIS];
+            for c in 0..L {
+                let coef = crate::geometry::candidate_coefficients(*sc, sin_cos[c].0, sin_cos[c].1, lever[c]);
+                for k in 0..BASIS {
+                    d[k][c] = coef[k] - base[k];
+                }
+            }
+            let mut i = 0;
+            for k in 0..BASIS {
+                for c in 0..L {
+                    e[c] += d[k][c] * m.u[k];
+                    ee[c] += 2.0 * d[k][c] * m.e0u[k] + d[k][c] * d[k][c] * m.uu[i];
+                }
+                i += 1;
+                for l in k + 1..BASIS {
+                    for c in 0..L {
+                        ee[c] += 2.0 * d[k][c] * d[l][c] * m.uu[i];
+                    }
+                    i += 1;
+                }
+                for (r, eg_r) in eg.iter_mut().enumerate() {
+                    for c in 0..L {
+                        eg_r[c] += d[k][c] * m.ug[k][r];
+                    }
+                }
+            }
+            for c in 0..L {
+                e[c] += m.e0;
+                ee[c] += m.e0e0;
+            }
+            for (r, eg_r) in eg.iter_mut().enumerate() {
+                for c in 0..L {
+                    eg_r[c] += m.e0g[r];
+                }
+            }
+        }
+        std::array::from_fn(|c| JointSums {
+            e: e[c],
+            ee: ee[c],
+            eg: std::array::from_fn(|r| eg[r][c]),
+            ..JointSums::default()
+        })
     }
 
     pub fn sums(&self, params: &Params) -> JointSums {

@@ -152,13 +152,17 @@ pub struct JointConfig {
     /// Points per axis of the refinement grid (0: none), evaluated from the moments.
     pub grid_points: usize,
     /// Also evaluate that grid on the engine, every beam under every point: the check that
-    /// the moments hold (tests/suite/joint.rs, gpu_parity.rs), 0.29 s of the 1.03 s the joint
-    /// estimate of the default line took on two cores.
+    /// the moments hold (tests/suite/joint.rs, gpu_parity.rs); it took 0.29 s on two cores
+    /// for the default line, more than the rest of the joint estimate.
     pub engine_grid: bool,
     /// The parameters to estimate; the others stay 0.
     pub free: fit::Free,
     /// The physical bounds the fit stays within.
     pub bounds: fit::Bounds,
+    /// Detrend the six signatures again under every solution, as the depths are, rather
+    /// than once under the first base: the check that holding them changes nothing that
+    /// matters (tests/suite/joint.rs).
+    pub signatures_each_time: bool,
 }
 
 impl Default for JointConfig {
@@ -171,6 +175,7 @@ impl Default for JointConfig {
             engine_grid: false,
             free: fit::ALL_FREE,
             bounds: fit::Bounds::default(),
+            signatures_each_time: false,
         }
     }
 }
@@ -213,9 +218,24 @@ fn fit_lines(
     let mut first = None;
     let mut prepared: Vec<JointLine>;
     let mut settled_once = false;
+    // The signatures are the measured attitude's, at the beams' angles: detrended once,
+    // under the first base, and held while the depths are detrended again under each
+    // solution (their change with the base is second order: see ARCHITECTURE.md).
+    let signatures: Vec<Vec<Vec<f64>>> = if cfg.signatures_each_time {
+        vec![Vec::new(); geoms.len()]
+    } else {
+        geoms.iter().map(|g| JointLine::detrended_signatures(g, &base, &d.config)).collect()
+    };
     loop {
         progress("joint fit", history.len(), cfg.max_iterations);
-        prepared = geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect();
+        prepared = geoms
+            .iter()
+            .zip(&signatures)
+            .map(|(g, sig)| {
+                let held = (!cfg.signatures_each_time).then_some(&sig[..]);
+                JointLine::prepare_with(g, &base, &d.config, held)
+            })
+            .collect();
         if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
             return Err(EstimateError::TooFewTrendBeams {
                 line: String::new(),

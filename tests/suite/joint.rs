@@ -225,3 +225,46 @@ fn a_joint_fit_fallen_back_to_alpha_alone_gives_what_estimate_gives() {
         assert!(!p.identifiable && p.value == 0.0, "{}: {p:?}", p.name);
     }
 }
+
+/// The signatures detrended once, under the first base, and held while the depths are
+/// detrended again under each solution, give what detrending them again each time gives:
+/// every parameter within a tenth of its standard error (0.03 σ at most, measured), the same
+/// error bars to 1% and the same verdicts, on the default line, on sand waves with a lever arm
+/// error and on a 1% along-track slope.
+#[test]
+fn holding_the_signatures_trend_changes_no_parameter() {
+    let lines = [
+        SimConfig { alpha_deg: 1.5, roll_scale: 0.02, latency_s: 0.05, seed: 21, ..Default::default() },
+        SimConfig { alpha_deg: -0.8, lever_error_m: [0.5, 0.0, 0.0], pings: 1200, seed: 3, ..Default::default() },
+        SimConfig {
+            alpha_deg: 2.0,
+            terrain: mrualign::sim::Terrain::Flat,
+            features: mrualign::sim::Features { slope_along: 0.01, ..Default::default() },
+            depth_m: 60.0,
+            pings: 1200,
+            seed: 4,
+            ..Default::default()
+        },
+    ];
+    for (n, sim) in lines.iter().enumerate() {
+        let line = simulate(sim).recorded;
+        let run = |each: bool| {
+            let cfg = JointConfig { grid_points: 0, signatures_each_time: each, ..Default::default() };
+            estimate_joint(std::slice::from_ref(&line), &cfg, &CpuEngine, &|_, _, _| {}).expect("joint estimate")
+        };
+        let (held, each) = (run(false), run(true));
+        for (h, e) in held.parameters.iter().zip(&each.parameters) {
+            let moved = (h.value - e.value).abs() / e.stderr;
+            println!("line {n} {}: {} held, {} each time: {moved:.2e} σ", h.name, h.value, e.value);
+            assert!(moved < 0.1, "line {n} {}: {} held, {} each time ({moved} σ)", h.name, h.value, e.value);
+            assert!(
+                (h.stderr / e.stderr - 1.0).abs() < 0.01,
+                "line {n} {}: σ {} against {}",
+                h.name,
+                h.stderr,
+                e.stderr
+            );
+            assert_eq!(h.present, e.present, "line {n} {}", h.name);
+        }
+    }
+}

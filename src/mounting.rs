@@ -98,15 +98,16 @@ impl Delayed {
     /// read late: what [`geometry::candidate_coefficients`] turns into a candidate's
     /// coefficients without trigonometry, for any α.
     pub fn scaled(&self, roll_scale: f64) -> Vec<[f64; 4]> {
+        self.scaled_iter(roll_scale).collect()
+    }
+
+    /// [`Self::scaled`], ping by ping.
+    fn scaled_iter(&self, roll_scale: f64) -> impl Iterator<Item = [f64; 4]> + '_ {
         let scale = 1.0 + roll_scale;
-        self.roll
-            .iter()
-            .zip(&self.pitch_sin_cos)
-            .map(|(&r, &(sp, cp))| {
-                let (sr, cr) = (scale * r).sin_cos();
-                [sr, cr, sp, cp]
-            })
-            .collect()
+        self.roll.iter().zip(&self.pitch_sin_cos).map(move |(&r, &(sp, cp))| {
+            let (sr, cr) = (scale * r).sin_cos();
+            [sr, cr, sp, cp]
+        })
     }
 }
 
@@ -151,10 +152,9 @@ impl AttitudeSeries {
     /// (its latency is `params`'s).
     pub fn coefficients_delayed(&self, delayed: &Delayed, params: &Params) -> Vec<[f64; 6]> {
         debug_assert_eq!(delayed.latency_s, params.latency_s);
-        let scaled = delayed.scaled(params.roll_scale);
         let lever = self.lever_arm(params);
         let (sa, ca) = params.alpha_deg.to_radians().sin_cos();
-        scaled.iter().map(|&sc| geometry::candidate_coefficients(sc, sa, ca, lever)).collect()
+        delayed.scaled_iter(params.roll_scale).map(|sc| geometry::candidate_coefficients(sc, sa, ca, lever)).collect()
     }
 
     /// The roll rate of the MRU at each ping, rad/s (central differences).

@@ -221,20 +221,14 @@ fn fit_lines(
     // The signatures are the measured attitude's, at the beams' angles: detrended once,
     // under the first base, and held while the depths are detrended again under each
     // solution (their change with the base is second order: see ARCHITECTURE.md).
-    let signatures: Vec<Vec<Vec<f64>>> = if cfg.signatures_each_time {
-        vec![Vec::new(); geoms.len()]
-    } else {
-        geoms.iter().map(|g| JointLine::detrended_signatures(g, &base, &d.config)).collect()
-    };
+    let held: Option<Vec<Vec<Vec<f64>>>> = (!cfg.signatures_each_time)
+        .then(|| geoms.iter().map(|g| JointLine::detrended_signatures(g, &base, &d.config)).collect());
     loop {
         progress("joint fit", history.len(), cfg.max_iterations);
         prepared = geoms
             .iter()
-            .zip(&signatures)
-            .map(|(g, sig)| {
-                let held = (!cfg.signatures_each_time).then_some(&sig[..]);
-                JointLine::prepare_with(g, &base, &d.config, held)
-            })
+            .enumerate()
+            .map(|(k, g)| JointLine::prepare_with(g, &base, &d.config, held.as_ref().map(|h| &h[k][..])))
             .collect();
         if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
             return Err(EstimateError::TooFewTrendBeams {

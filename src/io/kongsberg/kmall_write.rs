@@ -15,6 +15,7 @@
 //! and travel times are the line's where it has them, else the back-computed ray's (angle
 //! positive to port, 1,500 m/s).
 
+use super::line::SOUND_SPEED_M_S;
 use super::{reception_offset_s, Convention, KongsbergError};
 use crate::geometry::{mru_from_vessel, BeamPosition, PingFrame, RollPitch};
 use crate::survey::Line;
@@ -26,7 +27,6 @@ const PING_INFO_BYTES: usize = 152;
 const TX_SECTOR_BYTES: usize = 48;
 const RX_INFO_BYTES: usize = 32;
 const SOUNDING_BYTES: usize = 120;
-const SOUND_SPEED_M_S: f64 = 1500.0;
 
 /// A datagram under construction: the header, then the body, then the length again.
 struct Datagram(Vec<u8>);
@@ -76,22 +76,25 @@ fn installation_text(line: &Line) -> String {
     )
 }
 
-/// The two-way travel time written for beam `j` of ping `i`: the line's, else the
-/// back-computed ray's at 1,500 m/s.
-fn travel_time_s(line: &Line, i: usize, j: usize) -> f64 {
-    line.beams.travel_time_s.as_ref().map_or_else(
-        || {
-            let frame = PingFrame::new(
-                RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] },
-                line.pings.heave_m[i],
-                line.lever_arm_m,
-            );
-            let b = &line.beams;
+/// The two-way travel times written for the beams of ping `i`: the line's, else the
+/// back-computed rays' at 1,500 m/s.
+fn travel_times_s(line: &Line, i: usize) -> Vec<f64> {
+    let beams = line.beam_range(i);
+    if let Some(t) = &line.beams.travel_time_s {
+        return t[beams].to_vec();
+    }
+    let frame = PingFrame::new(
+        RollPitch { roll: line.pings.roll[i], pitch: line.pings.pitch[i] },
+        line.pings.heave_m[i],
+        line.lever_arm_m,
+    );
+    let b = &line.beams;
+    beams
+        .map(|j| {
             let at = BeamPosition { along_m: b.along_m[j], across_m: b.across_m[j], depth_m: b.depth_m[j] };
             2.0 * frame.back_compute(at).norm() / SOUND_SPEED_M_S
-        },
-        |t| t[j],
-    )
+        })
+        .collect()
 }
 
 /// One KM binary sample to write: the attitude series at `time_s`, with the position and
@@ -113,8 +116,8 @@ fn attitude_samples(line: &Line, measured: &dyn Fn(usize) -> RollPitch) -> Vec<S
     let pings = line.ping_count();
     let reception: Vec<f64> = (0..pings)
         .map(|i| {
-            let valid = line.beam_range(i).filter(|&j| line.beams.valid[j]);
-            line.pings.time_s[i] + reception_offset_s(valid.map(|j| f64::from(travel_time_s(line, i, j) as f32)))
+            let valid = line.beam_range(i).zip(travel_times_s(line, i)).filter(|(j, _)| line.beams.valid[*j]);
+            line.pings.time_s[i] + reception_offset_s(valid.map(|(_, t)| f64::from(t as f32)))
         })
         .collect();
     let mut angles: Vec<(f64, f64, f64)> = (0..pings)
@@ -216,6 +219,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
             line.lever_arm_m,
         );
         let beams = line.beam_range(i);
+        let travel_times = travel_times_s(line, i);
         let mut d = Datagram::new(b"#MRZ", 2, line.pings.time_s[i]);
         d.0.extend_from_slice(&1u16.to_le_bytes());
         d.0.extend_from_slice(&1u16.to_le_bytes());
@@ -253,7 +257,7 @@ pub fn kmall_bytes(line: &Line) -> Result<Vec<u8>, KongsbergError> {
             let [x, y, z] = convention.file_coordinates(line, i, b);
             // Re the receive array, which the installation mounts with no roll.
             let angle_port_deg = line.beams.beam_angle_deg.as_ref().map_or(-v.y.atan2(v.z).to_degrees(), |a| -a[j]);
-            let twtt = travel_time_s(line, i, j);
+            let twtt = travel_times[n];
             let s = &mut d.0[at..];
             put_u16(s, 0, n as u16);
             let valid = line.beams.valid[j];

@@ -10,6 +10,10 @@ use nalgebra::Vector3;
 /// deepest ocean is 11 km, the widest swath a few times the depth).
 const MAX_SOUNDING_M: f64 = 100_000.0;
 
+/// The sound speed that turns a slant range into a travel time where a file gives none (and
+/// the `.kmall` writer's), m/s.
+pub(super) const SOUND_SPEED_M_S: f64 = 1500.0;
+
 /// The longest two-way travel time kept (a 12 km slant range at 1,500 m/s is 16 s).
 const MAX_TRAVEL_TIME_S: f64 = 60.0;
 
@@ -146,19 +150,23 @@ pub fn line_from_swaths(
     for s in &swaths {
         // Where the file has no reception times, the slant range from the transducer at
         // 1,500 m/s gives them to the sound speed's few per cent.
-        let offsets: Vec<f64> = s.receive_offset_s.clone().unwrap_or_else(|| {
+        let from_slant_range: Vec<f64>;
+        let offsets: &[f64] = if let Some(o) = &s.receive_offset_s {
+            o
+        } else {
             from_range += 1;
-            (0..s.z_m.len())
+            from_slant_range = (0..s.z_m.len())
                 .map(|j| {
                     let d = [
                         s.x_m[j] - t.x,
                         s.y_m[j] - t.y,
                         s.z_m[j] - if convention.vertical_from_transducer { 0.0 } else { t.z },
                     ];
-                    2.0 * d.iter().map(|c| c * c).sum::<f64>().sqrt() / 1500.0
+                    2.0 * d.iter().map(|c| c * c).sum::<f64>().sqrt() / SOUND_SPEED_M_S
                 })
-                .collect()
-        });
+                .collect();
+            &from_slant_range
+        };
         let valid_offsets = || offsets.iter().zip(&s.valid).filter(|(_, v)| **v).map(|(o, _)| *o);
         let rx_s = reception_offset_s(valid_offsets());
         let (Some(a), Some(rx)) = (attitude_at(samples, s.time_s), attitude_at(samples, s.time_s + rx_s)) else {

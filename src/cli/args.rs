@@ -1,90 +1,137 @@
-//! The arguments of every subcommand (clap), and the parsers of their values. clap's value
-//! parsers take `Result<_, String>`: the one place in the crate where an error is a sentence.
+//! The arguments of every subcommand (clap), and the parsers of their values, whose errors
+//! are [`ValueError`]s: clap prints them after the option they belong to.
 
 use super::*;
 use clap::Args;
 
+/// What is wrong with an option's value: the text given, and what the option takes.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ValueError {
+    #[error("`{text}` is not a number")]
+    NotANumber { text: String },
+    #[error("`{text}` is not a whole number")]
+    NotAWholeNumber { text: String },
+    #[error("{value} is not a finite number above zero")]
+    NotPositive { value: f64 },
+    #[error("`{text}`: {source}")]
+    BadComponent {
+        text: String,
+        #[source]
+        source: std::num::ParseFloatError,
+    },
+    #[error("`{text}`: expected {expected}")]
+    Shape { text: String, expected: &'static str },
+    #[error("`{text}`: each component must be a number within ±200 m")]
+    Lever { text: String },
+    #[error("{value}: {what} from {lo} to {hi}")]
+    OutOfRange { value: f64, what: &'static str, lo: f64, hi: f64 },
+    #[error("{value}: from 10 to 100000 replicates")]
+    Replicates { value: usize },
+    #[error("{value}: a wavelet level from 1 to 20")]
+    Level { value: usize },
+    #[error("`{text}`: need MIN < MAX and STEP > 0")]
+    EmptyRange { text: String },
+    #[error("`{text}`: the candidates must lie within ±45°")]
+    RangeBeyond45 { text: String },
+    #[error("`{text}`: {candidates:.0} candidates; at most 10⁶ (a larger STEP)")]
+    TooManyCandidates { text: String, candidates: f64 },
+}
+
+fn number(s: &str) -> Result<f64, ValueError> {
+    s.trim().parse().map_err(|_| ValueError::NotANumber { text: s.into() })
+}
+
+fn whole_number(s: &str) -> Result<usize, ValueError> {
+    s.trim().parse().map_err(|_| ValueError::NotAWholeNumber { text: s.into() })
+}
+
+/// Numbers separated by `sep`, as many as `N`.
+fn numbers<const N: usize>(s: &str, sep: char, expected: &'static str) -> Result<[f64; N], ValueError> {
+    let v: Vec<f64> = s
+        .split(sep)
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|source| ValueError::BadComponent { text: s.into(), source })?;
+    v.try_into().map_err(|_| ValueError::Shape { text: s.into(), expected })
+}
+
 /// A finite number above zero.
-pub(super) fn positive_finite(s: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+pub(super) fn positive_finite(s: &str) -> Result<f64, ValueError> {
+    let v = number(s)?;
     if !(v.is_finite() && v > 0.0) {
-        return Err(format!("{v} is not a finite number above zero"));
+        return Err(ValueError::NotPositive { value: v });
     }
     Ok(v)
 }
 
 /// Parses "a,b,c" into three numbers.
-pub(super) fn parse_triplet(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> =
-        s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("`{s}`: {e}"))?;
-    v.try_into().map_err(|_| format!("`{s}`: expected three numbers DX,DY,DZ"))
+pub(super) fn parse_triplet(s: &str) -> Result<[f64; 3], ValueError> {
+    numbers(s, ',', "three numbers DX,DY,DZ")
 }
 
 /// A lever arm "dx,dy,dz", metres: finite, each component within ±200 m (a ship's length).
-pub(super) fn parse_lever(s: &str) -> Result<[f64; 3], String> {
+pub(super) fn parse_lever(s: &str) -> Result<[f64; 3], ValueError> {
     let v = parse_triplet(s)?;
     if !v.iter().all(|x| x.is_finite() && x.abs() <= 200.0) {
-        return Err(format!("`{s}`: each component must be a number within ±200 m"));
+        return Err(ValueError::Lever { text: s.into() });
     }
     Ok(v)
 }
 
 /// A number within `[lo, hi]` (finite), for an option of that physical range.
-pub(super) fn bounded(s: &str, lo: f64, hi: f64, what: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+pub(super) fn bounded(s: &str, lo: f64, hi: f64, what: &'static str) -> Result<f64, ValueError> {
+    let v = number(s)?;
     if !(v >= lo && v <= hi) {
-        return Err(format!("{v}: {what} from {lo} to {hi}"));
+        return Err(ValueError::OutOfRange { value: v, what, lo, hi });
     }
     Ok(v)
 }
 
 /// A misalignment to apply or inject: within the ±45° the candidates may span.
-pub(super) fn parse_alpha_deg(s: &str) -> Result<f64, String> {
+pub(super) fn parse_alpha_deg(s: &str) -> Result<f64, ValueError> {
     bounded(s, -45.0, 45.0, "a misalignment in degrees")
 }
 
 /// A roll scale error s (the vessel's roll is (1 + s) times the MRU's).
-pub(super) fn parse_roll_scale(s: &str) -> Result<f64, String> {
+pub(super) fn parse_roll_scale(s: &str) -> Result<f64, ValueError> {
     bounded(s, -0.9, 10.0, "a roll scale")
 }
 
 /// A latency, seconds.
-pub(super) fn parse_latency_s(s: &str) -> Result<f64, String> {
+pub(super) fn parse_latency_s(s: &str) -> Result<f64, ValueError> {
     bounded(s, -10.0, 10.0, "a latency in seconds")
 }
 
 /// Parses "min:max:step" (degrees).
-pub(super) fn parse_range(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> =
-        s.split(':').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("`{s}`: {e}"))?;
-    let r: [f64; 3] = v.try_into().map_err(|_| format!("`{s}`: expected MIN:MAX:STEP in degrees"))?;
+pub(super) fn parse_range(s: &str) -> Result<[f64; 3], ValueError> {
+    let r: [f64; 3] = numbers(s, ':', "MIN:MAX:STEP in degrees")?;
     if !(r[2] > 0.0 && r[1] > r[0]) {
-        return Err(format!("`{s}`: need MIN < MAX and STEP > 0"));
+        return Err(ValueError::EmptyRange { text: s.into() });
     }
     // A misalignment is a few degrees; a million candidates is already 64 MB a line.
     if !(r[0] >= -45.0 && r[1] <= 45.0) {
-        return Err(format!("`{s}`: the candidates must lie within ±45°"));
+        return Err(ValueError::RangeBeyond45 { text: s.into() });
     }
     if (r[1] - r[0]) / r[2] > 1e6 {
-        return Err(format!("`{s}`: {:.0} candidates; at most 10⁶ (a larger STEP)", (r[1] - r[0]) / r[2]));
+        return Err(ValueError::TooManyCandidates { text: s.into(), candidates: (r[1] - r[0]) / r[2] });
     }
     Ok(r)
 }
 
 /// A bootstrap's replicates: enough for a standard error, few enough to hold.
-pub(super) fn parse_replicates(s: &str) -> Result<usize, String> {
-    let n: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+pub(super) fn parse_replicates(s: &str) -> Result<usize, ValueError> {
+    let n = whole_number(s)?;
     if !(10..=100_000).contains(&n) {
-        return Err(format!("{n}: from 10 to 100000 replicates"));
+        return Err(ValueError::Replicates { value: n });
     }
     Ok(n)
 }
 
 /// A wavelet level: 1 to 20 (a line of 2²⁰ pings and more).
-pub(super) fn parse_level(s: &str) -> Result<usize, String> {
-    let n: usize = s.trim().parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+pub(super) fn parse_level(s: &str) -> Result<usize, ValueError> {
+    let n = whole_number(s)?;
     if !(1..=20).contains(&n) {
-        return Err(format!("{n}: a wavelet level from 1 to 20"));
+        return Err(ValueError::Level { value: n });
     }
     Ok(n)
 }

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-# Reference fixtures for src/wavelet/, computed by PyWavelets itself.
+# Reference fixtures for crates/core/src/wavelet/, computed by PyWavelets itself.
 #
 # Run from the repository root:
 #     pip install PyWavelets numpy && python3 scripts/fixtures_pywt.py

@@ -38,4 +38,4 @@ if command -v chromium >/dev/null 2>&1; then
     export MRUALIGN_REQUIRE_CHROMIUM=1
 fi
 
-cargo test --release
+cargo test --release --workspace --exclude mrualign-benches

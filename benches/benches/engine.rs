@@ -2,8 +2,8 @@
 //! `cargo bench -p mrualign-benches --bench engine`; throughput is reported in elements = beam-candidate evaluations.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use mrualign::bench::synthetic_input;
-use mrualign::engine::{cpu::CpuEngine, Engine};
+use mrualign_core::bench::synthetic_input;
+use mrualign_core::engine::{cpu::CpuEngine, Engine};
 
 fn sweep(c: &mut Criterion) {
     let mut g = c.benchmark_group("sweep");

@@ -3,11 +3,11 @@
 //! second (criterion's "elements"). Without an adapter it says so and benches the CPU only.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mrualign::engine::{cpu::CpuEngine, gpu::GpuEngine, Engine, HuberEngine, HuberFit};
+use mrualign_core::engine::{cpu::CpuEngine, gpu::GpuEngine, Engine, HuberEngine, HuberFit};
 
 fn sweeps(c: &mut Criterion) {
     let (pings, beams, candidates) = (1000, 126, 101);
-    let input = mrualign::bench::synthetic_input(pings, beams);
+    let input = mrualign_core::bench::synthetic_input(pings, beams);
     let alphas: Vec<f64> = (0..candidates).map(|i| (-5.0 + 0.1 * i as f64).to_radians()).collect();
     let fits = vec![HuberFit { clip: 1e-3, ..Default::default() }; candidates];
     let mut group = c.benchmark_group("sweep");

@@ -1,5 +1,5 @@
 //! mrualign: find and remove the yaw misalignment of a motion sensor (MRU) from multibeam
-//! bathymetry, after Yang, Lu, Li & Guo (2010). See DESIGN.md and the README.
+//! bathymetry, after Yang, Lu, Li & Guo (2010). See ARCHITECTURE.md and the README (at the repository root).
 
 // `!(x > 0.0)` rejects NaN along with the value it tests: the comparisons are meant partial.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -7,7 +7,6 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bench;
-pub mod cli;
 pub mod correct;
 pub mod coverage;
 pub mod detrend;

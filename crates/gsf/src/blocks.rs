@@ -12,7 +12,7 @@ use std::path::Path;
 
 /// One record of a block.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RecordRef {
+pub struct RecordRef {
     /// Position of the record in the file (0-based).
     pub index: usize,
     /// Byte offset of the record in the file.
@@ -43,14 +43,14 @@ impl RecordRef {
 
 /// Whole records, in file order, and the bytes holding them.
 #[derive(Debug, Default)]
-pub(crate) struct Block {
+pub struct Block {
     pub bytes: Vec<u8>,
     pub records: Vec<RecordRef>,
 }
 
 /// Which records' checksums a reader verifies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Verify {
+pub enum Verify {
     All,
     /// All but ping records' (a first pass that does not read the pings' data).
     AllButPings,
@@ -58,7 +58,7 @@ pub(crate) enum Verify {
 
 /// Reads a file block by block.
 #[derive(Debug)]
-pub(crate) struct RecordBlocks {
+pub struct RecordBlocks {
     file: File,
     name: String,
     file_len: u64,

@@ -6,7 +6,7 @@ use super::{GsfError, Ping, ScaleFactor, ScaleFactors, Subrecord};
 
 /// How one decoded scaled beam array is stored (table 4-3 and sections 4.3.4.4 - 4.3.4.18).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ArraySpec {
+pub struct ArraySpec {
     pub id: u8,
     pub name: &'static str,
     /// Allowed bytes per value; the first is the default.
@@ -14,11 +14,9 @@ pub(crate) struct ArraySpec {
     pub signed: bool,
 }
 
-pub(crate) const DEPTH: ArraySpec = ArraySpec { id: sid::DEPTH, name: "depth", sizes: &[2, 4], signed: false };
-pub(crate) const ACROSS: ArraySpec =
-    ArraySpec { id: sid::ACROSS_TRACK, name: "across_track", sizes: &[2, 4], signed: true };
-pub(crate) const ALONG: ArraySpec =
-    ArraySpec { id: sid::ALONG_TRACK, name: "along_track", sizes: &[2, 4], signed: true };
+pub const DEPTH: ArraySpec = ArraySpec { id: sid::DEPTH, name: "depth", sizes: &[2, 4], signed: false };
+pub const ACROSS: ArraySpec = ArraySpec { id: sid::ACROSS_TRACK, name: "across_track", sizes: &[2, 4], signed: true };
+pub const ALONG: ArraySpec = ArraySpec { id: sid::ALONG_TRACK, name: "along_track", sizes: &[2, 4], signed: true };
 const TRAVEL: ArraySpec = ArraySpec { id: sid::TRAVEL_TIME, name: "travel_time", sizes: &[2, 4], signed: false };
 const ANGLE: ArraySpec = ArraySpec { id: sid::BEAM_ANGLE, name: "beam_angle", sizes: &[2], signed: true };
 const ANGLE_FWD: ArraySpec =
@@ -29,7 +27,7 @@ fn spec_for(id: u8) -> Option<ArraySpec> {
 }
 
 /// Subrecord names for messages (Appendix A.2).
-pub(crate) fn subrecord_name(id: u8) -> String {
+pub fn subrecord_name(id: u8) -> String {
     let known = match id {
         0 => "unknown (0)",
         1 => "depth",
@@ -293,7 +291,7 @@ fn read_header(r: &mut Reader, major: u32, record: usize) -> Result<Ping, GsfErr
 
 /// Decodes only the header of a ping record's data (`data` may be cut after the header): a
 /// ping without subrecords.
-pub(crate) fn decode_ping_header(data: &[u8], ctx: &Ctx, major: u32) -> Result<Ping, GsfError> {
+pub fn decode_ping_header(data: &[u8], ctx: &Ctx, major: u32) -> Result<Ping, GsfError> {
     read_header(&mut Reader::new(data, ctx), major, ctx.record)
 }
 
@@ -353,7 +351,7 @@ fn take_scale_factors(content: &[u8], ctx: &Ctx, table: &mut ScaleFactors, last:
 /// else: the table in force for the next ping, found without decoding this one. It fails
 /// where [`decode_ping`] fails on the framing of the header, subrecords and scale factors.
 /// `last`: as [`take_scale_factors`] has it (empty at first).
-pub(crate) fn advance_scale_factors(
+pub fn advance_scale_factors(
     data: &[u8],
     ctx: &Ctx,
     major: u32,
@@ -372,7 +370,7 @@ pub(crate) fn advance_scale_factors(
 
 /// What [`decode_ping_reusing`] keeps beyond what every decode checks.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Keep {
+pub struct Keep {
     /// The values of the beam arrays other than depth, across and along track (travel time,
     /// beam angles); their fields are checked either way.
     pub other_arrays: bool,
@@ -386,7 +384,7 @@ impl Keep {
 }
 
 /// Decodes a ping record's data.  `table` holds the scale factors of the file so far.
-pub(crate) fn decode_ping(
+pub fn decode_ping(
     data: &[u8],
     ctx: &Ctx,
     major: u32,
@@ -402,7 +400,7 @@ pub(crate) fn decode_ping(
 /// few sizes in bulk, more than glibc's per-thread cache holds. Reusing them took `correct`
 /// on 515 MB from 0.570 to 0.519 s (CPU 0.976 → 0.868 s, medians of nine).
 #[derive(Debug, Default)]
-pub(crate) struct Recycled {
+pub struct Recycled {
     /// Depth, across-track, along-track.
     positions: [Vec<f64>; 3],
     beam_flags: Vec<u8>,
@@ -437,7 +435,7 @@ impl From<Ping> for Recycled {
 /// [`decode_ping`], keeping only what `keep` asks for (the same checks, errors and
 /// warnings), in the allocations of `spare`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn decode_ping_reusing(
+pub fn decode_ping_reusing(
     data: &[u8],
     ctx: &Ctx,
     major: u32,
@@ -537,7 +535,7 @@ pub(crate) fn decode_ping_reusing(
 }
 
 /// The smallest and largest stored integer of a `width`-byte field.
-pub(crate) fn raw_range(width: u8, signed: bool) -> (i64, i64) {
+pub fn raw_range(width: u8, signed: bool) -> (i64, i64) {
     match (width, signed) {
         (1, false) => (0, i64::from(u8::MAX)),
         (1, true) => (i64::from(i8::MIN), i64::from(i8::MAX)),
@@ -565,7 +563,7 @@ pub enum EncodeError {
 
 /// Stored integer for a physical value, or why it does not fit.
 #[inline]
-pub(crate) fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, EncodeError> {
+pub fn encode_value(v: f64, width: u8, signed: bool, sf: &ScaleFactor) -> Result<i64, EncodeError> {
     let (raw, fits) = stored(v, Field::new(width, signed, sf));
     if fits {
         return Ok(raw as i64);
@@ -600,7 +598,7 @@ fn stored(v: f64, f: Field) -> (f64, bool) {
 /// [`encode_value`] and [`put_value`] for every value of `values` at once, into `out` (one
 /// `width`-byte field per value), without a branch per value; false where a value does not
 /// fit (`out` then holds no promised bytes: [`encode_value`] says which value and why).
-pub(crate) fn encode_values(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor, out: &mut [u8]) -> bool {
+pub fn encode_values(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor, out: &mut [u8]) -> bool {
     let f = Field::new(width, signed, sf);
     if out.len() != values.len() * usize::from(width) {
         return false;
@@ -680,7 +678,7 @@ const TWO_52: f64 = 4_503_599_627_370_496.0;
 /// vectorise. Other `x` give a NaN or a number of magnitude at least 2^52, which no stored
 /// field holds.
 #[inline(always)]
-pub(crate) fn round_half_away_below_2_52(x: f64) -> f64 {
+pub fn round_half_away_below_2_52(x: f64) -> f64 {
     let a = x.abs();
     // In [2^52, 2^53) the spacing of f64 is 1: the sum rounds `a` to the nearest whole
     // number, ties to even; both operations are exact otherwise.
@@ -692,7 +690,7 @@ pub(crate) fn round_half_away_below_2_52(x: f64) -> f64 {
 /// Writes a stored integer big-endian into `out`, which must be `width` bytes long (other
 /// lengths are left untouched).
 #[inline]
-pub(crate) fn put_value(out: &mut [u8], raw: i64, width: u8) {
+pub fn put_value(out: &mut [u8], raw: i64, width: u8) {
     let be = (raw as u32).to_be_bytes();
     match (width, out) {
         (1, [a]) => *a = be[3],

@@ -4,7 +4,7 @@ use super::{AttitudeRecord, AttitudeSample, GsfError, Loc, ProcessingParameter, 
 
 /// Borrowed location of a record, turned into a [`Loc`] only when an error is built.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Ctx<'a> {
+pub struct Ctx<'a> {
     pub file: &'a str,
     pub record: usize,
     pub offset: u64,
@@ -17,7 +17,7 @@ impl Ctx<'_> {
 }
 
 /// Bounds-checked big-endian reader over a record's data.
-pub(crate) struct Reader<'a, 'c> {
+pub struct Reader<'a, 'c> {
     buf: &'a [u8],
     pos: usize,
     ctx: &'c Ctx<'c>,
@@ -101,7 +101,7 @@ pub fn frame_record(id_word: u32, data: &[u8], with_checksum: bool) -> Vec<u8> {
 
 /// The framing words of one record: what its size and identifier words say.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Frame {
+pub struct Frame {
     pub data_size: u32,
     pub id_word: u32,
     /// 8, or 12 with a checksum word.
@@ -113,7 +113,7 @@ pub(crate) struct Frame {
 /// Reads the framing of the record whose bytes start `head` (at least its first 12 bytes, or
 /// all that is left of the file), checking that the `left` bytes from its start to the end
 /// of the file hold it.
-pub(crate) fn frame(head: &[u8], left: usize, ctx: &Ctx) -> Result<Frame, GsfError> {
+pub fn frame(head: &[u8], left: usize, ctx: &Ctx) -> Result<Frame, GsfError> {
     let truncated = |field: &str, needed: usize, available: usize| GsfError::Truncated {
         loc: ctx.loc(),
         field: field.to_string(),
@@ -137,7 +137,7 @@ pub(crate) fn frame(head: &[u8], left: usize, ctx: &Ctx) -> Result<Frame, GsfErr
 /// Verifies the checksum of a framed record (`bytes`: all of it) where it has one and
 /// `verify` asks; returns the stored checksum. Warns of a data size that is not a multiple
 /// of four.
-pub(crate) fn check_record(
+pub fn check_record(
     bytes: &[u8],
     f: &Frame,
     ctx: &Ctx,
@@ -159,7 +159,7 @@ pub(crate) fn check_record(
 }
 
 /// Splits the file into records, verifying checksums.
-pub(crate) fn split_records(data: &[u8], file: &str, warnings: &mut Vec<String>) -> Result<Vec<RawRecord>, GsfError> {
+pub fn split_records(data: &[u8], file: &str, warnings: &mut Vec<String>) -> Result<Vec<RawRecord>, GsfError> {
     let mut out = Vec::new();
     let mut off = 0usize;
     while off < data.len() {
@@ -188,7 +188,7 @@ fn c_text(b: &[u8]) -> String {
 }
 
 /// Decodes the header record: (version text, major, minor).
-pub(crate) fn decode_header(data: &[u8], loc: &Loc) -> Result<(String, u32, u32), GsfError> {
+pub fn decode_header(data: &[u8], loc: &Loc) -> Result<(String, u32, u32), GsfError> {
     let text = c_text(data);
     let bad = || GsfError::Invalid {
         loc: loc.clone(),
@@ -203,7 +203,7 @@ pub(crate) fn decode_header(data: &[u8], loc: &Loc) -> Result<(String, u32, u32)
 }
 
 /// Splits a parameter text into key and value at the first '='.
-pub(crate) fn split_param(raw: &[u8]) -> (String, String) {
+pub fn split_param(raw: &[u8]) -> (String, String) {
     let text = c_text(raw);
     match text.split_once('=') {
         Some((k, v)) => (k.to_string(), v.to_string()),
@@ -212,7 +212,7 @@ pub(crate) fn split_param(raw: &[u8]) -> (String, String) {
 }
 
 /// Decodes a processing parameters record (section 4.3.8, table 4-7).
-pub(crate) fn decode_processing_parameters(
+pub fn decode_processing_parameters(
     data: &[u8],
     ctx: &Ctx,
     warnings: &mut Vec<String>,
@@ -235,7 +235,7 @@ pub(crate) fn decode_processing_parameters(
 }
 
 /// Seconds since 1970 of (sec, nsec) plus `add_ms` milliseconds, carried in integers first.
-pub(crate) fn time_plus_ms(sec: u32, nsec: u32, add_ms: u16) -> f64 {
+pub fn time_plus_ms(sec: u32, nsec: u32, add_ms: u16) -> f64 {
     let ns = u64::from(nsec) + u64::from(add_ms) * 1_000_000;
     let s = u64::from(sec) + ns / 1_000_000_000;
     s as f64 + (ns % 1_000_000_000) as f64 / 1e9
@@ -245,7 +245,7 @@ pub(crate) fn time_plus_ms(sec: u32, nsec: u32, add_ms: u16) -> f64 {
 /// consecutive big-endian 2-byte values: time offset from the base time (unsigned,
 /// milliseconds), pitch, roll, heave (signed, 0.01 degree / 0.01 m) and heading (unsigned,
 /// 0.01 degree), as libgsf writes them (table 4-14 lists them as separate arrays).
-pub(crate) fn decode_attitude(data: &[u8], ctx: &Ctx, warnings: &mut Vec<String>) -> Result<AttitudeRecord, GsfError> {
+pub fn decode_attitude(data: &[u8], ctx: &Ctx, warnings: &mut Vec<String>) -> Result<AttitudeRecord, GsfError> {
     let mut r = Reader::new(data, ctx);
     let base_sec = r.u32("attitude base time (seconds)")?;
     let base_nsec = r.u32("attitude base time (nanoseconds)")?;

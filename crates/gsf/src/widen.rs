@@ -15,7 +15,7 @@ use std::ops::Range;
 
 /// What one ping's array `spec` contributes to its group.
 #[derive(Debug, Default)]
-pub(crate) struct ArrayNote {
+pub struct ArrayNote {
     /// The ping's scale factors define the entry: the byte position of its offset word.
     pub defines: Option<usize>,
     /// The array was decoded: its bytes per value and scale factor.
@@ -28,7 +28,7 @@ pub(crate) struct ArrayNote {
 
 /// A group whose offset moves: its pings, where its entry is, and the widened scale factor.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Widened {
+pub struct Widened {
     pub pings: Range<usize>,
     pub defining_ping: usize,
     /// Byte position of the entry's offset word in the defining ping's framed record.
@@ -37,7 +37,7 @@ pub(crate) struct Widened {
 }
 
 /// The widened group holding `ping`, if any (`groups` sorted, disjoint).
-pub(crate) fn find(groups: &[Widened], ping: usize) -> Option<&Widened> {
+pub fn find(groups: &[Widened], ping: usize) -> Option<&Widened> {
     let i = groups.partition_point(|g| g.pings.end <= ping);
     groups.get(i).filter(|g| g.pings.contains(&ping))
 }
@@ -54,7 +54,7 @@ struct Group {
 
 /// The groups of one array (depth, across-track or along-track).
 #[derive(Debug)]
-pub(crate) struct Tracker {
+pub struct Tracker {
     spec: ArraySpec,
     open: Option<Group>,
     widened: Vec<Widened>,

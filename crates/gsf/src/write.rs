@@ -3,11 +3,9 @@
 use super::ping::{encode_value, encode_values, put_value, raw_range, ArraySpec, ACROSS, ALONG, DEPTH};
 use super::records::frame_record;
 use super::{
-    fill, is_fill, record_id, subrecord_id, write_atomic, GsfError, GsfFile, Ping, ProcessingParameterRecord,
-    RawRecord, ScaleFactor,
+    fill, is_fill, record_id, subrecord_id, GsfError, GsfFile, Ping, ProcessingParameterRecord, RawRecord, ScaleFactor,
 };
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 
 /// New beam positions for one ping, in physical units (metres; depth positive down, across
 /// track positive to starboard, along track positive forward).  `None` leaves that array as it
@@ -85,7 +83,7 @@ fn apply_array(
 }
 
 /// Where a ping record is, for [`encode_array`].
-pub(crate) struct RecordAt<'a> {
+pub struct RecordAt<'a> {
     pub file: &'a str,
     pub record: usize,
     /// 8, or 12 with a checksum word.
@@ -93,7 +91,7 @@ pub(crate) struct RecordAt<'a> {
 }
 
 /// [`apply_array`] for a decoded ping and its framed record `bytes`.
-pub(crate) fn encode_array(
+pub fn encode_array(
     at: &RecordAt,
     ping: &Ping,
     ping_index: usize,
@@ -148,7 +146,7 @@ pub(crate) fn encode_array(
 }
 
 /// Recomputes the checksum word of a framed record in place, when it has one.
-pub(crate) fn refresh_checksum(has_checksum: bool, bytes: &mut [u8]) {
+pub fn refresh_checksum(has_checksum: bool, bytes: &mut [u8]) {
     if has_checksum {
         let sum = super::checksum(bytes.get(12..).unwrap_or(&[]));
         if let Some(slot) = bytes.get_mut(8..12) {
@@ -173,7 +171,7 @@ fn rebuild_parameters(
 }
 
 /// [`rebuild_parameters`] for a decoded record `pr` whose identifier word is `id_word`.
-pub(crate) fn rebuild_parameter_record(
+pub fn rebuild_parameter_record(
     file: &str,
     pr: &ProcessingParameterRecord,
     id_word: u32,
@@ -204,7 +202,7 @@ pub(crate) fn rebuild_parameter_record(
 }
 
 /// A processing parameters record's data (table 4-7): time, count, then each text with its size.
-pub(crate) fn parameter_body(
+pub fn parameter_body(
     file: &str,
     time_sec: u32,
     time_nsec: u32,
@@ -227,10 +225,7 @@ pub(crate) fn parameter_body(
 }
 
 /// The parameters to set, by key; an error for an empty key, '=' in a key or a NUL.
-pub(crate) fn parameter_map<'a>(
-    file: &str,
-    params: &'a [(String, String)],
-) -> Result<BTreeMap<&'a str, &'a str>, GsfError> {
+pub fn parameter_map<'a>(file: &str, params: &'a [(String, String)]) -> Result<BTreeMap<&'a str, &'a str>, GsfError> {
     let mut map = BTreeMap::new();
     for (k, v) in params {
         if k.is_empty() || k.contains('=') || k.contains('\0') || v.contains('\0') {
@@ -246,11 +241,7 @@ pub(crate) fn parameter_map<'a>(
 
 /// The new processing parameters record that goes after the header record of a file that
 /// has none: the `missing` parameters, framed with a checksum where the header has one.
-pub(crate) fn new_parameter_record(
-    file: &str,
-    missing: &[(&str, &str)],
-    with_checksum: bool,
-) -> Result<Vec<u8>, GsfError> {
+pub fn new_parameter_record(file: &str, missing: &[(&str, &str)], with_checksum: bool) -> Result<Vec<u8>, GsfError> {
     let body = parameter_body(file, 0, 0, missing.iter().map(|(k, v)| format!("{k}={v}\0").into_bytes()))?;
     Ok(frame_record(record_id::PROCESSING_PARAMETERS, &body, with_checksum))
 }
@@ -429,7 +420,7 @@ fn scale_groups(file: &GsfFile, id: u8) -> Vec<ScaleGroup> {
 /// Where ping `p`'s scale factors subrecords define the entry of array `id` (the last
 /// definition): the byte position of the entry's offset word in the framed record, whose
 /// framing words are `header_len` bytes. A ping that defines it starts a new scale group.
-pub(crate) fn scale_entry(p: &Ping, header_len: usize, id: u8) -> Option<usize> {
+pub fn scale_entry(p: &Ping, header_len: usize, id: u8) -> Option<usize> {
     let mut entry = None;
     for sub in p.subrecords.iter().filter(|s| s.id == subrecord_id::SCALE_FACTORS) {
         let count = sub.raw.get(..4).map_or(0, |b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize);
@@ -443,17 +434,17 @@ pub(crate) fn scale_entry(p: &Ping, header_len: usize, id: u8) -> Option<usize> 
 }
 
 /// Whether ping `p`'s array `id` was decoded (with a scale factor): it belongs to a group.
-pub(crate) fn has_scaled_array(p: &Ping, id: u8) -> bool {
+pub fn has_scaled_array(p: &Ping, id: u8) -> bool {
     p.subrecords.iter().any(|s| s.id == id && s.scale.is_some())
 }
 
 /// The bytes per value and scale factor of ping `p`'s array `id` (its last subrecord).
-pub(crate) fn array_encoding(p: &Ping, id: u8) -> (Option<u8>, Option<ScaleFactor>) {
+pub fn array_encoding(p: &Ping, id: u8) -> (Option<u8>, Option<ScaleFactor>) {
     p.subrecords.iter().rev().find(|s| s.id == id).map_or((None, None), |s| (s.bytes_per_value, s.scale))
 }
 
 /// The smallest and largest of `values`, NaN left out (infinite where none is left).
-pub(crate) fn value_range(values: &[f64]) -> (f64, f64) {
+pub fn value_range(values: &[f64]) -> (f64, f64) {
     // Four running bounds, so that the loop vectorises; a comparison with NaN is false, so
     // NaN never becomes a bound.
     let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
@@ -482,7 +473,7 @@ fn widened_offset(values: &[f64], width: u8, signed: bool, sf: &ScaleFactor) -> 
 }
 
 /// [`widened_offset`] for values spanning `(vmin, vmax)` (from [`value_range`]).
-pub(crate) fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bool, sf: &ScaleFactor) -> Option<i32> {
+pub fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bool, sf: &ScaleFactor) -> Option<i32> {
     let (lo, hi) = raw_range(width, signed);
     let (lo, hi) = (lo as f64, hi as f64);
     let m = f64::from(sf.multiplier);
@@ -500,7 +491,7 @@ pub(crate) fn widened_offset_for((vmin, vmax): (f64, f64), width: u8, signed: bo
 }
 
 /// The error of a group whose values no offset can hold: the first value that did not fit.
-pub(crate) fn no_offset_error(failure: GsfError) -> GsfError {
+pub fn no_offset_error(failure: GsfError) -> GsfError {
     match failure {
         GsfError::ValueOutOfRange { file, ping, record, beam, field, reason, .. } => {
             GsfError::ValueOutOfRange { file, ping, record, beam, field, reason, no_offset_holds: true }
@@ -627,16 +618,4 @@ fn put_i16(file: &GsfFile, rec: &RawRecord, bytes: &mut [u8], pos: usize, v: i16
         .ok_or_else(|| edit_err(file, format!("record {}: data byte {pos} lies outside the record", rec.index)))?;
     slot.copy_from_slice(&v.to_be_bytes());
     Ok(())
-}
-
-/// [`encode_with_edits`] then [`write_atomic`] (the crate's `io::write_atomic`: a temporary
-/// file in the same directory, synced, renamed over `out`; removed on error) to `out`.
-pub fn write_with_edits(
-    file: &GsfFile,
-    edits: &[PingEdit],
-    params: &[(String, String)],
-    out: &Path,
-) -> Result<(), GsfError> {
-    let bytes = encode_with_edits(file, edits, params)?;
-    write_atomic(out, &bytes).map_err(|source| GsfError::Io { file: out.display().to_string(), source })
 }

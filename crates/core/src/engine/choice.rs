@@ -7,7 +7,8 @@
 use super::{cpu::CpuEngine, gpu::GpuEngine, gpu::GpuError, moments::MomentsEngine, Engine};
 
 /// The engine asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Backend {
     /// The factorised engine for least squares; for work on every beam a hardware GPU where
     /// there is one (a software adapter such as lavapipe only if WGPU_ADAPTER_NAME names it),

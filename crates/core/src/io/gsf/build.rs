@@ -115,7 +115,11 @@ pub fn file_from_line(line: &Line, file: &str) -> Result<Vec<u8>, GsfError> {
 /// added (GSF 4.3.4.1), so that libgsf reads depths below the water line and mrualign the
 /// line's depths again.
 pub fn file_from_line_with(line: &Line, file: &str, depth_corrector_m: Option<&[f64]>) -> Result<Vec<u8>, GsfError> {
-    line.validate_shape().map_err(|source| GsfError::LineShape { file: file.to_string(), source })?;
+    line.validate_shape().map_err(|source| GsfError::Line {
+        file: file.to_string(),
+        what: "the line\'s arrays do not fit together",
+        source: Box::new(source),
+    })?;
     let corrector_cm: Vec<i32> = match depth_corrector_m {
         Some(c) if c.len() != line.ping_count() => {
             return Err(invalid(

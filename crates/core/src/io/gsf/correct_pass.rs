@@ -432,7 +432,11 @@ impl Job<'_> {
             Some(s) => correct_part(line, s, span.first_ping, &self.plan.correction),
             None => correct_owned(line, &self.plan.correction),
         }
-        .map_err(|source| GsfError::Correct { file: self.name.to_string(), source })?;
+        .map_err(|source| GsfError::Line {
+            file: self.name.to_string(),
+            what: "cannot correct the line",
+            source: Box::new(source),
+        })?;
         let mut out = SpanOutcome {
             tally: b.tally,
             fill_depth_correctors: d.fill_depth_correctors,

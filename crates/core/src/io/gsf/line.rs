@@ -123,7 +123,11 @@ pub fn line_from_gsf(file: &GsfFile) -> Result<GsfLine, GsfError> {
         ping_offsets: built.ping_offsets,
         beams,
     };
-    line.validate_shape().map_err(|source| GsfError::LineShape { file: name.clone(), source })?;
+    line.validate_shape().map_err(|source| GsfError::Line {
+        file: name.clone(),
+        what: "the line\'s arrays do not fit together",
+        source: Box::new(source),
+    })?;
     Ok(GsfLine {
         line,
         vertical_offset_m: built.vertical_offset_m,
@@ -305,8 +309,11 @@ pub struct CorrectedFile {
 pub fn correct(file: &GsfFile, c: &Correction, force_reapply: bool) -> Result<CorrectedFile, GsfError> {
     let read = line_from_gsf(file)?;
     let plan = plan_correction(file, read.applied_alpha_deg, read.mru_offset_m, c, force_reapply)?;
-    let fixed =
-        correct_line(&read.line, &plan.correction).map_err(|source| GsfError::Correct { file: file.name(), source })?;
+    let fixed = correct_line(&read.line, &plan.correction).map_err(|source| GsfError::Line {
+        file: file.name(),
+        what: "cannot correct the line",
+        source: Box::new(source),
+    })?;
     let edits = Edits { params: plan.params, ..Default::default() };
     let bytes = encode_line(file, &read, &fixed, edits, None)?;
     Ok(CorrectedFile {
@@ -335,8 +342,11 @@ pub fn inject(file: &GsfFile, alpha_deg: f64, lever_arm_m: Option<[f64; 3]>) -> 
     let a = read.applied_alpha_deg.to_radians();
     let turn = alpha_deg.to_radians();
     let lever = round_lever(lever_arm_m);
-    let new = inject_line(&read.line, alpha_deg, lever)
-        .map_err(|source| GsfError::LineShape { file: file.name(), source })?;
+    let new = inject_line(&read.line, alpha_deg, lever).map_err(|source| GsfError::Line {
+        file: file.name(),
+        what: "the line\'s arrays do not fit together",
+        source: Box::new(source),
+    })?;
     let mut edits = Edits::default();
     for i in 0..new.ping_count() {
         if read.attitude_fill[i] {

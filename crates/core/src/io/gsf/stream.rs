@@ -3,7 +3,7 @@
 //! [`GsfLineStream::open`] makes a first pass (`scan.rs`): every record framed, the
 //! processing parameters gathered, the pings counted, ping data not decoded. So the lever arm
 //! and the applied α are known before the first ping, and a truncated file fails at once.
-//! [`GsfLineStream::next_chunk`] then reads the file in blocks (`blocks.rs`) and converts its
+//! [`GsfLineStream::next_chunk`] then reads the file in blocks (`crates/gsf/src/blocks.rs`) and converts its
 //! pings with the code [`super::line_from_gsf`] uses (`convert.rs`), decoding spans of pings
 //! in parallel (`batch.rs`). Memory holds one block of records (2 MiB) and one chunk.
 //!

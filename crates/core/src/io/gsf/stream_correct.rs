@@ -12,7 +12,7 @@
 //!
 //! Where a corrected value does not fit its field, `encode` moves the offset of the scale
 //! factor its group of pings shares; the stream knows which offsets move only at the end
-//! (`widen.rs`), and then writes the file again in a second pass with them. Files that need
+//! (`crates/gsf/src/widen.rs`), and then writes the file again in a second pass with them. Files that need
 //! no widening (the usual case: real files carry far more headroom than a correction uses)
 //! take one pass.
 //!

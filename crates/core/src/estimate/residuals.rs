@@ -252,6 +252,12 @@ impl LineGeometry<'_> {
             diagnosis_side: Vec::new(),
             ping_rate_hz: self.ping_rate_hz,
         };
+        // The pieces' arrays in one allocation each: grown piece by piece, the beams (22 MB
+        // for the default line) were copied five times over into fresh pages.
+        let pings = pieces.iter().map(|p| p.input.ping_count()).sum();
+        let beams = pieces.iter().map(|p| p.input.beam_count()).sum();
+        out.input.reserve(pings, beams);
+        out.diagnosis_side.reserve_exact(pieces.iter().map(|p| p.diagnosis_side.len()).sum());
         for piece in &pieces {
             out.input.append(&piece.input);
             out.diagnosis_side.extend_from_slice(&piece.diagnosis_side);

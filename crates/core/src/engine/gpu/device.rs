@@ -96,7 +96,7 @@ impl GpuContext {
                 trace: wgpu::Trace::Off,
             })
             .await
-            .map_err(|e| GpuError::RequestDevice { adapter: info.name.clone(), message: e.to_string() })?;
+            .map_err(|source| GpuError::RequestDevice { adapter: info.name.clone(), source })?;
         // Every operation runs in error scopes (`checked`); anything that escapes them is
         // reported, not turned into a panic as wgpu's default handler would.
         device.on_uncaptured_error(std::sync::Arc::new(|e: wgpu::Error| eprintln!("mrualign: GPU error: {e}")));
@@ -117,7 +117,7 @@ impl GpuContext {
         let v = pollster::block_on(validation.pop());
         let o = pollster::block_on(oom.pop());
         match v.or(o) {
-            Some(e) => Err(GpuError::Wgpu { what, message: e.to_string() }),
+            Some(source) => Err(GpuError::Wgpu { what, source }),
             None => Ok(out),
         }
     }
@@ -178,11 +178,9 @@ impl GpuContext {
         staging.map_async(wgpu::MapMode::Read, ..size, move |r| {
             let _ = tx.send(r);
         });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Poll(e.to_string()))?;
-        rx.recv()
-            .map_err(|_| GpuError::Map("the map callback never ran".into()))?
-            .map_err(|e| GpuError::Map(e.to_string()))?;
-        let bytes = staging.get_mapped_range(..size).map_err(|e| GpuError::Map(format!("{e:?}")))?.to_vec();
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(GpuError::Poll)?;
+        rx.recv().map_err(|_| GpuError::MapNeverRan)?.map_err(GpuError::Map)?;
+        let bytes = staging.get_mapped_range(..size).map_err(GpuError::MappedRange)?.to_vec();
         staging.unmap();
         Ok(bytes)
     }

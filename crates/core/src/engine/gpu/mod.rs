@@ -30,22 +30,34 @@ pub enum GpuError {
     NoAdapter { backends: String },
     #[error("WGPU_ADAPTER_NAME={wanted:?} matches none of the adapters ({})", available.join(", "))]
     AdapterNotFound { wanted: String, available: Vec<String> },
-    #[error("{adapter}: cannot open the device: {message}")]
-    RequestDevice { adapter: String, message: String },
+    #[error("{adapter}: cannot open the device: {source}")]
+    RequestDevice {
+        adapter: String,
+        #[source]
+        source: wgpu::RequestDeviceError,
+    },
     #[error("shader {shader}: {message}")]
     Shader { shader: &'static str, message: String },
-    #[error("{what}: {message}")]
-    Wgpu { what: &'static str, message: String },
+    #[error("{what}: {source}")]
+    Wgpu {
+        what: &'static str,
+        #[source]
+        source: wgpu::Error,
+    },
     #[error("waiting for the GPU: {0}")]
-    Poll(String),
+    Poll(#[source] wgpu::PollError),
+    #[error("reading results back: the map callback never ran")]
+    MapNeverRan,
     #[error("reading results back: {0}")]
-    Map(String),
+    Map(#[source] wgpu::BufferAsyncError),
+    #[error("reading results back: {0}")]
+    MappedRange(#[source] wgpu::MapRangeError),
     #[error("ping {ping} alone needs more than the {limit_bytes} bytes one binding may hold")]
     PingTooLarge { ping: usize, limit_bytes: u64 },
     #[error("a dispatch of {columns}×{rows} workgroups is more than the device allows")]
     TooManyWorkgroups { columns: usize, rows: usize },
-    #[error("the line: {0}")]
-    BadLine(String),
+    #[error("the line: candidate {candidate} has coefficients for {given} pings, the input has {pings}")]
+    CandidatePings { candidate: usize, given: usize, pings: usize },
     /// The line's arrays do not fit together.
     #[error("the line: {0}")]
     LineShape(#[source] crate::survey::ShapeError),
@@ -120,7 +132,7 @@ fn pipeline(ctx: &GpuContext, shader: Shader) -> Result<wgpu::ComputePipeline, G
         })
     })
     .map_err(|e| match e {
-        GpuError::Wgpu { message, .. } => GpuError::Shader { shader: shader.entry_point(), message },
+        GpuError::Wgpu { source, .. } => GpuError::Shader { shader: shader.entry_point(), message: source.to_string() },
         e => e,
     })
 }

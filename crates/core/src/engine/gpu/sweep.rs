@@ -98,11 +98,7 @@ impl GpuEngine {
         given: &[Vec<[f64; BASIS]>],
     ) -> Result<ResidentCandidates, GpuError> {
         if let Some(c) = given.iter().position(|d| d.len() != resident.pings) {
-            return Err(GpuError::BadLine(format!(
-                "candidate {c} has coefficients for {} pings, the input has {}",
-                given[c].len(),
-                resident.pings
-            )));
+            return Err(GpuError::CandidatePings { candidate: c, given: given[c].len(), pings: resident.pings });
         }
         let mut deltas = Vec::with_capacity(resident.chunks.len());
         for ch in &resident.chunks {

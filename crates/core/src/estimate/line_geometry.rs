@@ -300,6 +300,11 @@ impl<'a> LineGeometry<'a> {
         self.measured.len()
     }
 
+    /// The line's pings in blocks of [`BLOCK_PINGS`], the unit of its parallel work.
+    pub fn ping_blocks(&self) -> Vec<std::ops::Range<usize>> {
+        ping_blocks(&self.ping_offsets)
+    }
+
     /// The beam indices of ping `p`.
     pub fn beam_range(&self, p: usize) -> std::ops::Range<usize> {
         self.ping_offsets[p]..self.ping_offsets[p + 1]

@@ -14,7 +14,8 @@ use rayon::prelude::*;
 
 /// The regressors of [`LineGeometry::residual_blocks_with`]: made from the beams
 /// georeferenced under the base and detrended with the depths, or detrended already (per
-/// beam, NaN where a beam has no trend: [`LineGeometry::detrended_regressors`]).
+/// beam, NaN where a beam has no trend, as a pass with them raw kept them: the joint model's
+/// `JointLine::prepare_holding`).
 pub enum Regressors<'a> {
     Raw(&'a dyn Fn(&Georeferenced) -> Vec<Vec<f64>>),
     Detrended(&'a [Vec<f64>]),
@@ -94,41 +95,6 @@ impl LineGeometry<'_> {
         self.residual_blocks_with(coefs, Regressors::Raw(regressors), detrend_cfg, frame, interior, finish)
     }
 
-    /// Every valid beam's regressors (`regressors` of the beams georeferenced under `coefs`)
-    /// less their trend, as [`residual_blocks`](Self::residual_blocks) detrends them: NaN
-    /// where a beam has no trend. What [`Regressors::Detrended`] takes.
-    pub fn detrended_regressors(
-        &self,
-        coefs: &[[f64; BASIS]],
-        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
-        detrend_cfg: &DetrendConfig,
-        frame: Option<&SwathFrame>,
-    ) -> Vec<Vec<f64>> {
-        let geo = self.georeference_all(coefs);
-        let mut raw = regressors(&geo);
-        let Some(frame) = frame else {
-            raw.iter_mut().for_each(|r| r.fill(f64::NAN));
-            return raw;
-        };
-        let resampler = Resampler::new(frame.columns.grid, &self.ping_offsets, &geo.across, &self.valid);
-        let series: Vec<&[f64]> = raw.iter().map(|r| &r[..]).collect();
-        let trends = resampler.trends(&series, detrend_cfg, &frame.columns.usable);
-        raw.into_par_iter()
-            .zip(trends)
-            .map(|(values, trend)| {
-                let mut out = vec![f64::NAN; values.len()];
-                for p in 0..self.ping_count() {
-                    for j in self.beam_range(p).filter(|&j| self.valid[j]) {
-                        if let Some((t, _)) = trend.at(p, geo.across[j]) {
-                            out[j] = values[j] - t;
-                        }
-                    }
-                }
-                out
-            })
-            .collect()
-    }
-
     /// [`residual_blocks`](Self::residual_blocks) with the regressors raw or detrended
     /// already.
     pub fn residual_blocks_with<T: Send>(
@@ -140,18 +106,35 @@ impl LineGeometry<'_> {
         interior: std::ops::Range<usize>,
         finish: &(dyn Fn(Residuals) -> T + Sync),
     ) -> Vec<T> {
+        let start = |pings: std::ops::Range<usize>, beams: usize, regressors: usize| {
+            Residuals::with_capacity(pings.start, pings.len(), beams, regressors)
+        };
+        self.residual_blocks_into(coefs, regressors, detrend_cfg, frame, interior, &start, finish)
+    }
+
+    /// [`residual_blocks_with`](Self::residual_blocks_with) with each block's beams handed to
+    /// a [`ResidualSink`] as they are made (`start` makes one per block of pings, given its
+    /// pings, an upper bound on its beams and the number of regressors), so that a caller who
+    /// reduces them (the joint model's per-ping moments) keeps no per-beam arrays.
+    #[allow(clippy::too_many_arguments)]
+    pub fn residual_blocks_into<S: ResidualSink, T: Send>(
+        &self,
+        coefs: &[[f64; BASIS]],
+        regressors: Regressors<'_>,
+        detrend_cfg: &DetrendConfig,
+        frame: Option<&SwathFrame>,
+        interior: std::ops::Range<usize>,
+        start: &(dyn Fn(std::ops::Range<usize>, usize, usize) -> S + Sync),
+        finish: &(dyn Fn(S) -> T + Sync),
+    ) -> Vec<T> {
         let geo = self.georeference_all(coefs);
         let (raw, detrended_already): (std::borrow::Cow<[Vec<f64>]>, bool) = match regressors {
             Regressors::Raw(f) => (f(&geo).into(), false),
             Regressors::Detrended(d) => (d.into(), true),
         };
         let Some(frame) = frame else {
-            let empty = Residuals {
-                first_ping: interior.start,
-                ping_offsets: vec![0; interior.len() + 1],
-                regressors: vec![vec![]; raw.len()],
-                ..Default::default()
-            };
+            let mut empty = start(interior.clone(), 0, raw.len());
+            interior.for_each(|_| empty.end_ping());
             return vec![finish(empty)];
         };
         let usable = &frame.columns.usable;
@@ -168,7 +151,7 @@ impl LineGeometry<'_> {
             .into_par_iter()
             .map(|pings| {
                 let beams = self.ping_offsets[pings.end] - self.ping_offsets[pings.start];
-                let mut out = Residuals::with_capacity(pings.start, pings.len(), beams, raw.len());
+                let mut out = start(pings.clone(), beams, raw.len());
                 let mut detrended = vec![0.0; raw.len()];
                 for p in pings {
                     'beams: for j in self.beam_range(p) {
@@ -209,15 +192,10 @@ impl LineGeometry<'_> {
                             detrended[k] = raw[k][j] - tk;
                         }
                         let (eps0, u) = beam_terms(vectors.at(j), geo.depth[j], t0, slope);
-                        out.beam.push(j);
-                        out.eps0.push(eps0);
-                        out.u.push(u);
-                        for (k, d) in detrended.iter().enumerate() {
-                            out.regressors[k].push(*d);
-                        }
-                        out.side.push(diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi));
+                        let side = diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi);
+                        out.beam(j, eps0, &u, &detrended, side);
                     }
-                    out.ping_offsets.push(out.beam.len());
+                    out.end_ping();
                 }
                 finish(out)
             })
@@ -370,6 +348,32 @@ pub struct Residuals {
     pub regressors: Vec<Vec<f64>>,
     /// +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
     pub side: Vec<f64>,
+}
+
+/// Where [`LineGeometry::residual_blocks_into`] hands each beam with a trend, in ping order.
+pub trait ResidualSink: Send {
+    /// Beam `j` of the line: its residual ε0 under the base, basis values u and detrended
+    /// regressors, and its diagnosis side (+1 / −1 mid-outer starboard / port, else 0).
+    fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64);
+    /// The end of a ping (one call for every ping of the block, with beams or not).
+    fn end_ping(&mut self);
+}
+
+impl ResidualSink for Residuals {
+    #[inline]
+    fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
+        self.beam.push(j);
+        self.eps0.push(eps0);
+        self.u.push(*u);
+        for (r, d) in self.regressors.iter_mut().zip(regressors) {
+            r.push(*d);
+        }
+        self.side.push(side);
+    }
+
+    fn end_ping(&mut self) {
+        self.ping_offsets.push(self.beam.len());
+    }
 }
 
 impl Residuals {

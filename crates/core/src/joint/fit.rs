@@ -11,9 +11,10 @@
 
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::{Detrending, Georeferenced, LineGeometry, Regressors, SwathFrame};
+use crate::estimate::{Detrending, Georeferenced, LineGeometry, Regressors, ResidualSink, SwathFrame};
 use crate::mounting::{AttitudeSeries, Delayed, Params, PARAMS};
 use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Number of signature regressors (one per parameter).
@@ -58,6 +59,45 @@ impl Default for JointMoments {
             side_e0: 0.0,
             side_n: 0.0,
         }
+    }
+}
+
+/// The joint moments of a block of pings, made beam by beam ([`ResidualSink`]).
+struct PingMoments {
+    pings: Vec<JointMoments>,
+    current: JointMoments,
+}
+
+impl ResidualSink for PingMoments {
+    #[inline]
+    fn beam(&mut self, _j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
+        let g: [f64; REGRESSORS] = std::array::from_fn(|k| regressors[k]);
+        self.current.add_beam(eps0, u, &g, side);
+    }
+
+    fn end_ping(&mut self) {
+        self.pings.push(std::mem::take(&mut self.current));
+    }
+}
+
+/// [`PingMoments`] that also keeps each beam's detrended signatures, for
+/// [`JointLine::prepare_holding`].
+struct HoldingMoments {
+    moments: PingMoments,
+    /// The line's index of the block's first beam.
+    first_beam: usize,
+    held: Vec<[f64; REGRESSORS]>,
+}
+
+impl ResidualSink for HoldingMoments {
+    #[inline]
+    fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
+        self.moments.beam(j, eps0, u, regressors, side);
+        self.held[j - self.first_beam] = std::array::from_fn(|k| regressors[k]);
+    }
+
+    fn end_ping(&mut self) {
+        self.moments.end_ping();
     }
 }
 
@@ -198,23 +238,38 @@ pub struct JointLine {
 /// The six raw signature regressors of every beam (measured attitude, level-frame θ).
 fn signatures(geom: &LineGeometry, series: &AttitudeSeries, geo: &Georeferenced) -> Vec<Vec<f64>> {
     let n = geo.depth.len();
-    let mut g = vec![vec![0.0; n]; REGRESSORS];
     let rate = series.roll_rate();
-    for p in 0..geom.ping_count() {
-        let (sr, cr) = series.roll[p].sin_cos();
-        let (sp, cp) = series.pitch[p].sin_cos();
-        for j in geom.beam_range(p) {
-            if !geom.valid[j] {
-                continue;
+    // Beam-major in blocks of pings, one block a task, then split into the six series.
+    let blocks = geom.ping_blocks();
+    let pieces: Vec<Vec<[f64; REGRESSORS]>> = blocks
+        .par_iter()
+        .map(|pings| {
+            let b0 = geom.ping_offsets[pings.start];
+            let mut out = vec![[0.0; REGRESSORS]; geom.ping_offsets[pings.end] - b0];
+            for p in pings.clone() {
+                let (sr, cr) = series.roll[p].sin_cos();
+                let (sp, cp) = series.pitch[p].sin_cos();
+                for j in geom.beam_range(p) {
+                    if !geom.valid[j] {
+                        continue;
+                    }
+                    let (t, z) = (geo.tan_theta(j), geo.vertical[j]);
+                    out[j - b0] = [t * sp, t * sr, t * rate[p], sp / z, -sr * cp / z, (1.0 - cr * cp) / z];
+                }
             }
-            let (t, z) = (geo.tan_theta(j), geo.vertical[j]);
-            let values = [t * sp, t * sr, t * rate[p], sp / z, -sr * cp / z, (1.0 - cr * cp) / z];
-            for k in 0..REGRESSORS {
-                g[k][j] = values[k];
+            out
+        })
+        .collect();
+    (0..REGRESSORS)
+        .into_par_iter()
+        .map(|k| {
+            let mut g = Vec::with_capacity(n);
+            for piece in &pieces {
+                g.extend(piece.iter().map(|v| v[k]));
             }
-        }
-    }
-    g
+            g
+        })
+        .collect()
 }
 
 impl JointLine {
@@ -222,18 +277,33 @@ impl JointLine {
         Self::prepare_with(geom, base_params, detrend_cfg, None)
     }
 
-    /// The line's six signatures detrended under `base_params`, per beam (NaN where a beam
-    /// has no trend): what [`Self::prepare_with`] can take instead of detrending them again.
-    pub fn detrended_signatures(
+    /// [`Self::prepare`] that also keeps the six signatures as this pass detrended them, per
+    /// beam (NaN where a beam has no trend): what [`Self::prepare_with`] takes under the next
+    /// bases instead of detrending them again. The same pass, not a second one before it.
+    pub fn prepare_holding(
         geom: &LineGeometry,
         base_params: &Params,
         detrend_cfg: &DetrendConfig,
-    ) -> Vec<Vec<f64>> {
-        let series = Self::series_of(geom);
-        let base = series.coefficients(base_params);
-        let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
-        let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
-        geom.detrended_regressors(&base, &signatures, detrend_cfg, frame.as_ref())
+    ) -> (JointLine, Vec<Vec<f64>>) {
+        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| HoldingMoments {
+            moments: PingMoments { pings: Vec::with_capacity(pings.len()), current: JointMoments::default() },
+            first_beam: geom.ping_offsets[pings.start],
+            held: vec![[f64::NAN; REGRESSORS]; beams],
+        };
+        let (line, blocks) = Self::prepare_into(geom, base_params, detrend_cfg, None, &start, &|h: HoldingMoments| {
+            (h.moments.pings, h.held)
+        });
+        let n = geom.valid.len();
+        let held = (0..REGRESSORS)
+            .into_par_iter()
+            .map(|k| {
+                let mut g: Vec<f64> = blocks.iter().flat_map(|b| b.iter().map(|v| v[k])).collect();
+                // A line without a swath frame: no block held a beam.
+                g.resize(n, f64::NAN);
+                g
+            })
+            .collect();
+        (line, held)
     }
 
     fn series_of(geom: &LineGeometry) -> AttitudeSeries {
@@ -247,49 +317,59 @@ impl JointLine {
     }
 
     /// [`Self::prepare`], with the signatures detrended already where `signatures_detrended`
-    /// holds them ([`Self::detrended_signatures`]): only the depths are detrended under the
-    /// base.
+    /// holds them ([`Self::prepare_holding`]): only the depths are detrended under the base.
     pub fn prepare_with(
         geom: &LineGeometry,
         base_params: &Params,
         detrend_cfg: &DetrendConfig,
         signatures_detrended: Option<&[Vec<f64>]>,
     ) -> JointLine {
+        // Each beam added to its ping's moments as the detrending makes it: no per-beam array.
+        let start = |pings: std::ops::Range<usize>, _beams: usize, _regressors: usize| PingMoments {
+            pings: Vec::with_capacity(pings.len()),
+            current: JointMoments::default(),
+        };
+        Self::prepare_into(geom, base_params, detrend_cfg, signatures_detrended, &start, &|m: PingMoments| {
+            (m.pings, ())
+        })
+        .0
+    }
+
+    /// The line detrended under `base_params` into per-ping moments through the sinks that
+    /// `start` makes (one per block of pings), each block's `finish` giving its pings' moments
+    /// and what else the sink kept.
+    fn prepare_into<S: ResidualSink, X: Send>(
+        geom: &LineGeometry,
+        base_params: &Params,
+        detrend_cfg: &DetrendConfig,
+        signatures_detrended: Option<&[Vec<f64>]>,
+        start: &(dyn Fn(std::ops::Range<usize>, usize, usize) -> S + Sync),
+        finish: &(dyn Fn(S) -> (Vec<JointMoments>, X) + Sync),
+    ) -> (JointLine, Vec<X>) {
         let line = geom.line;
         let series = Self::series_of(geom);
         let base = series.coefficients(base_params);
         let frame = SwathFrame::from_extents(&geom.extents(), detrend_cfg.min_coverage);
         let interior = 0..line.ping_count();
-        // Each block of pings reduced to its moments in the task that detrended it.
-        let to_moments = |r: crate::estimate::Residuals| -> Vec<JointMoments> {
-            (0..r.ping_offsets.len() - 1)
-                .map(|p| {
-                    let mut m = JointMoments::default();
-                    for i in r.ping_offsets[p]..r.ping_offsets[p + 1] {
-                        let g: [f64; REGRESSORS] = std::array::from_fn(|k| r.regressors[k][i]);
-                        m.add_beam(r.eps0[i], &r.u[i], &g, r.side[i]);
-                    }
-                    m
-                })
-                .collect()
-        };
         let signatures = |geo: &Georeferenced| signatures(geom, &series, geo);
         let regressors = match signatures_detrended {
             Some(d) => Regressors::Detrended(d),
             None => Regressors::Raw(&signatures),
         };
-        let blocks = geom.residual_blocks_with(&base, regressors, detrend_cfg, frame.as_ref(), interior, &to_moments);
+        let blocks = geom.residual_blocks_into(&base, regressors, detrend_cfg, frame.as_ref(), interior, start, finish);
         // Every ping of the line, in order (a line without a swath frame: every one empty).
-        let moments: Vec<JointMoments> = blocks.into_iter().flatten().collect();
+        let (moments, kept): (Vec<Vec<JointMoments>>, Vec<X>) = blocks.into_iter().unzip();
+        let moments: Vec<JointMoments> = moments.into_iter().flatten().collect();
         debug_assert_eq!(moments.len(), line.ping_count());
-        JointLine {
+        let joint = JointLine {
             name: line.name.clone(),
             series,
             base_params: *base_params,
             base,
             moments,
             ping_rate_hz: geom.ping_rate_hz,
-        }
+        };
+        (joint, kept)
     }
 
     /// Sums under `params` per block of `block_pings` pings.
@@ -523,15 +603,21 @@ pub fn solve(lines: &[JointLine], start: Params, free: &Free, bounds: &Bounds) -
     let mut lambda = 0.0f64;
     let mut small_step = false;
     for _ in 0..40 {
-        // Five of the six shifted points share θ's latency: its attitude read late once.
-        let delayed: Vec<Delayed> = lines.iter().map(|l| l.series.delayed(theta.latency_s)).collect();
-        let sh = shifted(&theta).map(|p| {
-            let mut s = JointSums::default();
-            for (l, d) in lines.iter().zip(&delayed) {
-                s += if p.latency_s == theta.latency_s { l.sums_delayed(d, &p) } else { l.sums(&p) };
-            }
-            s
-        });
+        // Five of the six shifted points share θ's latency: its attitude read late once. The
+        // six evaluated side by side, each summed as on its own.
+        let delayed: Vec<Delayed> = lines.par_iter().map(|l| l.series.delayed(theta.latency_s)).collect();
+        let points = shifted(&theta);
+        let sums: Vec<JointSums> = points
+            .par_iter()
+            .map(|p| {
+                let mut s = JointSums::default();
+                for (l, d) in lines.iter().zip(&delayed) {
+                    s += if p.latency_s == theta.latency_s { l.sums_delayed(d, p) } else { l.sums(p) };
+                }
+                s
+            })
+            .collect();
+        let sh: [JointSums; PARAMS] = std::array::from_fn(|k| sums[k]);
         let (jac, b) = jacobian(&at, &sh, &idx)?;
         let r = regress(&at)?;
         // Scaled by the slopes' standard errors: the merit is Σ t².
@@ -694,8 +780,10 @@ pub fn block_sums(lines: &[JointLine], theta: &Params, detrending: &Detrending) 
     for l in lines {
         let first = at.len();
         let block_pings = detrending.block_pings(l.ping_rate_hz, l.moments.len());
-        let a = l.block_sums(theta, block_pings);
-        let s: Vec<Vec<JointSums>> = shifts.iter().map(|p| l.block_sums(p, block_pings)).collect();
+        let (a, s): (Vec<JointSums>, Vec<Vec<JointSums>>) = rayon::join(
+            || l.block_sums(theta, block_pings),
+            || shifts.par_iter().map(|p| l.block_sums(p, block_pings)).collect(),
+        );
         for b in 0..a.len() {
             at.push(a[b]);
             sh.push(std::array::from_fn(|k| s[k][b]));

@@ -218,18 +218,23 @@ fn fit_lines(
     let mut first = None;
     let mut prepared: Vec<JointLine>;
     let mut settled_once = false;
-    // The signatures are the measured attitude's, at the beams' angles: detrended once,
-    // under the first base, and held while the depths are detrended again under each
-    // solution (their change with the base is second order: see ARCHITECTURE.md).
-    let held: Option<Vec<Vec<Vec<f64>>>> = (!cfg.signatures_each_time)
-        .then(|| geoms.iter().map(|g| JointLine::detrended_signatures(g, &base, &d.config)).collect());
+    // The signatures are the measured attitude's, at the beams' angles: detrended once, with
+    // the depths under the first base, and held while the depths are detrended again under
+    // each solution (their change with the base is second order: see ARCHITECTURE.md).
+    let mut held: Option<Vec<Vec<Vec<f64>>>> = None;
     loop {
         progress("joint fit", history.len(), cfg.max_iterations);
-        prepared = geoms
-            .iter()
-            .enumerate()
-            .map(|(k, g)| JointLine::prepare_with(g, &base, &d.config, held.as_ref().map(|h| &h[k][..])))
-            .collect();
+        prepared = match &held {
+            _ if cfg.signatures_each_time => geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect(),
+            Some(h) => {
+                geoms.iter().zip(h).map(|(g, h)| JointLine::prepare_with(g, &base, &d.config, Some(&h[..]))).collect()
+            }
+            None => {
+                let (p, h) = geoms.iter().map(|g| JointLine::prepare_holding(g, &base, &d.config)).unzip();
+                held = Some(h);
+                p
+            }
+        };
         if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
             return Err(EstimateError::TooFewTrendBeams {
                 line: String::new(),

@@ -68,7 +68,5 @@ pub use line_partial::{
 };
 pub use probe::{segments_of, SEGMENTS_PER_LINE};
 pub use regression::{regress, sweep_regressions, zero_crossing, Regression};
-pub use residuals::{
-    beam_terms, diagnosis_side, side_series, Georeferenced, PreparedLine, Regressors, ResidualSink, Residuals,
-};
+pub use residuals::{beam_terms, diagnosis_side, side_series, Georeferenced, PreparedLine, Regressors, ResidualSink};
 pub use result::{peak_resident_mib, Estimate, LineEstimate};

@@ -10,9 +10,10 @@ use super::footprint;
 use super::line_geometry::{blocks_of, georeference_beam, ping_blocks, split_beams, LineGeometry, SwathFrame};
 use crate::detrend::{DetrendConfig, Resampler};
 use crate::engine::{self, BeamValues, EngineInput, BASIS};
+use crate::geometry::RollPitch;
 use rayon::prelude::*;
 
-/// The regressors of [`LineGeometry::residual_blocks_with`]: made from the beams
+/// The regressors of [`LineGeometry::residual_blocks`]: made from the beams
 /// georeferenced under the base and detrended with the depths, or detrended already (per
 /// beam, NaN where a beam has no trend, as a pass with them raw kept them: the joint model's
 /// `JointLine::prepare_holding`).
@@ -61,63 +62,17 @@ impl LineGeometry<'_> {
     }
 
     /// The residuals of the beams of pings `interior` that have a trend, under base
-    /// coefficients `coefs` (one per ping of the geometry), with the raw regressors that
-    /// `regressors` makes from the georeferenced beams passed through the same detrending as
-    /// the depths. The trend runs over every ping of the geometry: a window of a line
-    /// detrends as the whole line does in its interior (see `window`).
-    pub fn residuals(
-        &self,
-        coefs: &[[f64; BASIS]],
-        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
-        detrend_cfg: &DetrendConfig,
-        frame: Option<&SwathFrame>,
-        interior: std::ops::Range<usize>,
-    ) -> Residuals {
-        let pieces = self.residual_blocks(coefs, regressors, detrend_cfg, frame, interior, &|r| r);
-        let mut out = Residuals { ping_offsets: vec![0], ..Default::default() };
-        for piece in &pieces {
-            out.append(piece);
-        }
-        out
-    }
-
-    /// [`residuals`](Self::residuals) in blocks of consecutive pings, each handed to `finish`
-    /// in the task that made it (while it is in cache), in ping order.
-    pub fn residual_blocks<T: Send>(
-        &self,
-        coefs: &[[f64; BASIS]],
-        regressors: &dyn Fn(&Georeferenced) -> Vec<Vec<f64>>,
-        detrend_cfg: &DetrendConfig,
-        frame: Option<&SwathFrame>,
-        interior: std::ops::Range<usize>,
-        finish: &(dyn Fn(Residuals) -> T + Sync),
-    ) -> Vec<T> {
-        self.residual_blocks_with(coefs, Regressors::Raw(regressors), detrend_cfg, frame, interior, finish)
-    }
-
-    /// [`residual_blocks`](Self::residual_blocks) with the regressors raw or detrended
-    /// already.
-    pub fn residual_blocks_with<T: Send>(
-        &self,
-        coefs: &[[f64; BASIS]],
-        regressors: Regressors<'_>,
-        detrend_cfg: &DetrendConfig,
-        frame: Option<&SwathFrame>,
-        interior: std::ops::Range<usize>,
-        finish: &(dyn Fn(Residuals) -> T + Sync),
-    ) -> Vec<T> {
-        let start = |pings: std::ops::Range<usize>, beams: usize, regressors: usize| {
-            Residuals::with_capacity(pings.start, pings.len(), beams, regressors)
-        };
-        self.residual_blocks_into(coefs, regressors, detrend_cfg, frame, interior, &start, finish)
-    }
-
-    /// [`residual_blocks_with`](Self::residual_blocks_with) with each block's beams handed to
-    /// a [`ResidualSink`] as they are made (`start` makes one per block of pings, given its
-    /// pings, an upper bound on its beams and the number of regressors), so that a caller who
-    /// reduces them (the joint model's per-ping moments) keeps no per-beam arrays.
+    /// coefficients `coefs` (one per ping of the geometry), in blocks of consecutive pings,
+    /// each block's beams handed as they are made to the [`ResidualSink`] that `start` makes
+    /// for it (given its pings, an upper bound on its beams and the number of regressors) and
+    /// the sink to `finish` in the task that filled it, in ping order: nothing per beam is
+    /// kept but what the sink keeps (the engine's input; the joint model's per-ping moments).
+    /// The regressors are raw (made from the georeferenced beams and passed through the same
+    /// detrending as the depths) or detrended already. The trend runs over every ping of the
+    /// geometry: a window of a line detrends as the whole line does in its interior (see
+    /// `window`).
     #[allow(clippy::too_many_arguments)]
-    pub fn residual_blocks_into<S: ResidualSink, T: Send>(
+    pub fn residual_blocks<S: ResidualSink, T: Send>(
         &self,
         coefs: &[[f64; BASIS]],
         regressors: Regressors<'_>,
@@ -276,23 +231,44 @@ impl LineGeometry<'_> {
             });
             vec![g_p, g_r]
         };
-        self.residual_blocks(base, &signatures, detrend_cfg, frame, interior, &|r: Residuals| {
-            let (p0, pings) = (r.first_ping, r.ping_offsets.len() - 1);
+        // Each beam pushed into its block's engine input as the detrending makes it.
+        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| {
             let mut input = EngineInput::new(self.lever_arm_m);
-            input.reserve(pings, r.beam.len());
-            for k in 0..pings {
-                for i in r.ping_offsets[k]..r.ping_offsets[k + 1] {
-                    input.push_beam(BeamValues {
-                        eps0: r.eps0[i],
-                        u: r.u[i],
-                        g_pitch: r.regressors[0][i],
-                        g_roll: r.regressors[1][i],
-                    });
-                }
-                input.end_ping(self.measured[p0 + k], base[p0 + k]);
+            input.reserve(pings.len(), beams);
+            PreparedSink {
+                input,
+                side: Vec::with_capacity(beams),
+                measured: &self.measured,
+                base,
+                next_ping: pings.start,
             }
-            finish(PreparedLine { input, diagnosis_side: r.side, ping_rate_hz: self.ping_rate_hz })
+        };
+        self.residual_blocks(base, Regressors::Raw(&signatures), detrend_cfg, frame, interior, &start, &|s| {
+            finish(PreparedLine { input: s.input, diagnosis_side: s.side, ping_rate_hz: self.ping_rate_hz })
         })
+    }
+}
+
+/// A block of pings' beams as the engines take them ([`LineGeometry::prepared_blocks`]).
+struct PreparedSink<'g> {
+    input: EngineInput,
+    side: Vec<f64>,
+    measured: &'g [RollPitch],
+    base: &'g [[f64; BASIS]],
+    /// The geometry's index of the ping being filled.
+    next_ping: usize,
+}
+
+impl ResidualSink for PreparedSink<'_> {
+    #[inline]
+    fn beam(&mut self, _j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
+        self.input.push_beam(BeamValues { eps0, u: *u, g_pitch: regressors[0], g_roll: regressors[1] });
+        self.side.push(side);
+    }
+
+    fn end_ping(&mut self) {
+        self.input.end_ping(self.measured[self.next_ping], self.base[self.next_ping]);
+        self.next_ping += 1;
     }
 }
 
@@ -333,82 +309,13 @@ impl Georeferenced {
     }
 }
 
-/// The beams of a line that have a trend, in ping order, with their residual under the base
-/// candidate, basis values (engine/mod.rs) and detrended regressors.
-#[derive(Debug, Clone, Default)]
-pub struct Residuals {
-    /// The geometry's index of the first ping.
-    pub first_ping: usize,
-    /// Entries of its ping `p` are `ping_offsets[p]..ping_offsets[p + 1]`.
-    pub ping_offsets: Vec<usize>,
-    /// The line's beam index of each entry.
-    pub beam: Vec<usize>,
-    pub eps0: Vec<f64>,
-    pub u: Vec<[f64; BASIS]>,
-    pub regressors: Vec<Vec<f64>>,
-    /// +1 / −1 for mid-outer beams of the starboard / port side, 0 otherwise.
-    pub side: Vec<f64>,
-}
-
-/// Where [`LineGeometry::residual_blocks_into`] hands each beam with a trend, in ping order.
+/// Where [`LineGeometry::residual_blocks`] hands each beam with a trend, in ping order.
 pub trait ResidualSink: Send {
     /// Beam `j` of the line: its residual ε0 under the base, basis values u and detrended
     /// regressors, and its diagnosis side (+1 / −1 mid-outer starboard / port, else 0).
     fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64);
     /// The end of a ping (one call for every ping of the block, with beams or not).
     fn end_ping(&mut self);
-}
-
-impl ResidualSink for Residuals {
-    #[inline]
-    fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
-        self.beam.push(j);
-        self.eps0.push(eps0);
-        self.u.push(*u);
-        for (r, d) in self.regressors.iter_mut().zip(regressors) {
-            r.push(*d);
-        }
-        self.side.push(side);
-    }
-
-    fn end_ping(&mut self) {
-        self.ping_offsets.push(self.beam.len());
-    }
-}
-
-impl Residuals {
-    fn with_capacity(first_ping: usize, pings: usize, beams: usize, regressors: usize) -> Residuals {
-        let mut ping_offsets = Vec::with_capacity(pings + 1);
-        ping_offsets.push(0);
-        Residuals {
-            first_ping,
-            ping_offsets,
-            beam: Vec::with_capacity(beams),
-            eps0: Vec::with_capacity(beams),
-            u: Vec::with_capacity(beams),
-            regressors: vec![Vec::with_capacity(beams); regressors],
-            side: Vec::with_capacity(beams),
-        }
-    }
-
-    /// Appends the entries of the next pings.
-    fn append(&mut self, o: &Residuals) {
-        if self.ping_offsets.len() == 1 {
-            self.first_ping = o.first_ping;
-        }
-        if self.regressors.is_empty() {
-            self.regressors = vec![vec![]; o.regressors.len()];
-        }
-        let n = self.beam.len();
-        self.ping_offsets.extend(o.ping_offsets[1..].iter().map(|x| x + n));
-        self.beam.extend_from_slice(&o.beam);
-        self.eps0.extend_from_slice(&o.eps0);
-        self.u.extend_from_slice(&o.u);
-        for (r, q) in self.regressors.iter_mut().zip(&o.regressors) {
-            r.extend_from_slice(q);
-        }
-        self.side.extend_from_slice(&o.side);
-    }
 }
 
 /// Per ping, the mean residual of the mid-outer beams under candidate `alpha`, starboard

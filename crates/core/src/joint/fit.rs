@@ -356,7 +356,7 @@ impl JointLine {
             Some(d) => Regressors::Detrended(d),
             None => Regressors::Raw(&signatures),
         };
-        let blocks = geom.residual_blocks_into(&base, regressors, detrend_cfg, frame.as_ref(), interior, start, finish);
+        let blocks = geom.residual_blocks(&base, regressors, detrend_cfg, frame.as_ref(), interior, start, finish);
         // Every ping of the line, in order (a line without a swath frame: every one empty).
         let (moments, kept): (Vec<Vec<JointMoments>>, Vec<X>) = blocks.into_iter().unzip();
         let moments: Vec<JointMoments> = moments.into_iter().flatten().collect();

@@ -183,36 +183,65 @@ where
     result
 }
 
-/// The robust sums of pings `p_lo..p_hi`, added into `out[candidate]`: ping → candidate →
-/// beam, as the least-squares kernel.
-fn chunk_huber_sums(
-    input: &EngineInput,
-    sc: &[[f64; 4]],
-    alpha_sc: &[(f64, f64)],
-    fits: &[HuberFit],
-    p_lo: usize,
-    p_hi: usize,
-    out: &mut [WeightedSums],
-) {
-    for p in p_lo..p_hi {
-        let n = input.beams_in_ping(p);
-        let groups = &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]];
-        for (c, &(sa, ca)) in alpha_sc.iter().enumerate() {
-            let coef = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
-            let d: [f64; BASIS] = std::array::from_fn(|k| coef[k] - input.base[p][k]);
-            let mut s = WeightedSums::default();
-            for (gi, g) in groups.iter().enumerate() {
-                for l in 0..LANES.min(n - gi * LANES) {
-                    let mut e = g.eps0[l];
+/// What the robust sums of a chunk of pings read: the input, its pings' measured (sin, cos),
+/// the candidates' (sin α, cos α) and their current fits.
+struct HuberChunk<'a> {
+    input: &'a EngineInput,
+    sc: &'a [[f64; 4]],
+    alpha_sc: &'a [(f64, f64)],
+    fits: &'a [HuberFit],
+}
+
+impl HuberChunk<'_> {
+    /// [`Self::sums_of`] in 4-wide vectors where the processor has AVX2 (no fused
+    /// multiply-adds: the same bits).
+    fn sums(&self, p_lo: usize, p_hi: usize, out: &mut [WeightedSums]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the features the function was compiled for.
+            return unsafe { self.sums_avx2(p_lo, p_hi, out) };
+        }
+        self.sums_of(p_lo, p_hi, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sums_avx2(&self, p_lo: usize, p_hi: usize, out: &mut [WeightedSums]) {
+        self.sums_of(p_lo, p_hi, out)
+    }
+
+    /// The robust sums of pings `p_lo..p_hi`, added into `out[candidate]`: ping → candidate
+    /// → beam, as the least-squares kernel. Each group's residuals and weights are made lane
+    /// by lane in one go (each lane's arithmetic in the order of a beam on its own), then
+    /// added beam by beam in order.
+    #[inline(always)]
+    fn sums_of(&self, p_lo: usize, p_hi: usize, out: &mut [WeightedSums]) {
+        let input = self.input;
+        for p in p_lo..p_hi {
+            let n = input.beams_in_ping(p);
+            let groups = &input.groups[input.group_offsets[p]..input.group_offsets[p + 1]];
+            for (c, &(sa, ca)) in self.alpha_sc.iter().enumerate() {
+                let coef = candidate_coefficients(self.sc[p], sa, ca, input.lever_arm_m);
+                let d: [f64; BASIS] = std::array::from_fn(|k| coef[k] - input.base[p][k]);
+                let fit = &self.fits[c];
+                let mut s = WeightedSums::default();
+                for (gi, g) in groups.iter().enumerate() {
+                    let mut e = g.eps0;
                     for k in 0..BASIS {
-                        e += d[k] * g.u[k][l];
+                        for l in 0..LANES {
+                            e[l] += d[k] * g.u[k][l];
+                        }
                     }
-                    let (gp, gr) = (g.g_pitch[l], g.g_roll[l]);
-                    let (w, rc2) = fits[c].weigh(e, gp, gr);
-                    s += WeightedSums::beam(w, rc2, e, gp, gr);
+                    let weighed: [(f64, f64); LANES] =
+                        std::array::from_fn(|l| fit.weigh(e[l], g.g_pitch[l], g.g_roll[l]));
+                    // Padding lanes are not beams.
+                    for l in 0..LANES.min(n - gi * LANES) {
+                        let (w, rc2) = weighed[l];
+                        s += WeightedSums::beam(w, rc2, e[l], g.g_pitch[l], g.g_roll[l]);
+                    }
                 }
+                out[c] += s;
             }
-            out[c] += s;
         }
     }
 }
@@ -265,9 +294,8 @@ impl super::HuberEngine for CpuEngine {
         super::check_fits(alphas, fits)?;
         let sc = measured_sin_cos(&input.measured);
         let alpha_sc: Vec<(f64, f64)> = alphas.iter().map(|a| a.sin_cos()).collect();
-        Ok(per_block(input, alphas.len(), block_pings, |lo, hi, out| {
-            chunk_huber_sums(input, &sc, &alpha_sc, fits, lo, hi, out)
-        }))
+        let chunk = HuberChunk { input, sc: &sc, alpha_sc: &alpha_sc, fits };
+        Ok(per_block(input, alphas.len(), block_pings, |lo, hi, out| chunk.sums(lo, hi, out)))
     }
 }
 

@@ -138,25 +138,59 @@ pub fn weigh(input: &EngineInput, alpha: f64, fit: &HuberFit) -> Weighted {
         .map(|p| {
             let c = candidate_coefficients(sc[p], sa, ca, input.lever_arm_m);
             let d: [f64; BASIS] = std::array::from_fn(|k| c[k] - input.base[p][k]);
-            let beams = input.ping_offsets[p + 1] - input.ping_offsets[p];
-            let mut m = PingMoments::default();
-            let mut r = RegressorSums::default();
-            for (gi, g) in input.groups[input.group_offsets[p]..input.group_offsets[p + 1]].iter().enumerate() {
-                // Padding lanes are not beams.
-                for l in 0..LANES.min(beams - gi * LANES) {
-                    let u: [f64; BASIS] = std::array::from_fn(|k| g.u[k][l]);
-                    let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
-                    let eps = e0 + (0..BASIS).map(|k| d[k] * u[k]).sum::<f64>();
-                    let (w, _) = fit.weigh(eps, gp, gr);
-                    m.add_weighted_beam(w, e0, &u, gp, gr);
-                    r.n += w;
-                    r.add_weighted_regressors(w, gp, gr);
-                }
-            }
-            (m, r)
+            weigh_ping_dispatch(input, p, &d, fit)
         })
         .unzip();
     Weighted { moments, regressors, measured_sc: sc }
+}
+
+/// [`weigh_ping`] in 4-wide vectors where the processor has AVX2 (no fused multiply-adds:
+/// the same bits).
+fn weigh_ping_dispatch(
+    input: &EngineInput,
+    p: usize,
+    d: &[f64; BASIS],
+    fit: &HuberFit,
+) -> (PingMoments, RegressorSums) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has the features the function was compiled for.
+        return unsafe { weigh_ping_avx2(input, p, d, fit) };
+    }
+    weigh_ping(input, p, d, fit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn weigh_ping_avx2(
+    input: &EngineInput,
+    p: usize,
+    d: &[f64; BASIS],
+    fit: &HuberFit,
+) -> (PingMoments, RegressorSums) {
+    weigh_ping(input, p, d, fit)
+}
+
+/// Ping `p`'s beams weighed by `fit` under coefficient differences `d`: its weighted beam
+/// moments and weighted regressor sums.
+#[inline(always)]
+fn weigh_ping(input: &EngineInput, p: usize, d: &[f64; BASIS], fit: &HuberFit) -> (PingMoments, RegressorSums) {
+    let beams = input.ping_offsets[p + 1] - input.ping_offsets[p];
+    let mut m = PingMoments::default();
+    let mut r = RegressorSums::default();
+    for (gi, g) in input.groups[input.group_offsets[p]..input.group_offsets[p + 1]].iter().enumerate() {
+        // Padding lanes are not beams.
+        for l in 0..LANES.min(beams - gi * LANES) {
+            let u: [f64; BASIS] = std::array::from_fn(|k| g.u[k][l]);
+            let (e0, gp, gr) = (g.eps0[l], g.g_pitch[l], g.g_roll[l]);
+            let eps = e0 + (0..BASIS).map(|k| d[k] * u[k]).sum::<f64>();
+            let (w, _) = fit.weigh(eps, gp, gr);
+            m.add_weighted_beam(w, e0, &u, gp, gr);
+            r.n += w;
+            r.add_weighted_regressors(w, gp, gr);
+        }
+    }
+    (m, r)
 }
 
 /// Every candidate's weighted regression sums per block of `block_pings` pings, from the

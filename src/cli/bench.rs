@@ -17,7 +17,6 @@ pub(super) struct BenchRow {
     upload_candidates_s: Option<f64>,
 }
 
-/// The median of `repeat` timings of `f`.
 /// `bench --estimates`: the three estimates a careful user runs, timed in one run (the
 /// median of `--repeat`), each with the ratio to least squares on the same line.
 pub(super) fn bench_estimates(a: &BenchArgs) -> Result<()> {
@@ -76,6 +75,7 @@ pub(super) fn bench_estimates(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The median of `repeat` timings of `f`.
 pub(super) fn median_time<T>(repeat: usize, mut f: impl FnMut() -> Result<T>) -> Result<f64> {
     let pb = progress_bar(repeat as u64, "benchmarking");
     let mut times = Vec::new();

@@ -63,12 +63,12 @@ impl Default for JointMoments {
 }
 
 /// The joint moments of a block of pings, made beam by beam ([`ResidualSink`]).
-struct PingMoments {
+struct MomentsSink {
     pings: Vec<JointMoments>,
     current: JointMoments,
 }
 
-impl ResidualSink for PingMoments {
+impl ResidualSink for MomentsSink {
     #[inline]
     fn beam(&mut self, _j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
         let g: [f64; REGRESSORS] = std::array::from_fn(|k| regressors[k]);
@@ -80,16 +80,16 @@ impl ResidualSink for PingMoments {
     }
 }
 
-/// [`PingMoments`] that also keeps each beam's detrended signatures, for
+/// [`MomentsSink`] that also keeps each beam's detrended signatures, for
 /// [`JointLine::prepare_holding`].
-struct HoldingMoments {
-    moments: PingMoments,
+struct HoldingSink {
+    moments: MomentsSink,
     /// The line's index of the block's first beam.
     first_beam: usize,
     held: Vec<[f64; REGRESSORS]>,
 }
 
-impl ResidualSink for HoldingMoments {
+impl ResidualSink for HoldingSink {
     #[inline]
     fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64) {
         self.moments.beam(j, eps0, u, regressors, side);
@@ -285,12 +285,12 @@ impl JointLine {
         base_params: &Params,
         detrend_cfg: &DetrendConfig,
     ) -> (JointLine, Vec<Vec<f64>>) {
-        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| HoldingMoments {
-            moments: PingMoments { pings: Vec::with_capacity(pings.len()), current: JointMoments::default() },
+        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| HoldingSink {
+            moments: MomentsSink { pings: Vec::with_capacity(pings.len()), current: JointMoments::default() },
             first_beam: geom.ping_offsets[pings.start],
             held: vec![[f64::NAN; REGRESSORS]; beams],
         };
-        let (line, blocks) = Self::prepare_into(geom, base_params, detrend_cfg, None, &start, &|h: HoldingMoments| {
+        let (line, blocks) = Self::prepare_into(geom, base_params, detrend_cfg, None, &start, &|h: HoldingSink| {
             (h.moments.pings, h.held)
         });
         let n = geom.valid.len();
@@ -325,11 +325,11 @@ impl JointLine {
         signatures_detrended: Option<&[Vec<f64>]>,
     ) -> JointLine {
         // Each beam added to its ping's moments as the detrending makes it: no per-beam array.
-        let start = |pings: std::ops::Range<usize>, _beams: usize, _regressors: usize| PingMoments {
+        let start = |pings: std::ops::Range<usize>, _beams: usize, _regressors: usize| MomentsSink {
             pings: Vec::with_capacity(pings.len()),
             current: JointMoments::default(),
         };
-        Self::prepare_into(geom, base_params, detrend_cfg, signatures_detrended, &start, &|m: PingMoments| {
+        Self::prepare_into(geom, base_params, detrend_cfg, signatures_detrended, &start, &|m: MomentsSink| {
             (m.pings, ())
         })
         .0

@@ -1,12 +1,14 @@
 //! Beyond the paper: misalignment, roll scale, latency and lever arm corrections estimated
 //! jointly from the lines themselves, with block-bootstrap uncertainties and correlations
 //! (Hughes Clarke 2003 lists the family; the paper removes the roll scale and α one after
-//! the other). `model` maps parameters to per-ping coefficients, `fit` solves for them,
-//! `settle` says when the re-detrendings have settled, `fallback` what a fit with fewer
-//! parameters free reports.
+//! the other). `model` maps parameters to per-ping coefficients, `line` detrends a line into
+//! per-ping moments under a base, `fit` solves for the parameters from them, `settle` says
+//! when the re-detrendings have settled, `fallback` what a fit with fewer parameters free
+//! reports.
 
 mod fallback;
 pub mod fit;
+mod line;
 mod settle;
 /// The mounting error model, at its old path.
 pub use crate::mounting as model;

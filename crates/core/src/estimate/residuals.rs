@@ -64,7 +64,7 @@ impl LineGeometry<'_> {
     /// The residuals of the beams of pings `interior` that have a trend, under base
     /// coefficients `coefs` (one per ping of the geometry), in blocks of consecutive pings,
     /// each block's beams handed as they are made to the [`ResidualSink`] that `start` makes
-    /// for it (given its pings, an upper bound on its beams and the number of regressors) and
+    /// for it (given its pings and an upper bound on its beams) and
     /// the sink to `finish` in the task that filled it, in ping order: nothing per beam is
     /// kept but what the sink keeps (the engine's input; the joint model's per-ping moments).
     /// The regressors are raw (made from the georeferenced beams and passed through the same
@@ -79,7 +79,7 @@ impl LineGeometry<'_> {
         detrend_cfg: &DetrendConfig,
         frame: Option<&SwathFrame>,
         interior: std::ops::Range<usize>,
-        start: &(dyn Fn(std::ops::Range<usize>, usize, usize) -> S + Sync),
+        start: &(dyn Fn(std::ops::Range<usize>, usize) -> S + Sync),
         finish: &(dyn Fn(S) -> T + Sync),
     ) -> Vec<T> {
         let geo = self.georeference_all(coefs);
@@ -88,7 +88,7 @@ impl LineGeometry<'_> {
             Regressors::Detrended(d) => (d.into(), true),
         };
         let Some(frame) = frame else {
-            let mut empty = start(interior.clone(), 0, raw.len());
+            let mut empty = start(interior.clone(), 0);
             interior.for_each(|_| empty.end_ping());
             return vec![finish(empty)];
         };
@@ -106,7 +106,7 @@ impl LineGeometry<'_> {
             .into_par_iter()
             .map(|pings| {
                 let beams = self.ping_offsets[pings.end] - self.ping_offsets[pings.start];
-                let mut out = start(pings.clone(), beams, raw.len());
+                let mut out = start(pings.clone(), beams);
                 let mut detrended = vec![0.0; raw.len()];
                 for p in pings {
                     'beams: for j in self.beam_range(p) {
@@ -232,7 +232,7 @@ impl LineGeometry<'_> {
             vec![g_p, g_r]
         };
         // Each beam pushed into its block's engine input as the detrending makes it.
-        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| {
+        let start = |pings: std::ops::Range<usize>, beams: usize| {
             let mut input = EngineInput::new(self.lever_arm_m);
             input.reserve(pings.len(), beams);
             PreparedSink {

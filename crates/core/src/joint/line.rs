@@ -12,6 +12,7 @@ use rayon::prelude::*;
 /// Candidates of the refinement grid whose sums one pass over a line's moments makes, one a
 /// vector lane (the nine α of a latency and roll scale fit in one pass).
 pub const GRID_LANES: usize = 9;
+
 /// One line prepared for the joint fit under a base parameter set.
 #[derive(Debug, Clone)]
 pub struct JointLine {
@@ -73,8 +74,8 @@ impl JointLine {
         base_params: &Params,
         detrend_cfg: &DetrendConfig,
     ) -> (JointLine, Vec<Vec<f64>>) {
-        let start = |pings: std::ops::Range<usize>, beams: usize, _regressors: usize| HoldingSink {
-            moments: MomentsSink { pings: Vec::with_capacity(pings.len()), current: JointMoments::default() },
+        let start = |pings: std::ops::Range<usize>, beams: usize| HoldingSink {
+            moments: MomentsSink::new(pings.len()),
             first_beam: geom.ping_offsets[pings.start],
             held: vec![[f64::NAN; REGRESSORS]; beams],
         };
@@ -113,10 +114,7 @@ impl JointLine {
         signatures_detrended: Option<&[Vec<f64>]>,
     ) -> JointLine {
         // Each beam added to its ping's moments as the detrending makes it: no per-beam array.
-        let start = |pings: std::ops::Range<usize>, _beams: usize, _regressors: usize| MomentsSink {
-            pings: Vec::with_capacity(pings.len()),
-            current: JointMoments::default(),
-        };
+        let start = |pings: std::ops::Range<usize>, _beams: usize| MomentsSink::new(pings.len());
         Self::prepare_into(geom, base_params, detrend_cfg, signatures_detrended, &start, &|m: MomentsSink| {
             (m.pings, ())
         })
@@ -131,7 +129,7 @@ impl JointLine {
         base_params: &Params,
         detrend_cfg: &DetrendConfig,
         signatures_detrended: Option<&[Vec<f64>]>,
-        start: &(dyn Fn(std::ops::Range<usize>, usize, usize) -> S + Sync),
+        start: &(dyn Fn(std::ops::Range<usize>, usize) -> S + Sync),
         finish: &(dyn Fn(S) -> (Vec<JointMoments>, X) + Sync),
     ) -> (JointLine, Vec<X>) {
         let line = geom.line;
@@ -285,6 +283,13 @@ impl JointLine {
 struct MomentsSink {
     pings: Vec<JointMoments>,
     current: JointMoments,
+}
+
+impl MomentsSink {
+    /// A sink for a block of `pings` pings.
+    fn new(pings: usize) -> MomentsSink {
+        MomentsSink { pings: Vec::with_capacity(pings), current: JointMoments::default() }
+    }
 }
 
 impl ResidualSink for MomentsSink {

@@ -226,16 +226,14 @@ fn fit_lines(
     let mut held: Option<Vec<Vec<Vec<f64>>>> = None;
     loop {
         progress("joint fit", history.len(), cfg.max_iterations);
-        prepared = match &held {
-            _ if cfg.signatures_each_time => geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect(),
-            Some(h) => {
-                geoms.iter().zip(h).map(|(g, h)| JointLine::prepare_with(g, &base, &d.config, Some(&h[..]))).collect()
-            }
-            None => {
-                let (p, h) = geoms.iter().map(|g| JointLine::prepare_holding(g, &base, &d.config)).unzip();
-                held = Some(h);
-                p
-            }
+        prepared = if cfg.signatures_each_time {
+            geoms.iter().map(|g| JointLine::prepare(g, &base, &d.config)).collect()
+        } else if let Some(h) = &held {
+            geoms.iter().zip(h).map(|(g, h)| JointLine::prepare_with(g, &base, &d.config, Some(&h[..]))).collect()
+        } else {
+            let (p, h) = geoms.iter().map(|g| JointLine::prepare_holding(g, &base, &d.config)).unzip();
+            held = Some(h);
+            p
         };
         if prepared.iter().map(|l| l.beams_used()).sum::<usize>() < 50 {
             return Err(EstimateError::TooFewTrendBeams {

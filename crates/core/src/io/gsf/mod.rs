@@ -17,7 +17,6 @@
 use std::path::Path;
 
 pub use gsf::*;
-pub use gsf::{blocks, ping, records, widen, write};
 
 mod batch;
 mod build;

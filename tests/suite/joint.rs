@@ -139,7 +139,9 @@ fn a_remounted_mru_is_found_and_each_group_corrected_with_its_own_alpha() {
 #[test]
 fn both_engines_evaluate_joint_candidates_alike() {
     // Joint candidates given as per-ping coefficient differences: the per-beam engine, the
-    // moment form of the engine trait, and the joint fit's own moments agree.
+    // moment form of the engine trait, and the joint fit's own moments agree. (Σε·g_r is the
+    // engines' alone: the α-only fit centres g_r on each ping, the joint model leaves its roll
+    // scale signature, tanθ·sin r, as it is; joint/line.rs.)
     let s =
         simulate(&SimConfig { alpha_deg: 1.0, roll_scale: 0.01, latency_s: 0.03, pings: 600, ..Default::default() });
     let cfg = EstimateConfig::default();
@@ -170,12 +172,13 @@ fn both_engines_evaluate_joint_candidates_alike() {
     for (c, p) in candidates.iter().enumerate() {
         let js = jl.sums(p);
         for (name, a, b, j) in [
-            ("Σε", per_beam[c].eps, moments[c].eps, js.e),
-            ("Σε²", per_beam[c].eps2, moments[c].eps2, js.ee),
-            ("Σε·g_p", per_beam[c].eps_gp, moments[c].eps_gp, js.eg[0]),
-            ("Σε·g_r", per_beam[c].eps_gr, moments[c].eps_gr, js.eg[1]),
+            ("Σε", per_beam[c].eps, moments[c].eps, Some(js.e)),
+            ("Σε²", per_beam[c].eps2, moments[c].eps2, Some(js.ee)),
+            ("Σε·g_p", per_beam[c].eps_gp, moments[c].eps_gp, Some(js.eg[0])),
+            ("Σε·g_r", per_beam[c].eps_gr, moments[c].eps_gr, None),
         ] {
             let scale = a.abs().max(1e-9);
+            let j = j.unwrap_or(a);
             assert!(
                 (a - b).abs() <= 1e-9 * scale && (a - j).abs() <= 1e-9 * scale,
                 "candidate {c} {name}: {a} / {b} / {j}"

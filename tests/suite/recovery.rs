@@ -99,3 +99,31 @@ fn the_standard_error_matches_the_scatter_over_seeds() {
     println!("scatter {rms}°, mean reported standard error {mean_se}°");
     assert!(rms < 2.0 * mean_se && rms > 0.5 * mean_se, "scatter {rms} vs standard error {mean_se}");
 }
+
+#[test]
+fn bedforms_in_the_motion_band_are_terrain_not_misalignment() {
+    // Sand waves 0.24 m high and 17 m long, crests across the track, crossed at 2.5 m/s: a
+    // period of 6.8 s, inside the motion band, which the wavelet trend leaves whole in the
+    // residual (estimate/footprint.rs). Before the along-track profile: errors to +0.020° at
+    // σ 0.012–0.016°.
+    let bedforms = mrualign::sim::Bedforms { wavelength_m: 17.0, height_m: 0.24, crest_deg: 90.0 };
+    for seed in [1, 2, 3] {
+        let cfg = SimConfig {
+            alpha_deg: 0.975,
+            terrain: Terrain::Flat,
+            depth_m: 64.0,
+            beams: 256,
+            swath_deg: 140.0,
+            ping_interval_s: 0.2,
+            speed_m_s: 2.5,
+            seed,
+            features: mrualign::sim::Features { bedforms: Some(bedforms), ..Default::default() },
+            ..Default::default()
+        };
+        let e = run(&simulate(&cfg).recorded);
+        let error = e.alpha_deg - 0.975;
+        println!("seed {seed}: α̂ = {} ± {}", e.alpha_deg, e.alpha_stderr_deg);
+        assert!(error.abs() <= 0.005, "seed {seed}: α̂ = {}", e.alpha_deg);
+        assert!(error.abs() <= 2.0 * e.alpha_stderr_deg, "seed {seed}: {error} against σ {}", e.alpha_stderr_deg);
+    }
+}

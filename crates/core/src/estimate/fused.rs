@@ -46,6 +46,8 @@ struct PingColumns {
     depth: Vec<f64>,
     across: Vec<f64>,
     used: Vec<UsedBeam>,
+    /// The along-track profile at each used beam's footprint (footprint.rs).
+    profile: Vec<f64>,
     groups: Vec<BeamGroup>,
 }
 
@@ -73,6 +75,31 @@ impl PingColumns {
         for (j, ((z, d), y)) in out.enumerate() {
             let b = georeference_beam(c, vectors.at(j), heave_m);
             (*z, *d, *y) = (b.vertical_m, b.depth_m, b.across_m);
+        }
+    }
+
+    /// g_p and g_r of the used beams centred on the ping ([`centre_on_ping`](super::residuals::centre_on_ping): the same sums
+    /// in the same order).
+    fn centre_regressors(&mut self) {
+        let n = self.used.len();
+        if n == 0 {
+            return;
+        }
+        let lane = |b: usize| (b / GROUP_LANES, b % GROUP_LANES);
+        let (mut sp, mut sr) = (0.0, 0.0);
+        for b in 0..n {
+            let (g, l) = lane(b);
+            sp += self.groups[g].g_pitch[l];
+        }
+        for b in 0..n {
+            let (g, l) = lane(b);
+            sr += self.groups[g].g_roll[l];
+        }
+        let (mp, mr) = (sp / n as f64, sr / n as f64);
+        for b in 0..n {
+            let (g, l) = lane(b);
+            self.groups[g].g_pitch[l] -= mp;
+            self.groups[g].g_roll[l] -= mr;
         }
     }
 
@@ -325,6 +352,60 @@ impl LineGeometry<'_> {
         // 3. Moments.
         let trend = &ws.trend;
         let span_start = span.start;
+        let track = self.track.as_ref().filter(|_| cfg.footprint);
+        // The trend at beam j of ping p (re-georeferenced in `cols`) where it lands
+        // (footprint.rs): its columns' bracket, the trend there, and where along the track the
+        // footprint lies, in pings from its own.
+        let at_beam = |p: usize, j: usize, cols: &PingColumns, vectors: &Vectors| {
+            let (k, t) = grid.bracket(cols.across[j], &usable)?;
+            // Both columns usable, so both within the span.
+            let at_column = (k - span_start) * pings + p;
+            let (lo, hi) = (trend[at_column][0], trend[at_column + pings][0]);
+            let t0 = lo + t * (hi - lo);
+            if !(t0 > 0.0) {
+                return None;
+            }
+            let (Some(track), Some((a, b))) = (track, footprint::neighbours(p, pings)) else {
+                return Some((k, t, t0, None));
+            };
+            let depth_at = |q: usize| {
+                let c = (k - span_start) * pings + q;
+                let (lo, hi) = (trend[c][0], trend[c + pings][0]);
+                lo + t * (hi - lo)
+            };
+            let along = footprint::along_m(&base[p], vectors.at(j));
+            let along = track.along_track_m(p, along, cols.across[j]);
+            let distance = (b - a) as f64 * track.spacing_m[p];
+            let t0 = footprint::at_footprint(t0, depth_at(a), depth_at(b), distance, along);
+            Some((k, t, t0, track.offset_pings(p, along)))
+        };
+        // The terrain along the track that the trend leaves (footprint.rs), from the residuals
+        // of the pings around the interior, added in ping order.
+        let profile = track.map(|_| {
+            let feeders = footprint::profile_feeders(&interior, pings);
+            let blocks: Vec<Range<usize>> = (feeders.start..feeders.end)
+                .step_by(BLOCK_PINGS)
+                .map(|p| p..(p + BLOCK_PINGS).min(feeders.end))
+                .collect();
+            let per_block: Vec<Vec<(usize, f64, bool, f64)>> = blocks
+                .into_par_iter()
+                .map_init(PingColumns::default, |cols, block| {
+                    let mut v = Vec::new();
+                    for p in block {
+                        let beams = self.beam_range(p);
+                        let (vectors, valid) = (self.vectors().range(beams.clone()), &self.valid[beams]);
+                        cols.georeference(&base[p], vectors, self.heave_m(p));
+                        for j in (0..vectors.len()).filter(|&j| valid[j]) {
+                            if let Some((_, _, t0, Some(a))) = at_beam(p, j, cols, &vectors) {
+                                v.push((p, a, cols.across[j] > 0.0, cols.depth[j] - t0));
+                            }
+                        }
+                    }
+                    v
+                })
+                .collect();
+            footprint::ProfileBuilder::of_beams(pings, per_block.into_iter().flatten())
+        });
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
         let chunks = out.moments.par_chunks_mut(BLOCK_PINGS).zip(out.regressors.par_chunks_mut(BLOCK_PINGS));
         chunks.zip(out.side.par_chunks_mut(BLOCK_PINGS)).enumerate().for_each_init(
@@ -337,35 +418,19 @@ impl LineGeometry<'_> {
                     cols.georeference(&base[p], vectors, self.heave_m(p));
                     // The beams that have a trend, in order.
                     cols.used.clear();
+                    cols.profile.clear();
                     for j in 0..vectors.len() {
                         if !valid[j] {
                             continue;
                         }
-                        let Some((k, t)) = grid.bracket(cols.across[j], &usable) else { continue };
-                        // Both columns usable, so both within the span.
+                        let Some((k, t, t0, offset)) = at_beam(p, j, cols, &vectors) else { continue };
+                        cols.profile.push(match (&profile, offset) {
+                            (Some(profile), Some(a)) => profile.at(p, a),
+                            _ => 0.0,
+                        });
                         let at_column = (k - span.start) * pings + p;
                         let (lo, hi) = (trend[at_column], trend[at_column + pings]);
                         let at = |s: usize| lo[s] + t * (hi[s] - lo[s]);
-                        let t0 = at(0);
-                        if !(t0 > 0.0) {
-                            continue;
-                        }
-                        // The trend where the beam lands along the track (footprint.rs).
-                        let track = self.track.as_ref().filter(|_| cfg.footprint);
-                        let t0 = match (track, footprint::neighbours(p, pings)) {
-                            (Some(track), Some((a, b))) => {
-                                let depth_at = |q: usize| {
-                                    let c = (k - span_start) * pings + q;
-                                    let (lo, hi) = (trend[c][0], trend[c + pings][0]);
-                                    lo + t * (hi - lo)
-                                };
-                                let along = footprint::along_m(&base[p], vectors.at(j));
-                                let along = track.along_track_m(p, along, cols.across[j]);
-                                let distance = (b - a) as f64 * track.spacing_m[p];
-                                footprint::at_footprint(t0, depth_at(a), depth_at(b), distance, along)
-                            }
-                            _ => t0,
-                        };
                         let slope = (hi[0] - lo[0]) / grid.spacing_m;
                         cols.used.push(UsedBeam {
                             v: vectors.at(j),
@@ -376,8 +441,14 @@ impl LineGeometry<'_> {
                             slope,
                         });
                     }
+                    // The profile's change across the ping's footprints (footprint.rs).
+                    let shift = footprint::profile_shift(cols.profile.iter().copied());
+                    for (used, at) in cols.used.iter_mut().zip(&cols.profile) {
+                        used.trend[0] += at - shift;
+                    }
                     let sin_rp = (self.measured[p].roll.sin(), self.measured[p].pitch.sin());
                     cols.group(sin_rp);
+                    cols.centre_regressors();
                     let (mut r, mut s) = (RegressorSums::default(), SideMoments::default());
                     for (b, used) in cols.used.iter().enumerate() {
                         let g = &cols.groups[b / GROUP_LANES];

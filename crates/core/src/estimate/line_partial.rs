@@ -5,11 +5,11 @@
 
 use super::config::{check_range, EstimateConfig, EstimateError, Progress};
 use super::detrending::{attitude_spectra, Detrending};
-use super::fused;
 use super::line_geometry::{alpha_coefficients, Arrays, GeometryArrays, LineGeometry, SwathFrame};
 use super::regression::{regress, zero_crossing};
 use super::residuals::PreparedLine;
 use super::window::{self, LineSource, WindowPlan};
+use super::{footprint, fused};
 use crate::detrend::PingExtent;
 use crate::engine::moments::{ping_moments, sweep_moments, PingMoments};
 use crate::engine::{self, CandidateSums, Engine, EngineInput, RegressorSums, BASIS};
@@ -190,13 +190,32 @@ struct LineScan {
     extents: Vec<PingExtent>,
     beams: usize,
     screened: Screened,
+    /// The positions (latitude, longitude) of the first ping and of the last so far: the
+    /// line's course (footprint.rs), which every window takes.
+    first_position: Option<(f64, f64)>,
+    last_position: Option<(f64, f64)>,
 }
 
 impl LineScan {
+    /// The line's course, from its first and last pings' positions.
+    fn course(&self) -> Option<footprint::Course> {
+        let ((lat0, lon0), (lat1, lon1)) = (self.first_position?, self.last_position?);
+        footprint::Course::between(lat0, lon0, lat1, lon1)
+    }
+
     /// The next pings, of geometry `g`, their `extents` and times.
     fn add(&mut self, g: &LineGeometry, extents: Vec<PingExtent>, times: &[f64]) {
         if self.time_s.is_empty() {
             self.lever_arm_m = g.lever_arm_m;
+        }
+        let pings = g.first_ping..g.first_ping + g.ping_count();
+        if let (Some(lat), Some(lon)) = (&g.line.pings.latitude_deg, &g.line.pings.longitude_deg) {
+            if self.time_s.is_empty() && !pings.is_empty() {
+                self.first_position = Some((lat[pings.start], lon[pings.start]));
+            }
+            if !pings.is_empty() {
+                self.last_position = Some((lat[pings.end - 1], lon[pings.end - 1]));
+            }
         }
         self.screened.merge(&g.screened, self.time_s.len());
         self.time_s.extend_from_slice(times);
@@ -305,6 +324,7 @@ fn partial_after_first_pass(
     if let Some(g) = whole.as_mut() {
         g.ping_rate_hz = ping_rate_hz;
     }
+    let course = scan.course();
     let d = Detrending::for_line(&scan.measured, ping_rate_hz, cfg);
     let frame = SwathFrame::from_extents(&scan.extents, d.config.min_coverage);
     drop(scan.extents);
@@ -334,7 +354,12 @@ fn partial_after_first_pass(
                 Some(g) => g.window(w.clone()),
                 None => {
                     let spare = std::mem::take(&mut spare);
-                    LineGeometry::of_pings_reusing(line, w.clone(), cfg.lever_arm_m, ping_rate_hz, spare)?
+                    let mut g = LineGeometry::of_pings_reusing(line, w.clone(), cfg.lever_arm_m, ping_rate_hz, spare)?;
+                    // The whole line's course, not the window's.
+                    if let Some(track) = g.track.as_mut() {
+                        track.set_course(course);
+                    }
+                    g
                 }
             };
             let wbase = &base[first_ping..first_ping + w.len()];

@@ -102,53 +102,96 @@ impl LineGeometry<'_> {
         let trend = trends.remove(0);
         let (tan_lo, tan_hi) = frame.mid_outer_tan();
         let vectors = self.vectors();
+        let pings = self.ping_count();
+        // The trend at beam j of ping p where it lands (footprint.rs), its across-track slope,
+        // and where along the track the footprint lies, in pings from its own.
+        let track = self.track.as_ref().filter(|_| detrend_cfg.footprint);
+        let at_beam = |p: usize, j: usize| -> Option<(f64, f64, Option<f64>)> {
+            let (t0, slope) = trend.at(p, geo.across[j])?;
+            if !(t0 > 0.0) {
+                return None;
+            }
+            let (Some(track), Some((a, b))) = (track, footprint::neighbours(p, pings)) else {
+                return Some((t0, slope, None));
+            };
+            let along = footprint::along_m(&coefs[p], vectors.at(j));
+            let along = track.along_track_m(p, along, geo.across[j]);
+            let distance = (b - a) as f64 * track.spacing_m[p];
+            let t0 = match (trend.at(a, geo.across[j]), trend.at(b, geo.across[j])) {
+                (Some((ta, _)), Some((tb, _))) => footprint::at_footprint(t0, ta, tb, distance, along),
+                _ => t0,
+            };
+            Some((t0, slope, track.offset_pings(p, along)))
+        };
+        // The terrain along the track that the trend leaves (footprint.rs), from the
+        // residuals of the pings around the interior, added in ping order.
+        let profile = track.map(|_| {
+            let feeders = footprint::profile_feeders(&interior, pings);
+            let per_block: Vec<Vec<(usize, f64, bool, f64)>> = blocks_of(feeders)
+                .into_par_iter()
+                .map(|block| {
+                    let mut v = Vec::new();
+                    for p in block {
+                        for j in self.beam_range(p).filter(|&j| self.valid[j]) {
+                            if let Some((t0, _, Some(a))) = at_beam(p, j) {
+                                v.push((p, a, geo.across[j] > 0.0, geo.depth[j] - t0));
+                            }
+                        }
+                    }
+                    v
+                })
+                .collect();
+            footprint::ProfileBuilder::of_beams(pings, per_block.into_iter().flatten())
+        });
         let out = blocks_of(interior)
             .into_par_iter()
             .map(|pings| {
                 let beams = self.ping_offsets[pings.end] - self.ping_offsets[pings.start];
                 let mut out = start(pings.clone(), beams);
-                let mut detrended = vec![0.0; raw.len()];
+                let regressors = raw.len();
+                let centred = out.centred_regressors().min(regressors);
+                // The ping's beams with a trend: index, trend, its slope, the profile at the
+                // footprint; and their detrended regressors, `regressors` a beam.
+                let mut beams: Vec<(usize, f64, f64, f64)> = Vec::new();
+                let mut detrended: Vec<f64> = Vec::new();
                 for p in pings {
-                    'beams: for j in self.beam_range(p) {
-                        if !self.valid[j] {
-                            continue;
-                        }
-                        let Some((t0, slope)) = trend.at(p, geo.across[j]) else { continue };
-                        if !(t0 > 0.0) {
-                            continue;
-                        }
-                        // The trend where the beam lands along the track (footprint.rs).
-                        let track = self.track.as_ref().filter(|_| detrend_cfg.footprint);
-                        let t0 = match (track, footprint::neighbours(p, self.ping_count())) {
-                            (Some(track), Some((a, b))) => {
-                                let (ta, tb) = (trend.at(a, geo.across[j]), trend.at(b, geo.across[j]));
-                                let along = footprint::along_m(&coefs[p], vectors.at(j));
-                                let along = track.along_track_m(p, along, geo.across[j]);
-                                let distance = (b - a) as f64 * track.spacing_m[p];
-                                match (ta, tb) {
-                                    (Some((ta, _)), Some((tb, _))) => {
-                                        footprint::at_footprint(t0, ta, tb, distance, along)
-                                    }
-                                    _ => t0,
-                                }
-                            }
-                            _ => t0,
-                        };
+                    beams.clear();
+                    detrended.clear();
+                    'beams: for j in self.beam_range(p).filter(|&j| self.valid[j]) {
+                        let Some((t0, slope, offset)) = at_beam(p, j) else { continue };
+                        let first = detrended.len();
                         if detrended_already {
-                            for (k, r) in raw.iter().enumerate() {
+                            for r in raw.iter() {
                                 if !r[j].is_finite() {
+                                    detrended.truncate(first);
                                     continue 'beams;
                                 }
-                                detrended[k] = r[j];
+                                detrended.push(r[j]);
                             }
                         }
                         for (k, t) in trends.iter().enumerate() {
-                            let Some((tk, _)) = t.at(p, geo.across[j]) else { continue 'beams };
-                            detrended[k] = raw[k][j] - tk;
+                            let Some((tk, _)) = t.at(p, geo.across[j]) else {
+                                detrended.truncate(first);
+                                continue 'beams;
+                            };
+                            detrended.push(raw[k][j] - tk);
                         }
+                        let at = match (&profile, offset) {
+                            (Some(profile), Some(a)) => profile.at(p, a),
+                            _ => 0.0,
+                        };
+                        beams.push((j, t0, slope, at));
+                    }
+                    // The sink's signatures centred on the ping (held ones were when held).
+                    if !detrended_already {
+                        centre_on_ping(&mut detrended, regressors, centred);
+                    }
+                    let shift = footprint::profile_shift(beams.iter().map(|b| b.3));
+                    for (&(j, t0, slope, at), g) in beams.iter().zip(detrended.chunks_exact(regressors.max(1))) {
+                        let t0 = t0 + (at - shift);
                         let (eps0, u) = beam_terms(vectors.at(j), geo.depth[j], t0, slope);
                         let side = diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi);
-                        out.beam(j, eps0, &u, &detrended, side);
+                        out.beam(j, eps0, &u, g, side);
                     }
                     out.end_ping();
                 }
@@ -270,6 +313,35 @@ impl ResidualSink for PreparedSink<'_> {
         self.input.end_ping(self.measured[self.next_ping], self.base[self.next_ping]);
         self.next_ping += 1;
     }
+
+    /// g_p and g_r.
+    fn centred_regressors(&self) -> usize {
+        2
+    }
+}
+
+/// Takes off each of the first `centred` of a ping's regressors (`values`, `regressors` a
+/// beam, beam after beam) its mean over the ping's beams. A signature centred so is fitted
+/// within each ping, as with an intercept per ping (Frisch–Waugh–Lovell): what all of a ping's
+/// beams share (heave, the terrain the ship passes over, the lever arms' induced heave) has no
+/// part in its slope, where the signature's own mean over the ping (a rolled swath reaches
+/// further on one side) gave it one. The α-only estimate centres g_p and g_r; the joint model
+/// α's alone (joint/line.rs).
+pub fn centre_on_ping(values: &mut [f64], regressors: usize, centred: usize) {
+    if regressors == 0 || values.is_empty() {
+        return;
+    }
+    let beams = values.len() / regressors;
+    for k in 0..centred {
+        let mut sum = 0.0;
+        for b in 0..beams {
+            sum += values[b * regressors + k];
+        }
+        let mean = sum / beams as f64;
+        for b in 0..beams {
+            values[b * regressors + k] -= mean;
+        }
+    }
 }
 
 /// A beam's base residual ε0 = (z − t)/t as a fraction of the trend t, and its basis values u
@@ -316,6 +388,9 @@ pub trait ResidualSink: Send {
     fn beam(&mut self, j: usize, eps0: f64, u: &[f64; BASIS], regressors: &[f64], side: f64);
     /// The end of a ping (one call for every ping of the block, with beams or not).
     fn end_ping(&mut self);
+    /// How many of the regressors, the first ones, are centred on each ping
+    /// ([`centre_on_ping`]).
+    fn centred_regressors(&self) -> usize;
 }
 
 /// Per ping, the mean residual of the mid-outer beams under candidate `alpha`, starboard

@@ -24,6 +24,15 @@ pub struct JointLine {
     pub ping_rate_hz: f64,
 }
 
+/// The signatures centred on each ping (estimate/residuals.rs, `centre_on_ping`): α's, the
+/// first, as the α-only estimate's is. The roll scale's and the latency's are odd across the
+/// swath too, but a rolled swath reaches further on one side, so their mean over a ping is
+/// about r·sin r, a part of them the lever arms' induced heave shares: centred, they lose it,
+/// and with it the fit held the signatures' trend from its first base no longer gave what
+/// detrending them again gives (the roll scale 0.18σ off on the default line, against 0.02σ).
+/// The lever arms' three are the same at every beam of a ping and are never centred.
+const CENTRED_SIGNATURES: usize = 1;
+
 /// The six raw signature regressors of every beam (measured attitude, level-frame θ).
 fn signatures(geom: &LineGeometry, series: &AttitudeSeries, geo: &Georeferenced) -> Vec<Vec<f64>> {
     let n = geo.depth.len();
@@ -302,6 +311,10 @@ impl ResidualSink for MomentsSink {
     fn end_ping(&mut self) {
         self.pings.push(std::mem::take(&mut self.current));
     }
+
+    fn centred_regressors(&self) -> usize {
+        CENTRED_SIGNATURES
+    }
 }
 
 /// [`MomentsSink`] that also keeps each beam's detrended signatures, for
@@ -322,6 +335,10 @@ impl ResidualSink for HoldingSink {
 
     fn end_ping(&mut self) {
         self.moments.end_ping();
+    }
+
+    fn centred_regressors(&self) -> usize {
+        CENTRED_SIGNATURES
     }
 }
 

@@ -83,8 +83,10 @@ pub const MIN_SPACING_M: f64 = 0.01;
 
 /// Along-track offsets of more than this many pings are not binned in the profile, and the
 /// beams so far ahead or behind get no profile term: a ping's footprints reach at most this far
-/// (64 m deep at 5° of pitch and 1° of yaw, 17 pings of 0.5 m), and a window's margin beyond
-/// its interior is more than twice it, so that a window's profile is the whole line's.
+/// (64 m deep at 5° of pitch and 1° of yaw, 17 pings of 0.5 m). A window's margin beyond its
+/// interior is at least the wavelet's reach and twice this and more (window.rs), so that the
+/// pings that feed its interior's bins have the whole line's trend and its profile is the
+/// whole line's there.
 pub const PROFILE_REACH_PINGS: usize = 32;
 
 /// The line's course: the direction from its first ping's position to its last's.
@@ -125,8 +127,9 @@ pub struct Track {
     /// The ship's advance along its track per ping, metres: the track's length over the
     /// ±[`SPACING_RADIUS`] pings around it (fewer at the line's ends) over their intervals.
     pub spacing_m: Vec<f64>,
-    /// The heading less the course over ground between those pings, radians (0 where the
-    /// line's headings are not known, all 0, or where the ship is more than 45° off its
+    /// The heading less the line's course ([`Course`]; where the course over ground between
+    /// those pings turns more than [`BEND_DEG`] from it, a bend, less that), radians (0 where
+    /// the line's headings are not known, all 0, or where the ship is more than 45° off its
     /// course).
     pub yaw: Vec<f64>,
     /// Whether the ping is on the course (its heading unknown, or within 45° of the course):
@@ -136,7 +139,16 @@ pub struct Track {
     heading: Vec<f64>,
     /// sin and cos of each ping's yaw, made once: every beam turns by its ping's.
     yaw_sin_cos: Vec<(f64, f64)>,
+    /// The course over ground between the ±[`SPACING_RADIUS`] pings around each ping, radians
+    /// clockwise from north (NaN where they are at one place).
+    local_course: Vec<f64>,
 }
+
+/// Where the course over ground around a ping turns more than this from the line's course,
+/// the line bends there and the ping's yaw is taken against its course over ground: a line
+/// with its run-in turn, or an arc, whose chord is no course. Sway turns the course over
+/// ground by a degree or two (3 m over 300 s at 2.5 m/s: 1.4°).
+pub const BEND_DEG: f64 = 10.0;
 
 impl Track {
     /// The track of pings `pings` of `line`. None where the line has no positions or they are
@@ -166,6 +178,7 @@ impl Track {
         for p in pings.clone() {
             let (a, b) = (p.saturating_sub(SPACING_RADIUS), (p + SPACING_RADIUS).min(n - 1));
             t.spacing_m.push(step[a + 1 - lo..=b - lo].iter().sum::<f64>() / (b - a) as f64);
+            t.local_course.push(Course::between(lat[a], lon[a], lat[b], lon[b]).map_or(f64::NAN, |c| c.azimuth));
         }
         if known {
             t.heading = heading[pings].to_vec();
@@ -180,12 +193,21 @@ impl Track {
         let n = self.spacing_m.len();
         (self.yaw, self.on_course, self.yaw_sin_cos) = (vec![0.0; n], vec![true; n], vec![(0.0, 1.0); n]);
         let Some(course) = course.filter(|_| self.heading.len() == n) else { return };
+        let wrapped = |a: f64| {
+            let a = a.rem_euclid(2.0 * pi);
+            if a > pi {
+                a - 2.0 * pi
+            } else {
+                a
+            }
+        };
         for (p, h) in self.heading.iter().enumerate() {
             if !h.is_finite() {
                 continue;
             }
-            let y = (h - course.azimuth).rem_euclid(2.0 * pi);
-            let y = if y > pi { y - 2.0 * pi } else { y };
+            let local = self.local_course.get(p).copied().unwrap_or(f64::NAN);
+            let bend = wrapped(local - course.azimuth).abs() > BEND_DEG.to_radians();
+            let y = wrapped(h - if bend { local } else { course.azimuth });
             if y.abs() <= std::f64::consts::FRAC_PI_4 {
                 self.yaw[p] = y;
                 self.yaw_sin_cos[p] = y.sin_cos();
@@ -215,6 +237,7 @@ impl Track {
             yaw: self.yaw[r.clone()].to_vec(),
             on_course: self.on_course[r.clone()].to_vec(),
             yaw_sin_cos: self.yaw_sin_cos[r.clone()].to_vec(),
+            local_course: self.local_course[r.clone()].to_vec(),
             heading: if self.heading.is_empty() { Vec::new() } else { self.heading[r].to_vec() },
         }
     }
@@ -341,8 +364,8 @@ impl AlongProfile {
 /// What is taken off the profile at every beam of a ping, given the profile at its beams'
 /// footprints (`at`): their mean, so that the profile changes the trend across the ping's
 /// footprints and not the ping's mean. What a ping's beams share is what heave and the lever
-/// arms' induced heave move (the joint model's lever signatures are the same at every beam of
-/// a ping), and on one line terrain cannot be told from them there (reciprocal or crossing
+/// arms' induced heave move (the joint model's lever signatures vary across a ping only with
+/// each beam's vertical, not at all over a flat seafloor), and on one line terrain cannot be told from them there (reciprocal or crossing
 /// lines can); the profile is for what differs across the swath.
 pub fn profile_shift(at: impl Iterator<Item = f64>) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -443,6 +466,7 @@ mod tests {
             on_course: vec![true, true, false, true],
             heading: Vec::new(),
             yaw_sin_cos: vec![(0.0, 1.0); 4],
+            local_course: vec![0.0; 4],
         };
         assert_eq!(t.offset_pings(0, 3.0), Some(6.0));
         assert_eq!(t.offset_pings(0, 0.5 * PROFILE_REACH_PINGS as f64 + 0.1), None);
@@ -477,14 +501,38 @@ mod tests {
         line.pings.longitude_deg = Some((0..n).map(|i| 120.0 + sway(i) / mx).collect());
         let t = Track::of(&line, 0..n).unwrap();
         assert!(t.yaw.iter().all(|y| y.abs() < 1e-6), "{:?}", &t.yaw[..10]);
-        // A course given (a streamed line's, from its first pass) is the one taken.
+        // A course given (a streamed line's, from its first pass) is the one taken: 2.9° east
+        // of north, within the bend's 10° of the sway's course over ground (at most 5.4°).
         let mut w = Track::of(&line, 50..60).unwrap();
-        w.set_course(Course::between(30.0, 120.0, 30.0 + 1.0 / my, 120.0 + 0.9 / mx));
-        assert!(w.yaw.iter().all(|y| (y + 0.9f64.atan2(1.0)).abs() < 1e-3), "{:?}", w.yaw);
+        let course = Course::between(30.0, 120.0, 30.0 + 1.0 / my, 120.0 + 0.05 / mx);
+        w.set_course(course);
+        assert!(w.yaw.iter().all(|y| (y + 0.05f64.atan2(1.0)).abs() < 1e-3), "{:?}", w.yaw);
         // A heading more than 45° off the course: off the course, no yaw.
-        w.set_course(Course::between(30.0, 120.0, 30.0, 120.0 + 1.0 / mx));
+        w.heading = vec![60f64.to_radians(); 10];
+        w.set_course(course);
         assert!(w.yaw.iter().all(|y| *y == 0.0) && w.on_course.iter().all(|c| !c));
         assert_eq!(Course::between(30.0, 120.0, 30.0, 120.0), None);
+    }
+
+    #[test]
+    fn where_the_line_bends_the_yaw_is_taken_against_the_course_over_ground() {
+        // 100 pings due north, then 100 due east, the ship heading where it goes: the chord
+        // runs north-east, 45° off both legs, but no ping is yawed.
+        let (my, mx) = metres_per_degree(30.0);
+        let mut line = Line::default();
+        let (mut lat, mut lon) = (Vec::new(), Vec::new());
+        for i in 0..200usize {
+            line.pings.time_s.push(i as f64);
+            let (north, east) = if i < 100 { (2.0 * i as f64, 0.0) } else { (198.0, 2.0 * (i - 99) as f64) };
+            lat.push(30.0 + north / my);
+            lon.push(120.0 + east / mx);
+            line.pings.heading.push(if i < 100 { 1e-9 } else { std::f64::consts::FRAC_PI_2 });
+        }
+        (line.pings.latitude_deg, line.pings.longitude_deg) = (Some(lat), Some(lon));
+        let t = Track::of(&line, 0..200).unwrap();
+        for p in (0..90).chain(110..200) {
+            assert!(t.yaw[p].abs() < 1e-3 && t.on_course[p], "ping {p}: yaw {}", t.yaw[p]);
+        }
     }
 
     #[test]

@@ -210,11 +210,12 @@ impl LineScan {
         }
         let pings = g.first_ping..g.first_ping + g.ping_count();
         if let (Some(lat), Some(lon)) = (&g.line.pings.latitude_deg, &g.line.pings.longitude_deg) {
+            let at = |p: usize| Some((*lat.get(p)?, *lon.get(p)?));
             if self.time_s.is_empty() && !pings.is_empty() {
-                self.first_position = Some((lat[pings.start], lon[pings.start]));
+                self.first_position = at(pings.start);
             }
             if !pings.is_empty() {
-                self.last_position = Some((lat[pings.end - 1], lon[pings.end - 1]));
+                self.last_position = at(pings.end - 1);
             }
         }
         self.screened.merge(&g.screened, self.time_s.len());

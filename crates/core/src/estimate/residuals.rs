@@ -187,7 +187,8 @@ impl LineGeometry<'_> {
                         centre_on_ping(&mut detrended, regressors, centred);
                     }
                     let shift = footprint::profile_shift(beams.iter().map(|b| b.3));
-                    for (&(j, t0, slope, at), g) in beams.iter().zip(detrended.chunks_exact(regressors.max(1))) {
+                    for (b, &(j, t0, slope, at)) in beams.iter().enumerate() {
+                        let g = &detrended[b * regressors..(b + 1) * regressors];
                         let t0 = t0 + (at - shift);
                         let (eps0, u) = beam_terms(vectors.at(j), geo.depth[j], t0, slope);
                         let side = diagnosis_side(geo.across[j], geo.tan_theta(j), tan_lo, tan_hi);

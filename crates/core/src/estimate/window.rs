@@ -5,7 +5,8 @@
 //! on a multiple of 2ⁿ pings (n the wavelet level) and reaches `margin` pings beyond its
 //! interior on each side gives, in its interior, the whole line's approximation bit for bit
 //! once the margin exceeds the filter's reach, (F − 1)·2ⁿ for F taps (measured: 6·2ⁿ for
-//! db4, 12·2ⁿ for db7); the margin is twice that. What the windows share is fixed from the
+//! db4, 12·2ⁿ for db7); the margin is twice that, or at low levels the reach and what the
+//! footprints' along-track profile reads beyond the interior (footprint.rs). What the windows share is fixed from the
 //! whole line first (`SwathFrame`: the grid, its usable columns, the outer beam angle), so
 //! the only difference from detrending the line in one piece is a gap longer than the
 //! margin across a window's edge, which is bridged from the window's side only.
@@ -13,7 +14,7 @@
 //! Sources hand the line over in pieces of pings, as often as asked: a line in memory, or a
 //! file read again for every pass.
 
-use crate::estimate::EstimateError;
+use crate::estimate::{footprint, EstimateError};
 use crate::io::gsf::GsfLineStream;
 use crate::survey::Line;
 use crate::wavelet::Wavelet;
@@ -142,7 +143,11 @@ impl WindowPlan {
     /// the margins cost at most half again; a line that fits one window is one window.
     pub fn new(pings: usize, beams: usize, window_beams: usize, level: usize, wavelet: Wavelet) -> WindowPlan {
         let step = 1usize << level.min(30);
-        let margin_pings = 2 * (wavelet.filter_len().max(2) - 1) * step;
+        let reach = (wavelet.filter_len().max(2) - 1) * step;
+        // The footprints' profile reads the bins of pings up to twice its reach and more beyond
+        // the interior (footprint.rs), which must have the whole line's trend.
+        let profile = (reach + 2 * footprint::PROFILE_REACH_PINGS + 3).div_ceil(step) * step;
+        let margin_pings = (2 * reach).max(profile);
         let per_ping = (beams as f64 / pings.max(1) as f64).max(1.0);
         let wanted = (window_beams as f64 / per_ping) as usize;
         let interior = wanted.max(4 * margin_pings).div_ceil(step) * step;
@@ -244,6 +249,10 @@ mod tests {
     fn windows_tile_the_line_on_multiples_of_the_level() {
         let plan = WindowPlan::new(10_000, 1_260_000, 126 * 1000, 5, Wavelet::Db4);
         assert_eq!(plan.margin_pings, 2 * 7 * 32);
+        // At level 2 the wavelet's reach (28 pings) and what the footprints' profile reads
+        // beyond the interior (67) ask for more than twice the reach: 95, on a multiple of 4.
+        let low = WindowPlan::new(100_000, 100_000 * 126, 1 << 20, 2, Wavelet::Db4);
+        assert_eq!(low.margin_pings, 96);
         assert_eq!(plan.interior_pings % 32, 0);
         let w = plan.windows();
         assert!(w.len() > 2);

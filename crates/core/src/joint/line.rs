@@ -30,7 +30,8 @@ pub struct JointLine {
 /// about r·sin r, a part of them the lever arms' induced heave shares: centred, they lose it,
 /// and with it the fit held the signatures' trend from its first base no longer gave what
 /// detrending them again gives (the roll scale 0.18σ off on the default line, against 0.02σ).
-/// The lever arms' three are the same at every beam of a ping and are never centred.
+/// The lever arms' three (induced heave over each beam's vertical, nearly the same across a
+/// ping) are never centred.
 const CENTRED_SIGNATURES: usize = 1;
 
 /// The six raw signature regressors of every beam (measured attitude, level-frame θ).

@@ -33,6 +33,17 @@ impl RollPitch {
     }
 }
 
+/// An angle into (−turn/2, turn/2], `turn` the full turn in its unit (360 for degrees, 2π
+/// for radians): headings and courses compared across north.
+pub fn wrap_angle(a: f64, turn: f64) -> f64 {
+    let w = a.rem_euclid(turn);
+    if w > turn / 2.0 {
+        w - turn
+    } else {
+        w
+    }
+}
+
 /// A(p, r) = Ry(p)·Rx(r): vessel frame to the heading-aligned level frame (eq. 6 without R3).
 pub fn level_rotation(att: RollPitch) -> Matrix3<f64> {
     let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), att.pitch);

@@ -189,18 +189,10 @@ impl Track {
 
     /// The yaw of every ping against `course` (none: no yaw, every ping on the course).
     pub fn set_course(&mut self, course: Option<Course>) {
-        let pi = std::f64::consts::PI;
         let n = self.spacing_m.len();
         (self.yaw, self.on_course, self.yaw_sin_cos) = (vec![0.0; n], vec![true; n], vec![(0.0, 1.0); n]);
         let Some(course) = course.filter(|_| self.heading.len() == n) else { return };
-        let wrapped = |a: f64| {
-            let a = a.rem_euclid(2.0 * pi);
-            if a > pi {
-                a - 2.0 * pi
-            } else {
-                a
-            }
-        };
+        let wrapped = |a: f64| crate::geometry::wrap_angle(a, std::f64::consts::TAU);
         for (p, h) in self.heading.iter().enumerate() {
             if !h.is_finite() {
                 continue;
@@ -368,16 +360,7 @@ impl AlongProfile {
 /// each beam's vertical, not at all over a flat seafloor), and on one line terrain cannot be told from them there (reciprocal or crossing
 /// lines can); the profile is for what differs across the swath.
 pub fn profile_shift(at: impl Iterator<Item = f64>) -> f64 {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for v in at {
-        sum += v;
-        n += 1;
-    }
-    if n > 0 {
-        sum / n as f64
-    } else {
-        0.0
-    }
+    super::residuals::mean_or_zero(at)
 }
 
 /// The pings whose beams feed the profile bins that the beams of pings `interior` read:

@@ -15,6 +15,7 @@
 //! two grids are kept in a [`Workspace`] from one window to the next, so a pass over a line
 //! maps no fresh memory after its first window.
 
+use super::residuals::mean_or_zero;
 use super::{beam_terms, diagnosis_side, footprint, georeference_beam, LineGeometry, SideMoments, SwathFrame, Vectors};
 use crate::detrend::{resample_ping, DetrendConfig};
 use crate::engine::moments::PingMoments;
@@ -34,7 +35,7 @@ const COLUMN_GROUP: usize = 8;
 const SERIES_LANES: usize = 4;
 
 // Pings per task of the resampling and of the moments: the line's parallel blocks.
-use super::line_geometry::BLOCK_PINGS;
+use super::line_geometry::{blocks_of, BLOCK_PINGS};
 
 /// One ping's beams in the moments step: their re-georeferenced positions, one array per
 /// quantity, and the beams that have a trend. Which beams those are is decided one beam at a
@@ -82,20 +83,10 @@ impl PingColumns {
     /// in the same order).
     fn centre_regressors(&mut self) {
         let n = self.used.len();
-        if n == 0 {
-            return;
-        }
         let lane = |b: usize| (b / GROUP_LANES, b % GROUP_LANES);
-        let (mut sp, mut sr) = (0.0, 0.0);
-        for b in 0..n {
-            let (g, l) = lane(b);
-            sp += self.groups[g].g_pitch[l];
-        }
-        for b in 0..n {
-            let (g, l) = lane(b);
-            sr += self.groups[g].g_roll[l];
-        }
-        let (mp, mr) = (sp / n as f64, sr / n as f64);
+        let groups = &self.groups;
+        let mp = mean_or_zero((0..n).map(|b| groups[lane(b).0].g_pitch[lane(b).1]));
+        let mr = mean_or_zero((0..n).map(|b| groups[lane(b).0].g_roll[lane(b).1]));
         for b in 0..n {
             let (g, l) = lane(b);
             self.groups[g].g_pitch[l] -= mp;
@@ -383,11 +374,7 @@ impl LineGeometry<'_> {
         // of the pings around the interior, added in ping order.
         let profile = track.map(|_| {
             let feeders = footprint::profile_feeders(&interior, pings);
-            let blocks: Vec<Range<usize>> = (feeders.start..feeders.end)
-                .step_by(BLOCK_PINGS)
-                .map(|p| p..(p + BLOCK_PINGS).min(feeders.end))
-                .collect();
-            let per_block: Vec<Vec<(usize, f64, bool, f64)>> = blocks
+            let per_block: Vec<Vec<(usize, f64, bool, f64)>> = blocks_of(feeders)
                 .into_par_iter()
                 .map_init(PingColumns::default, |cols, block| {
                     let mut v = Vec::new();

@@ -334,14 +334,25 @@ pub fn centre_on_ping(values: &mut [f64], regressors: usize, centred: usize) {
     }
     let beams = values.len() / regressors;
     for k in 0..centred {
-        let mut sum = 0.0;
-        for b in 0..beams {
-            sum += values[b * regressors + k];
-        }
-        let mean = sum / beams as f64;
+        let mean = mean_or_zero((0..beams).map(|b| values[b * regressors + k]));
         for b in 0..beams {
             values[b * regressors + k] -= mean;
         }
+    }
+}
+
+/// The mean of `values`, summed in their order (0 for none): one sum for the centring of
+/// either path and the profile's shift, so that the two paths make the same bits.
+pub fn mean_or_zero(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values {
+        sum += v;
+        n += 1;
+    }
+    if n > 0 {
+        sum / n as f64
+    } else {
+        0.0
     }
 }
 

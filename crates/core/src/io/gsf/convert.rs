@@ -38,12 +38,7 @@ pub fn parse_offset_triplet(value: &str) -> Option<[f64; 3]> {
 
 /// An angle into (−180, 180] degrees (heading offsets are written as +359.88 for −0.12).
 pub(crate) fn wrap_deg(a: f64) -> f64 {
-    let w = a.rem_euclid(360.0);
-    if w > 180.0 {
-        w - 360.0
-    } else {
-        w
-    }
+    crate::geometry::wrap_angle(a, 360.0)
 }
 
 /// The α of `APPLIED_MRU_HEADING`, degrees (0 when absent or `UNKNWN`, with a warning for

@@ -176,16 +176,21 @@ pub(super) fn read_lines(paths: &[PathBuf]) -> Result<Vec<Line>> {
     Ok(lines?)
 }
 
-/// The α (and standard error) of an estimate written by `estimate --json`, and the lever arm
-/// it used.
-pub(super) fn read_estimate_json(path: &Path) -> Result<(f64, Option<f64>, Option<[f64; 3]>)> {
+/// The α (and standard error, with its degrees of freedom where the file says them) of an
+/// estimate written by `estimate --json`, and the lever arm it used.
+pub(super) fn read_estimate_json(path: &Path) -> Result<(f64, Option<StandardError>, Option<[f64; 3]>)> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     let alpha = v
         .get("alpha_deg")
         .and_then(|x| x.as_f64())
         .with_context(|| format!("{}: no number `alpha_deg` (is it the output of estimate --json?)", path.display()))?;
-    let se = v.get("alpha_stderr_deg").and_then(|x| x.as_f64()).filter(|x| x.is_finite());
+    let dof = v.get("alpha_stderr_dof").and_then(|x| x.as_f64()).unwrap_or(f64::INFINITY);
+    let se = v
+        .get("alpha_stderr_deg")
+        .and_then(|x| x.as_f64())
+        .filter(|x| x.is_finite())
+        .map(|value| StandardError { value, dof });
     let lever = v.get("lever_arm_m").and_then(|x| serde_json::from_value::<[f64; 3]>(x.clone()).ok());
     Ok((alpha, se, lever))
 }

@@ -30,7 +30,17 @@ pub(super) fn run_estimate(lines: &[Line], cfg: &EstimateConfig, engine: &dyn En
 pub(super) fn print_estimate(e: &Estimate) -> Result<()> {
     warn_all(&e.warnings);
     if e.alpha_deg.is_finite() && e.alpha_stderr_deg.is_finite() {
-        say!("α = {:.4}° ± {:.4}° (1σ: {}), z = {:.1}", e.alpha_deg, e.alpha_stderr_deg, stderr_source(e), e.alpha_z);
+        say!(
+            "α = {:.4}° ± {:.4}° (1σ: {}{}), z = {:.1}",
+            e.alpha_deg,
+            e.alpha_stderr_deg,
+            stderr_source(e),
+            degrees(e.alpha_stderr_dof),
+            e.alpha_z
+        );
+        if let Some([lo, hi]) = e.alpha_interval_95_deg {
+            say!("95% interval: {lo:.4}° … {hi:.4}°");
+        }
     } else if e.alpha_deg.is_finite() {
         // Too few pings for any error bar: the crossing is shown, but not as an estimate.
         say!("α ≈ {:.4}° (no error bar: too few pings to resample)", e.alpha_deg);
@@ -104,6 +114,15 @@ pub(super) fn print_estimate(e: &Estimate) -> Result<()> {
     Ok(())
 }
 
+/// ", ν degrees of freedom" where ν is finite.
+fn degrees(dof: f64) -> String {
+    if dof.is_finite() {
+        format!(", {dof:.0} degrees of freedom")
+    } else {
+        String::new()
+    }
+}
+
 /// Which of the error estimates set the standard error.
 pub(super) fn stderr_source(e: &Estimate) -> &'static str {
     let boot = e.alpha_stderr_bootstrap_deg.unwrap_or(0.0);
@@ -128,7 +147,16 @@ pub(super) fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
             e.not_converged_because.as_deref().unwrap_or("")
         );
     }
-    say!("{:<12} {:>12} {:>12} {:>8} {:>10}  present", "parameter", "value", "stderr", "z", "effect %");
+    say!(
+        "{:<12} {:>12} {:>12} {:>4} {:>27} {:>8} {:>10}  present",
+        "parameter",
+        "value",
+        "stderr",
+        "dof",
+        "95% interval",
+        "z",
+        "effect %"
+    );
     for p in &e.parameters {
         let held = p.why.first().is_some_and(|w| w.starts_with("not estimated"));
         let present = if p.present {
@@ -140,11 +168,14 @@ pub(super) fn print_joint(e: &crate::joint::JointEstimate) -> Result<()> {
         } else {
             "no".to_string()
         };
+        let [lo, hi] = p.interval_95;
         say!(
-            "{:<12} {:>12.5} {:>12.5} {:>8.1} {:>10.4}  {present}",
+            "{:<12} {:>12.5} {:>12.5} {:>4} {:>27} {:>8.1} {:>10.4}  {present}",
             p.name,
             p.value,
             p.stderr,
+            if p.stderr_dof.is_finite() { format!("{:.0}", p.stderr_dof) } else { "–".into() },
+            format!("{lo:.5} … {hi:.5}"),
             p.z,
             p.effect_pct_depth
         );

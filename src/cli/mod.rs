@@ -4,7 +4,7 @@
 use crate::correct::{self, Correction};
 use crate::engine::choice::{self, Backend, ChosenEngine};
 use crate::engine::{cpu::CpuEngine, moments::MomentsEngine, Engine};
-use crate::estimate::{self, Estimate, EstimateConfig, Metric};
+use crate::estimate::{self, Estimate, EstimateConfig, Metric, StandardError};
 use crate::io::source::{self, Format};
 use crate::io::{self, gsf};
 use crate::pipeline;

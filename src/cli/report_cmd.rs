@@ -7,9 +7,9 @@ pub(super) fn report_cmd(a: &ReportArgs) -> Result<()> {
     let alpha = match (&a.alpha_deg, &a.from) {
         (Some(alpha_deg), _) => report::AlphaChoice::Given { alpha_deg: *alpha_deg },
         (None, Some(path)) => {
-            let (alpha_deg, alpha_stderr_deg, lever) = read_estimate_json(path)?;
+            let (alpha_deg, alpha_stderr, lever) = read_estimate_json(path)?;
             est.lever_arm_m = est.lever_arm_m.or(lever);
-            report::AlphaChoice::FromFile { path: path.display().to_string(), alpha_deg, alpha_stderr_deg }
+            report::AlphaChoice::FromFile { path: path.display().to_string(), alpha_deg, alpha_stderr }
         }
         (None, None) => report::AlphaChoice::Estimate,
     };

@@ -3,7 +3,7 @@
 
 use mrualign::correct::{correct_line, diff_lines, Correction};
 use mrualign::engine::{cpu::CpuEngine, Engine};
-use mrualign::estimate::{estimate, Detrending, EstimateConfig, LineGeometry};
+use mrualign::estimate::{estimate, Detrending, EstimateConfig, LineGeometry, StandardError};
 use mrualign::joint::fit::JointLine;
 use mrualign::joint::{estimate_joint, JointConfig, JointEstimate};
 use mrualign::mounting::{AttitudeSeries, Params};
@@ -43,6 +43,15 @@ fn alpha_roll_scale_and_latency_together_over_sand_waves() {
         // The correlation matrix is a correlation matrix.
         for k in 0..6 {
             assert!((e.correlation[k][k] - 1.0).abs() < 1e-9);
+        }
+        // Each 95% interval is value ± t₀.₉₇₅(ν)·σ with ν the degrees of freedom of the error
+        // kept: the segments' less one (eight of one line: 7) or the blocks' less one.
+        for p in &e.parameters {
+            let [lo, hi] = p.interval_95;
+            let t = (hi - lo) / 2.0 / p.stderr;
+            assert!(((lo + hi) / 2.0 - p.value).abs() <= 1e-12 * p.value.abs().max(1.0), "{}", p.name);
+            assert!(p.stderr_dof >= 2.0, "{}: ν {}", p.name, p.stderr_dof);
+            assert!((t - StandardError::t_95(p.stderr_dof)).abs() < 1e-9, "{}: ν {} t {t}", p.name, p.stderr_dof);
         }
         if let Some(g) = &e.grid {
             // The refinement grid's minimum is the Newton solution, within a grid step; the

@@ -340,6 +340,23 @@ fn lines_that_disagree_widen_the_pooled_error() {
     // (serde_json reads its own floats back to within an ulp.)
     let scaled = pooled["alpha_stderr_deg"].as_f64().unwrap();
     assert!((scaled / (unscaled * birge) - 1.0).abs() < 1e-12, "{scaled} against {unscaled} × {birge}");
+    // So scaled, the error rests on the two lines' χ² (1 degree of freedom), and the 95%
+    // interval is ±t₀.₉₇₅(1)·σ = ±12.71σ (Student's t, tables).
+    let half = |e: &Value| {
+        let iv = &e["alpha_interval_95_deg"];
+        (iv[1].as_f64().unwrap() - iv[0].as_f64().unwrap()) / 2.0
+    };
+    assert_eq!(pooled["alpha_stderr_dof"], 1.0, "{pooled}");
+    assert!((half(&pooled) / scaled - 12.706).abs() < 1e-3, "{}", half(&pooled) / scaled);
+    // One line: the jackknife over its eight segments (7 degrees of freedom, ±2.365σ) where it
+    // is the larger, the bootstrap over its blocks otherwise (more degrees, a narrower t).
+    let (one_se, one_dof) = (e["alpha_stderr_deg"].as_f64().unwrap(), e["alpha_stderr_dof"].as_f64().unwrap());
+    let t = half(&e) / one_se;
+    if e["alpha_stderr_segments_deg"].as_f64().unwrap() >= e["alpha_stderr_bootstrap_deg"].as_f64().unwrap() {
+        assert!(one_dof == 7.0 && (t - 2.365).abs() < 1e-3, "{one_dof} {t}");
+    } else {
+        assert!(one_dof > 7.0 && t > 1.96 && t < 2.365, "{one_dof} {t}");
+    }
     // The pooled interval now holds both lines' truths within 3σ, where the unscaled one did not.
     let (alpha, se) = (pooled["alpha_deg"].as_f64().unwrap(), pooled["alpha_stderr_deg"].as_f64().unwrap());
     assert!((alpha - 1.5).abs() < 3.0 * se && (alpha - 1.6).abs() < 3.0 * se, "{alpha} ± {se}");

@@ -20,11 +20,11 @@
 //!
 //! For α alone (`estimate`) and, with `--joint`, for α, s and τ of the joint model, it
 //! reports the share of the lines each estimate calls identifiable, and over those: the share
-//! of 95% intervals (±1.96σ) that hold the truth, the RMS of error/stderr, the median and the
-//! worst error.
+//! of the 95% intervals the estimates report (±t₀.₉₇₅(ν)·σ, estimate/interval.rs) that hold the
+//! truth, the RMS of error/stderr, the median and the worst error.
 
 use crate::engine::Engine;
-use crate::estimate::{self, CandidateRange, EstimateConfig};
+use crate::estimate::{self, CandidateRange, EstimateConfig, StandardError};
 use crate::joint::{self, JointConfig};
 use crate::sim::{self, AttitudeSource, Bedforms, Features, MotionRecord, SimConfig, Terrain};
 use rand::{Rng, SeedableRng};
@@ -178,6 +178,8 @@ pub struct LineOutcome {
     pub alpha: Option<(f64, f64, bool)>,
     /// The joint model's α, s, τ: value, standard error, identifiable and converged.
     pub joint: Option<[(f64, f64, bool); 3]>,
+    /// The degrees of freedom of those standard errors: α alone, then the joint α, s, τ.
+    pub dof: [f64; 4],
     /// What the joint model held or fell back to, and why.
     pub joint_note: Option<String>,
     /// Why α alone cannot tell, where it cannot.
@@ -209,19 +211,27 @@ pub struct CoverageReport {
     pub elapsed_s: f64,
 }
 
-fn summarise(estimate: &str, parameter: &str, lines: usize, rows: &[(f64, f64, f64, bool)]) -> ParameterCoverage {
-    // rows: (estimate, stderr, truth, identifiable)
-    let ok: Vec<&(f64, f64, f64, bool)> = rows.iter().filter(|r| r.3 && r.0.is_finite() && r.1 > 0.0).collect();
+/// One line's estimate of one parameter, as the summary takes it.
+struct Row {
+    value: f64,
+    stderr: StandardError,
+    truth: f64,
+    identifiable: bool,
+}
+
+fn summarise(estimate: &str, parameter: &str, lines: usize, rows: &[Row]) -> ParameterCoverage {
+    let ok: Vec<&Row> = rows.iter().filter(|r| r.identifiable && r.value.is_finite() && r.stderr.value > 0.0).collect();
     let n = ok.len().max(1) as f64;
-    let z: Vec<f64> = ok.iter().map(|r| (r.0 - r.2) / r.1).collect();
-    let mut err: Vec<f64> = ok.iter().map(|r| (r.0 - r.2).abs()).collect();
+    let z: Vec<f64> = ok.iter().map(|r| (r.value - r.truth) / r.stderr.value).collect();
+    let held = ok.iter().filter(|r| (r.value - r.truth).abs() <= r.stderr.half_width_95()).count();
+    let mut err: Vec<f64> = ok.iter().map(|r| (r.value - r.truth).abs()).collect();
     err.sort_by(f64::total_cmp);
     ParameterCoverage {
         estimate: estimate.into(),
         parameter: parameter.into(),
         lines,
         identifiable: ok.len(),
-        coverage_95: z.iter().filter(|z| z.abs() <= 1.96).count() as f64 / n,
+        coverage_95: held as f64 / n,
         rms_error_over_stderr: (z.iter().map(|z| z * z).sum::<f64>() / n).sqrt(),
         median_abs_error: err.get(err.len() / 2).copied().unwrap_or(f64::NAN),
         worst_abs_error: err.last().copied().unwrap_or(f64::NAN),
@@ -250,6 +260,7 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 truth: [d.sim.alpha_deg, d.sim.roll_scale, d.sim.latency_s],
                 alpha: None,
                 joint: None,
+                dof: [f64::NAN; 4],
                 joint_note: None,
                 alpha_why: Vec::new(),
                 error: None,
@@ -266,6 +277,7 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
             match result {
                 Ok(e) => {
                     out.alpha = Some((e.alpha_deg, e.alpha_stderr_deg, e.identifiable));
+                    out.dof[0] = e.alpha_stderr_dof;
                     out.alpha_why = e.why.clone();
                 }
                 Err(e) => out.error = Some(e.to_string()),
@@ -275,6 +287,9 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 match joint::estimate_joint(std::slice::from_ref(&line), &jcfg, engine, &|_, _, _| {}) {
                     Ok(j) => {
                         out.joint_note = j.fallback.clone();
+                        for k in 0..3 {
+                            out.dof[1 + k] = j.parameters[k].stderr_dof;
+                        }
                         out.joint = Some(std::array::from_fn(|k| {
                             let p = &j.parameters[k];
                             // A parameter held at 0 (not identifiable) or a fit fallen back
@@ -290,23 +305,16 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
         })
         .collect();
     let n = outcomes.len();
-    let alpha_rows: Vec<(f64, f64, f64, bool)> = outcomes
-        .iter()
-        .map(|o| match o.alpha {
-            Some((a, s, id)) => (a, s, o.truth[0], id),
-            None => (f64::NAN, f64::NAN, o.truth[0], false),
-        })
-        .collect();
+    let row = |v: Option<(f64, f64, bool)>, dof: f64, truth: f64| match v {
+        Some((value, s, identifiable)) => Row { value, stderr: StandardError { value: s, dof }, truth, identifiable },
+        None => Row { value: f64::NAN, stderr: StandardError { value: f64::NAN, dof }, truth, identifiable: false },
+    };
+    let alpha_rows: Vec<Row> = outcomes.iter().map(|o| row(o.alpha, o.dof[0], o.truth[0])).collect();
     let mut summary = vec![summarise("estimate", "alpha_deg", n, &alpha_rows)];
     if cfg.joint {
         for (k, name) in ["alpha_deg", "roll_scale", "latency_s"].iter().enumerate() {
-            let rows: Vec<(f64, f64, f64, bool)> = outcomes
-                .iter()
-                .map(|o| match o.joint {
-                    Some(j) => (j[k].0, j[k].1, o.truth[k], j[k].2),
-                    None => (f64::NAN, f64::NAN, o.truth[k], false),
-                })
-                .collect();
+            let rows: Vec<Row> =
+                outcomes.iter().map(|o| row(o.joint.map(|j| j[k]), o.dof[1 + k], o.truth[k])).collect();
             summary.push(summarise("estimate --joint", name, n, &rows));
         }
     }

@@ -11,8 +11,9 @@
 //!
 //! Uncertainty: a block bootstrap over pings (blocks of two wave periods, so the residuals'
 //! correlation from ping to ping stays inside a block) of the zero crossing, from per-block
-//! sums at two candidates around α̂. The misalignment is significant when |α̂| exceeds
-//! `significance_z` standard errors.
+//! sums at two candidates around α̂, and a jackknife over segments of each line, the larger
+//! kept; its 95% interval is Student's for the degrees of freedom it rests on (interval.rs).
+//! The misalignment is significant when |α̂| exceeds `significance_z` standard errors.
 //!
 //! The stages, one to a file, in the order a line goes through them:
 //!
@@ -28,6 +29,7 @@
 //! - combine.rs: the lines' partials pooled into one sweep and one crossing;
 //! - per_beam.rs: the same with every beam evaluated (the robust metric);
 //! - probe.rs: the bootstrap and the segments' jackknife of the crossing;
+//! - interval.rs: the 95% interval of a standard error with its degrees of freedom;
 //! - between_lines.rs: the lines' agreement with one α, and their grouping;
 //! - result.rs: the estimate and each line's, made from what either path found.
 //!
@@ -38,6 +40,7 @@
 pub mod footprint;
 pub mod fused;
 pub mod identify;
+pub mod interval;
 pub mod robust;
 pub mod window;
 
@@ -60,6 +63,7 @@ pub use combine::{combine, combine_from, estimate, PartialSource};
 pub use config::{CandidateRange, EstimateConfig, EstimateError, Metric, Progress, SettingError};
 pub(crate) use detrending::level_needed;
 pub use detrending::{attitude_spectra, Detrending};
+pub use interval::StandardError;
 pub use line_geometry::{
     alpha_coefficients, georeference_beam, GeometryArrays, LevelBeam, LineGeometry, SwathFrame, Vectors,
 };

@@ -6,6 +6,7 @@
 //! and pooled.
 
 use super::config::EstimateConfig;
+use super::interval::StandardError;
 use super::regression::{regress, Regression};
 use crate::engine::{CandidateSums, RegressorSums};
 use rand::{Rng, SeedableRng};
@@ -38,6 +39,10 @@ pub(super) struct CrossingFit {
     pub(super) alpha: Option<f64>,
     pub(super) stderr_bootstrap: Option<f64>,
     pub(super) stderr_segments: Option<f64>,
+    /// How many blocks the bootstrap resampled and how many segments the jackknife left out
+    /// in turn (their degrees of freedom, interval.rs).
+    pub(super) blocks: usize,
+    pub(super) segments: usize,
     /// d(slope)/dα at the crossing, per radian (eq. 16: −cos α ≈ −1).
     pub(super) gain: f64,
     /// RMS of the detrended tanθ·sin p′.
@@ -49,10 +54,12 @@ impl CrossingFit {
     /// sees the noise from block to block, the segments what a stretch of terrain and motion
     /// as long as an eighth of the line can do.
     pub(super) fn stderr(&self) -> Option<f64> {
-        match (self.stderr_bootstrap.filter(|s| s.is_finite()), self.stderr_segments.filter(|s| s.is_finite())) {
-            (Some(a), Some(b)) => Some(a.max(b)),
-            (a, b) => a.or(b),
-        }
+        self.standard_error().map(|s| s.value)
+    }
+
+    /// The same with the degrees of freedom it rests on.
+    pub(super) fn standard_error(&self) -> Option<StandardError> {
+        StandardError::larger_of(self.stderr_bootstrap, self.blocks, self.stderr_segments, self.segments)
     }
 }
 
@@ -161,11 +168,13 @@ impl ProbeBlocks {
         let Some(f) = Self::fit_sums(&s) else { return (CrossingFit::default(), f64::NAN, f64::NAN) };
         let r = s[1].0;
         let mean = r.gp / r.n;
-        let (stderr_bootstrap, before_se, after_se) = self.bootstrap(blocks, cfg.bootstrap_replicates, seed);
+        let (stderr_bootstrap, before_se, after_se) = self.bootstrap(blocks.clone(), cfg.bootstrap_replicates, seed);
         let fit = CrossingFit {
             alpha: Some(self.crossing(&f)).filter(|a| a.is_finite()),
             stderr_bootstrap,
             stderr_segments: self.jackknife(segments),
+            blocks: blocks.len(),
+            segments: segments.len(),
             gain: self.gain(&f),
             signature_rms: (r.gp2 / r.n - mean * mean).max(0.0).sqrt(),
         };

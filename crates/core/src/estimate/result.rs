@@ -23,6 +23,10 @@ pub struct LineEstimate {
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     /// Delete-one-segment jackknife over eighths of the line.
     pub alpha_stderr_segments_deg: Option<f64>,
+    /// Degrees of freedom of `alpha_stderr_deg` (interval.rs).
+    pub alpha_stderr_dof: Option<f64>,
+    /// α ± t₀.₉₇₅(ν)·σ.
+    pub alpha_interval_95_deg: Option<[f64; 2]>,
     /// Whether this line alone determines α, and why not (identify.rs).
     #[serde(flatten)]
     pub identifiability: Identifiability,
@@ -39,6 +43,12 @@ pub struct Estimate {
     pub alpha_stderr_deg: f64,
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     pub alpha_stderr_segments_deg: Option<f64>,
+    /// Degrees of freedom of `alpha_stderr_deg`: the segments' less one where the jackknife
+    /// is the larger, the blocks' less one where the bootstrap is, at most the lines' less one
+    /// where the Birge ratio scales it (interval.rs).
+    pub alpha_stderr_dof: f64,
+    /// α ± t₀.₉₇₅(ν)·σ, the 95% interval; null where there is no crossing.
+    pub alpha_interval_95_deg: Option<[f64; 2]>,
     /// The lines' agreement with one α (two identifiable lines or more).
     pub between_lines: Option<BetweenLines>,
     /// α̂ / standard error.
@@ -152,14 +162,17 @@ impl EstimateParts<'_> {
                     }
                     None => why.push("its own regression is singular at the crossing".to_string()),
                 }
+                let se = f.standard_error();
                 LineEstimate {
                     file: m.name.clone(),
                     pings: m.pings,
                     beams_used: m.beams_used,
                     alpha_deg: f.alpha,
-                    alpha_stderr_deg: f.stderr(),
+                    alpha_stderr_deg: se.map(|s| s.value),
                     alpha_stderr_bootstrap_deg: f.stderr_bootstrap,
                     alpha_stderr_segments_deg: f.stderr_segments,
+                    alpha_stderr_dof: se.map(|s| s.dof),
+                    alpha_interval_95_deg: f.alpha.zip(se).map(|(a, s)| s.interval_95(a)),
                     identifiability: Identifiability::from_reasons(why),
                     beams_set_aside: m.screened.beams(),
                 }
@@ -174,8 +187,11 @@ impl EstimateParts<'_> {
             let main = (0..meta.len()).max_by_key(|&i| meta[i].pings).unwrap_or(0);
             why.extend(meta[main].motion.reasons());
         }
-        let birge = between.as_ref().map_or(1.0, |b| b.birge_ratio.max(1.0));
-        let pooled_se = sum.pooled.stderr().map(|s| s * birge).unwrap_or(f64::NAN);
+        let pooled = sum.pooled.standard_error().map(|s| match &between {
+            Some(b) => s.scaled_by_birge(b.birge_ratio, b.dof),
+            None => s,
+        });
+        let pooled_se = pooled.map_or(f64::NAN, |s| s.value);
         if self.no_crossing.is_none() {
             match sum.all {
                 Some(_) => why.extend(identify::fit_reasons(sum.pooled.gain, sum.pooled.signature_rms, pooled_se)),
@@ -199,6 +215,7 @@ impl EstimateParts<'_> {
                 LineEstimate {
                     alpha_deg: l.alpha_deg.filter(|_| own),
                     alpha_stderr_deg: l.alpha_stderr_deg.filter(|_| own),
+                    alpha_interval_95_deg: l.alpha_interval_95_deg.filter(|_| own),
                     ..l.clone()
                 }
             })
@@ -218,6 +235,8 @@ impl EstimateParts<'_> {
             alpha_stderr_deg: alpha_se,
             alpha_stderr_bootstrap_deg: if crossed { sum.pooled.stderr_bootstrap } else { None },
             alpha_stderr_segments_deg: if crossed { sum.pooled.stderr_segments } else { None },
+            alpha_stderr_dof: pooled.map_or(f64::NAN, |s| s.dof),
+            alpha_interval_95_deg: pooled.filter(|_| crossed).map(|s| s.interval_95(alpha_deg)),
             between_lines: between,
             alpha_z: z,
             misalignment_significant: identifiability.identifiable && z.abs() > cfg.significance_z,

@@ -414,12 +414,16 @@ impl BlockSums {
         Some(std::array::from_fn(|k| t[k] + step[k]))
     }
 
+    /// Each line's blocks cut into the jackknife's segments (estimate/probe.rs).
+    pub fn segments(&self) -> Vec<std::ops::Range<usize>> {
+        self.line_blocks.iter().flat_map(|b| crate::estimate::segments_of(b.clone())).collect()
+    }
+
     /// The delete-one-segment jackknife standard errors: each line's blocks cut into
     /// contiguous segments (as the α estimate cuts them, estimate/probe.rs), θ* = θ̂ + the Newton
     /// step of the sums without one segment. None with fewer than three segments.
     pub fn jackknife(&self, theta: &Params, free: &Free) -> Option<[f64; PARAMS]> {
-        let segments: Vec<std::ops::Range<usize>> =
-            self.line_blocks.iter().flat_map(|b| crate::estimate::segments_of(b.clone())).collect();
+        let segments = self.segments();
         let g = segments.len();
         if g < 3 {
             return None;

@@ -15,7 +15,7 @@ pub use crate::mounting as model;
 
 use crate::engine::{Engine, BASIS};
 use crate::estimate::identify::{self, Identifiability, LineMotion};
-use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress};
+use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress, StandardError};
 use crate::mounting::{Params, NAMES, PARAMS};
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
 use crate::survey::Line;
@@ -31,6 +31,11 @@ pub struct Parameter {
     pub name: &'static str,
     pub value: f64,
     pub stderr: f64,
+    /// Degrees of freedom of `stderr`: the segments' less one where the jackknife is the
+    /// larger, the blocks' less one where the bootstrap is (estimate/interval.rs).
+    pub stderr_dof: f64,
+    /// value ± t₀.₉₇₅(ν)·stderr.
+    pub interval_95: [f64; 2],
     /// value / stderr
     pub z: f64,
     /// RMS of the depth error the parameter causes, % of depth: |θ|·|∂slope/∂θ|·RMS(signature).
@@ -484,10 +489,12 @@ fn estimate_joint_free(
     // The larger of the bootstrap's and the segments' (what a stretch of terrain and motion an
     // eighth of a line long can do), as for α alone.
     let jack = blocks.jackknife(&theta, &free);
-    let stderr: [f64; PARAMS] = std::array::from_fn(|k| match jack {
-        Some(j) if j[k].is_finite() && !(j[k] <= boot_stderr[k]) => j[k],
-        _ => boot_stderr[k],
+    let (blocks_n, segments_n) = (blocks.at.len(), blocks.segments().len());
+    let errors: [StandardError; PARAMS] = std::array::from_fn(|k| {
+        StandardError::larger_of(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
+            .unwrap_or(StandardError { value: f64::NAN, dof: f64::NAN })
     });
+    let stderr: [f64; PARAMS] = std::array::from_fn(|k| errors[k].value);
     let t = theta.to_array();
     let effect = depth_effects(&prepared, &theta).ok_or_else(singular)?;
     let within = cfg.bounds.holds(&t);
@@ -509,6 +516,8 @@ fn estimate_joint_free(
                 name: NAMES[k],
                 value: t[k],
                 stderr: stderr[k],
+                stderr_dof: errors[k].dof,
+                interval_95: errors[k].interval_95(t[k]),
                 z,
                 effect_pct_depth: effect[k],
                 present,

@@ -520,7 +520,7 @@ fn slope_panel(
         let band = RGBColor(120, 170, 240).mix(0.4);
         chart
             .draw_series(std::iter::once(Rectangle::new([(lo.max(x0), ymin), (hi.min(x1), ymax)], band.filled())))?
-            .label(format!("95 % interval of the estimate: {lo:.3}° … {hi:.3}° (α ± 1.96 σ)"))
+            .label(format!("95 % interval of the estimate: {lo:.3}° … {hi:.3}° (α ± t₀.₉₇₅ σ)"))
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], band.filled()));
     }
     chart.draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], BLACK.mix(0.6).stroke_width(1)))?;

@@ -19,7 +19,7 @@ pub mod utm;
 
 use crate::correct::{self, Correction};
 use crate::engine::Engine;
-use crate::estimate::{self, Estimate, EstimateConfig, EstimateError, LineGeometry, PreparedLine};
+use crate::estimate::{self, Estimate, EstimateConfig, EstimateError, LineGeometry, PreparedLine, StandardError};
 use crate::io;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence, Spectrum};
 use crate::survey::Line;
@@ -36,7 +36,7 @@ pub enum AlphaChoice {
     /// α given on the command line.
     Given { alpha_deg: f64 },
     /// α (and its standard error, where it has one) from an estimate written by `estimate --json`.
-    FromFile { path: String, alpha_deg: f64, alpha_stderr_deg: Option<f64> },
+    FromFile { path: String, alpha_deg: f64, alpha_stderr: Option<StandardError> },
 }
 
 #[derive(Debug, Clone)]
@@ -307,15 +307,16 @@ pub fn build(
         step += 1;
     };
     next("estimating α");
-    let (alpha_deg, alpha_stderr_deg, alpha_source, est) = match &cfg.alpha {
+    let (alpha_deg, alpha_stderr, alpha_source, est) = match &cfg.alpha {
         AlphaChoice::Estimate => {
             let inner = |what: &str, _: usize, _: usize| progress(&format!("estimating α: {what}"), 0, BUILD_STEPS);
             let e = estimate::estimate(lines, &cfg.estimate, engine, &inner)?;
-            (e.alpha_deg, Some(e.alpha_stderr_deg).filter(|s| s.is_finite()), "estimated".to_string(), Some(e))
+            let se = StandardError { value: e.alpha_stderr_deg, dof: e.alpha_stderr_dof };
+            (e.alpha_deg, Some(se).filter(|s| s.value.is_finite()), "estimated".to_string(), Some(e))
         }
         AlphaChoice::Given { alpha_deg } => (*alpha_deg, None, "given".to_string(), None),
-        AlphaChoice::FromFile { path, alpha_deg, alpha_stderr_deg } => {
-            (*alpha_deg, *alpha_stderr_deg, format!("from {path}"), None)
+        AlphaChoice::FromFile { path, alpha_deg, alpha_stderr } => {
+            (*alpha_deg, *alpha_stderr, format!("from {path}"), None)
         }
     };
     let alpha = alpha_deg.to_radians();
@@ -343,7 +344,9 @@ pub fn build(
     let slope_pitch: Vec<f64> = regs.iter().map(|r| r.map_or(f64::NAN, |r| r.slope_pitch)).collect();
     let slope_roll: Vec<f64> = regs.iter().map(|r| r.map_or(f64::NAN, |r| r.slope_roll)).collect();
     let zero_crossing_deg = estimate::zero_crossing(&alphas_deg, &slope_pitch);
-    let interval = alpha_stderr_deg.map(|s| [alpha_deg - 1.96 * s, alpha_deg + 1.96 * s]);
+    // α ± t₀.₉₇₅(ν)·σ (estimate/interval.rs); ±1.96σ from a file that gives no ν.
+    let interval = alpha_stderr.map(|s| s.interval_95(alpha_deg)).filter(|[lo, hi]| lo.is_finite() && hi.is_finite());
+    let alpha_stderr_deg = alpha_stderr.map(|s| s.value);
     let at = |prepared: &[PreparedLine], a: f64| -> Result<Option<estimate::Regression>, ReportError> {
         Ok(estimate::sweep_regressions(prepared, &[a], engine).map_err(EstimateError::from)?[0])
     };

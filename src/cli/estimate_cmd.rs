@@ -128,11 +128,16 @@ pub(super) fn stderr_source(e: &Estimate) -> &'static str {
     let boot = e.alpha_stderr_bootstrap_deg.unwrap_or(0.0);
     let seg = e.alpha_stderr_segments_deg.unwrap_or(0.0);
     let scaled = e.between_lines.as_ref().is_some_and(|b| b.birge_ratio > 1.0);
-    match (seg > boot, scaled) {
-        (false, false) => "block bootstrap",
-        (true, false) => "segments' jackknife",
-        (false, true) => "block bootstrap × Birge ratio",
-        (true, true) => "segments' jackknife × Birge ratio",
+    let coherent = e.alpha_stderr_coherence_factor > 1.0;
+    match (seg > boot, coherent, scaled) {
+        (false, false, false) => "block bootstrap",
+        (true, false, false) => "segments' jackknife",
+        (false, true, false) => "block bootstrap × coherence factor",
+        (true, true, false) => "segments' jackknife × coherence factor",
+        (false, false, true) => "block bootstrap × Birge ratio",
+        (true, false, true) => "segments' jackknife × Birge ratio",
+        (false, true, true) => "block bootstrap × coherence factor × Birge ratio",
+        (true, true, true) => "segments' jackknife × coherence factor × Birge ratio",
     }
 }
 

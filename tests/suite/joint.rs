@@ -280,3 +280,33 @@ fn holding_the_signatures_trend_changes_no_parameter() {
         }
     }
 }
+
+#[test]
+fn sand_waves_under_a_roll_in_the_trends_transition_band_widen_the_roll_scales_error() {
+    // The sand-wave preset under a 13 s roll pinged every 0.35 s: the level-5 trend keeps up to
+    // 0.045 Hz and the roll is at 0.076 Hz, inside the wavelet's transition band, where part of
+    // the terrain stays in the residual and keeps step with the roll over the whole line. No
+    // roll scale error was made; the block bootstrap and the segments' jackknife put the fit's
+    // −0.00044 at −5.2 of their standard errors. The error taken from the residual's and the
+    // motion's autocovariances apart (estimate/coherence.rs) sees it: twice as large, the fit
+    // −2.6 of it away.
+    let cfg = SimConfig {
+        alpha_deg: 1.0,
+        depth_m: 58.0,
+        beams: 255,
+        ping_interval_s: 0.35,
+        pings: 1077,
+        roll_period_s: 13.0,
+        pitch_period_s: 6.0,
+        swath_deg: 120.0,
+        seed: 1,
+        ..Default::default()
+    };
+    let e = joint(&[simulate(&cfg).recorded], 0);
+    let s = &e.parameters[1];
+    println!("roll scale {} ± {} (z {}, factor {})", s.value, s.stderr, s.z, s.coherence_factor);
+    assert_eq!(s.name, "roll_scale");
+    assert!(s.coherence_factor > 1.8, "{s:?}");
+    assert!(s.value.abs() / (s.stderr / s.coherence_factor) > 5.0, "{s:?}");
+    assert!(s.z.abs() < 3.0, "{s:?}");
+}

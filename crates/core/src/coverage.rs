@@ -180,6 +180,8 @@ pub struct LineOutcome {
     pub joint: Option<[(f64, f64, bool); 3]>,
     /// The degrees of freedom of those standard errors: α alone, then the joint α, s, τ.
     pub dof: [f64; 4],
+    /// The coherence factors of the joint α, s, τ's standard errors (estimate/coherence.rs).
+    pub coherence: [f64; 3],
     /// What the joint model held or fell back to, and why.
     pub joint_note: Option<String>,
     /// Why α alone cannot tell, where it cannot.
@@ -261,6 +263,7 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 alpha: None,
                 joint: None,
                 dof: [f64::NAN; 4],
+                coherence: [f64::NAN; 3],
                 joint_note: None,
                 alpha_why: Vec::new(),
                 error: None,
@@ -289,6 +292,7 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                         out.joint_note = j.fallback.clone();
                         for k in 0..3 {
                             out.dof[1 + k] = j.parameters[k].stderr_dof;
+                            out.coherence[k] = j.parameters[k].coherence_factor;
                         }
                         out.joint = Some(std::array::from_fn(|k| {
                             let p = &j.parameters[k];

@@ -229,9 +229,40 @@ pub fn diagnose(
     )
 }
 
+/// The lag products a(k) = Σ_t x_t·x_{t+k}, k = 0..n, of a series (through an FFT padded to
+/// twice its length, so no lag wraps round).
+pub fn lag_products(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let m = (2 * n).next_power_of_two();
+    let mut buf: Vec<Complex<f64>> = x.iter().map(|v| Complex::new(*v, 0.0)).collect();
+    buf.resize(m, Complex::new(0.0, 0.0));
+    let mut planner = FftPlanner::new();
+    planner.plan_fft_forward(m).process(&mut buf);
+    for c in buf.iter_mut() {
+        *c = Complex::new(c.norm_sqr(), 0.0);
+    }
+    planner.plan_fft_inverse(m).process(&mut buf);
+    buf[..n].iter().map(|c| c.re / m as f64).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lag_products_are_the_sums_of_products() {
+        for n in [1usize, 2, 9, 64, 300] {
+            let x: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 10.0 - 5.0 + (i as f64 * 0.3).sin()).collect();
+            let a = lag_products(&x);
+            for k in 0..n {
+                let direct: f64 = (0..n - k).map(|t| x[t] * x[t + k]).sum();
+                assert!((a[k] - direct).abs() <= 1e-9 * direct.abs().max(1.0), "n {n} lag {k}: {} {direct}", a[k]);
+            }
+        }
+    }
 
     /// The slow, obvious DFT the FFT is held to.
     fn periodogram_oracle(x: &[f64], fs: f64) -> Vec<f64> {

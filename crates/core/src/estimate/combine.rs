@@ -3,6 +3,7 @@
 //! (probe.rs) and the main line's spectra for the diagnosis. The same pings given twice are
 //! used once.
 
+use super::coherence::{odd_motions, CoherenceSums};
 use super::config::{check_range, EstimateConfig, EstimateError, Metric, Progress};
 use super::detrending::level_needed;
 use super::identify::{self, LineMotion};
@@ -164,6 +165,7 @@ pub fn combine_from(
     let mut block_sums: Vec<[CandidateSums; 4]> = Vec::new();
     let mut line_blocks: Vec<std::ops::Range<usize>> = Vec::new();
     let mut main_line = None;
+    let mut coherence: Vec<CoherenceSums> = Vec::new();
     let mut visited = 0;
     source(&mut |p: &LinePartial| {
         visited += 1;
@@ -191,6 +193,12 @@ pub fn combine_from(
             ));
         }
         line_blocks.push(first..block_reg.len());
+        // The odd residual at α̂ against sin p′ (estimate/coherence.rs).
+        let (roll, pitch): (Vec<f64>, Vec<f64>) = p.measured.iter().map(|m| (m[0], m[1])).unzip();
+        let motions = odd_motions(&roll, &pitch, p.ping_rate_hz);
+        let trend_pings = (p.ping_rate_hz / p.trend_max_frequency_hz).round().max(1.0) as usize;
+        let w = p.side_series(alpha_hat.to_radians());
+        coherence.push(CoherenceSums::of_each(&w, &motions, trend_pings, p.block_pings)[0]);
     })?;
     let (roll_spec, pitch_spec, residual_spec, wavelet_levels, trend_max_hz, f_a, main_history) =
         main_line.ok_or(EstimateError::PartialsChanged)?;
@@ -204,6 +212,7 @@ pub fn combine_from(
         no_crossing,
         probes,
         lines: meta,
+        coherence,
         spectra: [&residual_spec, &roll_spec, &pitch_spec],
         wavelet_levels,
         trend_max_hz,

@@ -11,8 +11,9 @@
 //!
 //! Uncertainty: a block bootstrap over pings (blocks of two wave periods, so the residuals'
 //! correlation from ping to ping stays inside a block) of the zero crossing, from per-block
-//! sums at two candidates around α̂, and a jackknife over segments of each line, the larger
-//! kept; its 95% interval is Student's for the degrees of freedom it rests on (interval.rs).
+//! sums at two candidates around α̂, a jackknife over segments of each line, and an error for a
+//! coincidence of terrain and motion that neither sees (coherence.rs), the largest kept; its
+//! 95% interval is Student's for the degrees of freedom it rests on (interval.rs).
 //! The misalignment is significant when |α̂| exceeds `significance_z` standard errors.
 //!
 //! The stages, one to a file, in the order a line goes through them:
@@ -29,6 +30,8 @@
 //! - combine.rs: the lines' partials pooled into one sweep and one crossing;
 //! - per_beam.rs: the same with every beam evaluated (the robust metric);
 //! - probe.rs: the bootstrap and the segments' jackknife of the crossing;
+//! - coherence.rs: the error a coincidence of terrain and motion makes, from the lag products
+//!   of the odd residual and of the motion apart;
 //! - interval.rs: the 95% interval of a standard error with its degrees of freedom;
 //! - between_lines.rs: the lines' agreement with one α, and their grouping;
 //! - result.rs: the estimate and each line's, made from what either path found.
@@ -37,6 +40,7 @@
 //! footprint.rs takes the trend at the beam's footprint, identify.rs says whether the lines
 //! can tell α.
 
+pub mod coherence;
 pub mod footprint;
 pub mod fused;
 pub mod identify;

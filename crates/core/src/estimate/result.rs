@@ -4,9 +4,11 @@
 //! the main line's spectra, and the slopes and residuals before and after the correction.
 
 use super::between_lines::{group_line_estimates, BetweenLines};
+use super::coherence::{self, CoherenceSums};
 use super::config::{EstimateConfig, EstimateError, Metric};
 use super::identify::{self, Identifiability, LineMotion};
-use super::probe::ProbeBlocks;
+use super::interval::StandardError;
+use super::probe::{CrossingFit, ProbeBlocks};
 use super::regression::Regression;
 use crate::screen::Screened;
 use crate::spectrum::{self, Diagnosis, SpectralEvidence};
@@ -18,7 +20,7 @@ pub struct LineEstimate {
     pub pings: usize,
     pub beams_used: usize,
     pub alpha_deg: Option<f64>,
-    /// The larger of the two below.
+    /// The larger of the two below, times the coherence factor.
     pub alpha_stderr_deg: Option<f64>,
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     /// Delete-one-segment jackknife over eighths of the line.
@@ -27,6 +29,9 @@ pub struct LineEstimate {
     pub alpha_stderr_dof: Option<f64>,
     /// α ± t₀.₉₇₅(ν)·σ.
     pub alpha_interval_95_deg: Option<[f64; 2]>,
+    /// The factor `alpha_stderr_deg` carries for a coincidence of terrain and motion that
+    /// the bootstrap and the segments do not see (coherence.rs); 1 where there is none.
+    pub alpha_stderr_coherence_factor: f64,
     /// Whether this line alone determines α, and why not (identify.rs).
     #[serde(flatten)]
     pub identifiability: Identifiability,
@@ -39,7 +44,7 @@ pub struct Estimate {
     /// α̂, degrees; NaN (null in JSON) where the slope does not cross zero.
     pub alpha_deg: f64,
     /// The larger of the block bootstrap's and the segments' standard errors, times the
-    /// Birge ratio of the lines where it exceeds 1.
+    /// coherence factor (coherence.rs) and the Birge ratio of the lines where they exceed 1.
     pub alpha_stderr_deg: f64,
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     pub alpha_stderr_segments_deg: Option<f64>,
@@ -49,6 +54,9 @@ pub struct Estimate {
     pub alpha_stderr_dof: f64,
     /// α ± t₀.₉₇₅(ν)·σ, the 95% interval; null where there is no crossing.
     pub alpha_interval_95_deg: Option<[f64; 2]>,
+    /// The factor `alpha_stderr_deg` carries for a coincidence of terrain and motion that
+    /// the bootstrap and the segments do not see (coherence.rs), all lines' sums pooled.
+    pub alpha_stderr_coherence_factor: f64,
     /// The lines' agreement with one α (two identifiable lines or more).
     pub between_lines: Option<BetweenLines>,
     /// α̂ / standard error.
@@ -133,6 +141,8 @@ pub(super) struct EstimateParts<'s> {
     pub(super) no_crossing: Option<String>,
     pub(super) probes: ProbeBlocks,
     pub(super) lines: Vec<LineMeta>,
+    /// Per line, what a coincidence of terrain and motion does (coherence.rs).
+    pub(super) coherence: Vec<CoherenceSums>,
     pub(super) spectra: [&'s spectrum::Spectrum; 3],
     pub(super) wavelet_levels: usize,
     pub(super) trend_max_hz: f64,
@@ -151,18 +161,30 @@ impl EstimateParts<'_> {
     pub(super) fn finish(self, cfg: &EstimateConfig) -> Result<Estimate, EstimateError> {
         let sum = self.probes.summarise(cfg);
         let meta = &self.lines;
+        // The larger of the bootstrap's, the segments' and the coherence's (coherence.rs), and
+        // the factor the last made.
+        let kept = |f: &CrossingFit, c: Option<&CoherenceSums>| {
+            let se = f.standard_error();
+            let independent = match (c, f.stderr_bootstrap) {
+                (Some(c), Some(boot)) => c.independent_stderr(boot),
+                _ => f64::NAN,
+            };
+            let factor = se.map_or(1.0, |s| coherence::factor(s.value, independent));
+            (se.map(|s| StandardError { value: s.value * factor, ..s }), factor)
+        };
         let lines_out: Vec<LineEstimate> = meta
             .iter()
             .zip(&sum.per_line)
-            .map(|(m, f)| {
+            .enumerate()
+            .map(|(i, (m, f))| {
+                let (se, factor) = kept(f, self.coherence.get(i));
                 let mut why = m.motion.reasons();
                 match f.alpha {
                     Some(_) => {
-                        why.extend(identify::fit_reasons(f.gain, f.signature_rms, f.stderr().unwrap_or(f64::NAN)))
+                        why.extend(identify::fit_reasons(f.gain, f.signature_rms, se.map_or(f64::NAN, |s| s.value)))
                     }
                     None => why.push("its own regression is singular at the crossing".to_string()),
                 }
-                let se = f.standard_error();
                 LineEstimate {
                     file: m.name.clone(),
                     pings: m.pings,
@@ -173,6 +195,7 @@ impl EstimateParts<'_> {
                     alpha_stderr_segments_deg: f.stderr_segments,
                     alpha_stderr_dof: se.map(|s| s.dof),
                     alpha_interval_95_deg: f.alpha.zip(se).map(|(a, s)| s.interval_95(a)),
+                    alpha_stderr_coherence_factor: factor,
                     identifiability: Identifiability::from_reasons(why),
                     beams_set_aside: m.screened.beams(),
                 }
@@ -187,7 +210,12 @@ impl EstimateParts<'_> {
             let main = (0..meta.len()).max_by_key(|&i| meta[i].pings).unwrap_or(0);
             why.extend(meta[main].motion.reasons());
         }
-        let pooled = sum.pooled.standard_error().map(|s| match &between {
+        let mut pooled_coherence = CoherenceSums::default();
+        for c in &self.coherence {
+            pooled_coherence += *c;
+        }
+        let (pooled, pooled_factor) = kept(&sum.pooled, Some(&pooled_coherence));
+        let pooled = pooled.map(|s| match &between {
             Some(b) => s.scaled_by_birge(b.birge_ratio, b.dof),
             None => s,
         });
@@ -236,6 +264,7 @@ impl EstimateParts<'_> {
             alpha_stderr_bootstrap_deg: if crossed { sum.pooled.stderr_bootstrap } else { None },
             alpha_stderr_segments_deg: if crossed { sum.pooled.stderr_segments } else { None },
             alpha_stderr_dof: pooled.map_or(f64::NAN, |s| s.dof),
+            alpha_stderr_coherence_factor: pooled_factor,
             alpha_interval_95_deg: pooled.filter(|_| crossed).map(|s| s.interval_95(alpha_deg)),
             between_lines: between,
             alpha_z: z,

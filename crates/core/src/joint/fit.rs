@@ -38,8 +38,10 @@ pub struct JointMoments {
     pub e0g: [f64; REGRESSORS],
     /// Σ uₖ·g_l, [k][l].
     pub ug: [[f64; REGRESSORS]; BASIS],
-    /// Σ side·ε0 and the count of mid-outer beams (for the diagnosis series).
+    /// Σ side·ε0, Σ side·u and the count of mid-outer beams (the diagnosis series, and the
+    /// odd residual of estimate/coherence.rs under any candidate).
     pub side_e0: f64,
+    pub side_u: [f64; BASIS],
     pub side_n: f64,
 }
 
@@ -57,6 +59,7 @@ impl Default for JointMoments {
             e0g: [0.0; REGRESSORS],
             ug: [[0.0; REGRESSORS]; BASIS],
             side_e0: 0.0,
+            side_u: [0.0; BASIS],
             side_n: 0.0,
         }
     }
@@ -122,6 +125,9 @@ impl JointMoments {
         }
         if side != 0.0 {
             self.side_e0 += side * e0;
+            for k in 0..BASIS {
+                self.side_u[k] += side * u[k];
+            }
             self.side_n += 1.0;
         }
     }

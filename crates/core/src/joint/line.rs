@@ -5,7 +5,8 @@
 use super::fit::{JointMoments, JointSums, GG, REGRESSORS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::{Georeferenced, LineGeometry, Regressors, ResidualSink, SwathFrame};
+use crate::estimate::coherence::{odd_motions, CoherenceSums};
+use crate::estimate::{Detrending, Georeferenced, LineGeometry, Regressors, ResidualSink, SwathFrame};
 use crate::mounting::{AttitudeSeries, Delayed, Params};
 use rayon::prelude::*;
 
@@ -286,6 +287,34 @@ impl JointLine {
     /// Per ping, the mean base residual of the mid-outer beams, starboard minus port.
     pub fn side_series(&self) -> Vec<f64> {
         self.moments.iter().map(|m| if m.side_n > 0.0 { m.side_e0 / m.side_n } else { 0.0 }).collect()
+    }
+
+    /// The same under `params` (ε = ε0 + d·u), 0 for a ping without mid-outer beams.
+    pub fn side_series_at(&self, params: &Params) -> Vec<f64> {
+        let coefs = self.series.coefficients_delayed(&self.series.delayed(params.latency_s), params);
+        self.moments
+            .iter()
+            .enumerate()
+            .map(|(p, m)| {
+                if m.side_n == 0.0 {
+                    return 0.0;
+                }
+                let d: f64 = (0..BASIS).map(|k| (coefs[p][k] - self.base[p][k]) * m.side_u[k]).sum();
+                (m.side_e0 + d) / m.side_n
+            })
+            .collect()
+    }
+
+    /// [`CoherenceSums`] of the three odd signatures (α: sin p′, s: sin r′, τ: ṙ′) under
+    /// `params`: what a coincidence of terrain and motion does to their slopes.
+    pub fn coherence(&self, params: &Params, detrending: &Detrending) -> [CoherenceSums; 3] {
+        let n = self.moments.len();
+        let w = self.side_series_at(params);
+        let trend_pings = (self.ping_rate_hz / detrending.trend_max_hz).round().max(1.0) as usize;
+        let block_pings = detrending.block_pings(self.ping_rate_hz, n);
+        let motions = odd_motions(&self.series.roll, &self.series.pitch, self.ping_rate_hz);
+        let each = CoherenceSums::of_each(&w, &motions, trend_pings, block_pings);
+        [each[0], each[1], each[2]]
     }
 }
 

@@ -14,6 +14,7 @@ mod settle;
 pub use crate::mounting as model;
 
 use crate::engine::{Engine, BASIS};
+use crate::estimate::coherence::{self, CoherenceSums};
 use crate::estimate::identify::{self, Identifiability, LineMotion};
 use crate::estimate::{Detrending, EstimateConfig, EstimateError, LineGeometry, Progress, StandardError};
 use crate::mounting::{Params, NAMES, PARAMS};
@@ -38,6 +39,10 @@ pub struct Parameter {
     pub interval_95: [f64; 2],
     /// value / stderr
     pub z: f64,
+    /// The factor `stderr` carries for what a coincidence of terrain and motion does to the
+    /// slope, which the blocks and segments do not see (estimate/coherence.rs; α, s and τ; 1
+    /// for the lever arms).
+    pub coherence_factor: f64,
     /// RMS of the depth error the parameter causes, % of depth: |θ|·|∂slope/∂θ|·RMS(signature).
     pub effect_pct_depth: f64,
     /// The fit converged, the parameter is identifiable and within its bound, significant
@@ -490,9 +495,22 @@ fn estimate_joint_free(
     // eighth of a line long can do), as for α alone.
     let jack = blocks.jackknife(&theta, &free);
     let (blocks_n, segments_n) = (blocks.at.len(), blocks.segments().len());
+    // And what a coincidence of terrain and motion does to the three odd signatures' slopes,
+    // which neither sees (estimate/coherence.rs): the larger of the three is kept.
+    let mut odd = [CoherenceSums::default(); 3];
+    for l in &prepared {
+        for (total, c) in odd.iter_mut().zip(l.coherence(&theta, &d)) {
+            *total += c;
+        }
+    }
+    let mut coherence = [1.0; PARAMS];
     let errors: [StandardError; PARAMS] = std::array::from_fn(|k| {
-        StandardError::larger_of(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
-            .unwrap_or(StandardError { value: f64::NAN, dof: f64::NAN })
+        let e = StandardError::larger_of(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
+            .unwrap_or(StandardError { value: f64::NAN, dof: f64::NAN });
+        if k < 3 {
+            coherence[k] = coherence::factor(e.value, odd[k].independent_stderr(boot_stderr[k]));
+        }
+        StandardError { value: e.value * coherence[k], ..e }
     });
     let stderr: [f64; PARAMS] = std::array::from_fn(|k| errors[k].value);
     let t = theta.to_array();
@@ -520,6 +538,7 @@ fn estimate_joint_free(
                 interval_95: errors[k].interval_95(t[k]),
                 z,
                 effect_pct_depth: effect[k],
+                coherence_factor: coherence[k],
                 present,
                 within_bounds,
                 identifiable: id.identifiable,

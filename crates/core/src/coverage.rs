@@ -301,7 +301,13 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                             (p.value, p.stderr, p.identifiable && j.converged)
                         }))
                     }
-                    Err(e) => out.error = Some(format!("joint: {e}")),
+                    // Both failures said, where α alone failed too.
+                    Err(e) => {
+                        out.error = Some(match out.error.take() {
+                            Some(alone) => format!("{alone}; joint: {e}"),
+                            None => format!("joint: {e}"),
+                        })
+                    }
                 }
             }
             done(i);

@@ -159,6 +159,15 @@ pub fn draw(cfg: &CoverageConfig, index: usize) -> Draw {
         sim.roll_scale = rng.gen_range(-0.03..0.03);
         sim.latency_s = rng.gen_range(-0.05..0.05);
     }
+    // An along-track slope moves the seafloor by the slope times the line's length: held to a
+    // third of the depth over the line, so that a long shallow line does not run aground
+    // (1% over 2.9 km of a 10.8 m line put the seafloor above the transducer).
+    let most = depth_m / 3.0 / (sim.pings as f64 * ping_interval_s * speed_m_s);
+    let along = sim.features.slope_along;
+    if along.abs() > most {
+        sim.features.slope_along = along.clamp(-most, most);
+        words += &format!(" (held to {:.3}% along over the line)", 100.0 * sim.features.slope_along);
+    }
     Draw { sim, terrain: words, motion }
 }
 
@@ -340,6 +349,21 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_draw_runs_aground() {
+        // Draw 9 of seed 2 sloped 0.93% along 2.9 km of a 10.8 m line before the slope was held.
+        for seed in [1, 2] {
+            let cfg = CoverageConfig { seed, ..Default::default() };
+            for i in 0..200 {
+                let d = draw(&cfg, i).sim;
+                let rise = d.features.slope_along.abs() * d.pings as f64 * d.ping_interval_s * d.speed_m_s;
+                assert!(rise <= d.depth_m / 3.0 * (1.0 + 1e-12), "seed {seed} draw {i}: {rise} m on {} m", d.depth_m);
+            }
+        }
+        let d = draw(&CoverageConfig { seed: 2, ..Default::default() }, 9);
+        assert!(d.terrain.contains("held to"), "{}", d.terrain);
+    }
 
     #[test]
     fn draws_are_seeded_and_span_what_the_module_says() {

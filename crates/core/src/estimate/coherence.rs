@@ -96,10 +96,25 @@ pub fn factor(kept: f64, independent: f64) -> f64 {
     }
 }
 
+/// [`CoherenceSums::of_each`] of one line's odd residual `residual` against the motions of the
+/// odd signatures ([`odd_motions`]: α's, the roll scale's, the latency's, then ṗ′), their trend
+/// taken off over the period of the trend's highest frequency `trend_max_hz`.
+pub fn odd_signatures(
+    residual: &[f64],
+    roll: &[f64],
+    pitch: &[f64],
+    ping_rate_hz: f64,
+    trend_max_hz: f64,
+    block_pings: usize,
+) -> Vec<CoherenceSums> {
+    let trend_pings = (ping_rate_hz / trend_max_hz).round().max(1.0) as usize;
+    CoherenceSums::of_each(residual, &odd_motions(roll, pitch, ping_rate_hz), trend_pings, block_pings)
+}
+
 /// The motions of the odd signatures per ping, from the MRU's roll and pitch (radians): sin p′
 /// (α's), sin r′ (the roll scale's), ṙ′ (the latency's, per second) and ṗ′ (in quadrature with
 /// α's), the rates by central differences at `ping_rate_hz`.
-pub fn odd_motions(roll: &[f64], pitch: &[f64], ping_rate_hz: f64) -> Vec<Vec<f64>> {
+fn odd_motions(roll: &[f64], pitch: &[f64], ping_rate_hz: f64) -> Vec<Vec<f64>> {
     let rate = |x: &[f64]| -> Vec<f64> {
         let n = x.len();
         (0..n)

@@ -3,7 +3,7 @@
 //! (probe.rs) and the main line's spectra for the diagnosis. The same pings given twice are
 //! used once.
 
-use super::coherence::{odd_motions, CoherenceSums};
+use super::coherence::{odd_signatures, CoherenceSums};
 use super::config::{check_range, EstimateConfig, EstimateError, Metric, Progress};
 use super::detrending::level_needed;
 use super::identify::{self, LineMotion};
@@ -193,12 +193,11 @@ pub fn combine_from(
             ));
         }
         line_blocks.push(first..block_reg.len());
-        // The odd residual at α̂ against sin p′ (estimate/coherence.rs).
+        // The odd residual at α̂ against α's motion, sin p′ (coherence.rs).
         let (roll, pitch): (Vec<f64>, Vec<f64>) = p.measured.iter().map(|m| (m[0], m[1])).unzip();
-        let motions = odd_motions(&roll, &pitch, p.ping_rate_hz);
-        let trend_pings = (p.ping_rate_hz / p.trend_max_frequency_hz).round().max(1.0) as usize;
         let w = p.side_series(alpha_hat.to_radians());
-        coherence.push(CoherenceSums::of_each(&w, &motions, trend_pings, p.block_pings)[0]);
+        let each = odd_signatures(&w, &roll, &pitch, p.ping_rate_hz, p.trend_max_frequency_hz, p.block_pings);
+        coherence.push(each[0]);
     })?;
     let (roll_spec, pitch_spec, residual_spec, wavelet_levels, trend_max_hz, f_a, main_history) =
         main_line.ok_or(EstimateError::PartialsChanged)?;

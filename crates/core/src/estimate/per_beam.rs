@@ -3,7 +3,7 @@
 //! each candidate's own fit on the per-beam engines, or, on the factorised engine, by the fit
 //! at α̂ as weighted moments, iterated until α̂ settles.
 
-use super::coherence::{odd_motions, CoherenceSums};
+use super::coherence::{odd_signatures, CoherenceSums};
 use super::combine::crossing_or_reason;
 use super::config::{check_range, EstimateConfig, EstimateError, Metric, Progress};
 use super::detrending::{level_needed, Detrending};
@@ -152,16 +152,15 @@ pub(super) fn estimate_per_beam(
             screened: g.screened.clone(),
         })
         .collect();
-    // The odd residual at α̂ against sin p′ (estimate/coherence.rs).
+    // The odd residual at α̂ against α's motion, sin p′ (coherence.rs).
     let coherence: Vec<CoherenceSums> = prepared
         .iter()
         .zip(&geoms)
         .zip(&block_pings)
         .map(|((p, g), &block_pings)| {
             let (roll, pitch): (Vec<f64>, Vec<f64>) = g.measured.iter().map(|m| (m.roll, m.pitch)).unzip();
-            let motions = odd_motions(&roll, &pitch, g.ping_rate_hz);
-            let trend_pings = (g.ping_rate_hz / trend_max_hz).round().max(1.0) as usize;
-            CoherenceSums::of_each(&side_series(p, alpha_hat.to_radians()), &motions, trend_pings, block_pings)[0]
+            let w = side_series(p, alpha_hat.to_radians());
+            odd_signatures(&w, &roll, &pitch, g.ping_rate_hz, trend_max_hz, block_pings)[0]
         })
         .collect();
     let series = side_series(&prepared[d.main], 0.0);

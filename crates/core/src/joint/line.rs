@@ -5,7 +5,7 @@
 use super::fit::{JointMoments, JointSums, GG, REGRESSORS};
 use crate::detrend::DetrendConfig;
 use crate::engine::BASIS;
-use crate::estimate::coherence::{odd_motions, CoherenceSums};
+use crate::estimate::coherence::{self, CoherenceSums};
 use crate::estimate::{Detrending, Georeferenced, LineGeometry, Regressors, ResidualSink, SwathFrame};
 use crate::mounting::{AttitudeSeries, Delayed, Params};
 use rayon::prelude::*;
@@ -308,12 +308,15 @@ impl JointLine {
     /// [`CoherenceSums`] of the three odd signatures (α: sin p′, s: sin r′, τ: ṙ′) under
     /// `params`: what a coincidence of terrain and motion does to their slopes.
     pub fn coherence(&self, params: &Params, detrending: &Detrending) -> [CoherenceSums; 3] {
-        let n = self.moments.len();
-        let w = self.side_series_at(params);
-        let trend_pings = (self.ping_rate_hz / detrending.trend_max_hz).round().max(1.0) as usize;
-        let block_pings = detrending.block_pings(self.ping_rate_hz, n);
-        let motions = odd_motions(&self.series.roll, &self.series.pitch, self.ping_rate_hz);
-        let each = CoherenceSums::of_each(&w, &motions, trend_pings, block_pings);
+        let block_pings = detrending.block_pings(self.ping_rate_hz, self.moments.len());
+        let each = coherence::odd_signatures(
+            &self.side_series_at(params),
+            &self.series.roll,
+            &self.series.pitch,
+            self.ping_rate_hz,
+            detrending.trend_max_hz,
+            block_pings,
+        );
         [each[0], each[1], each[2]]
     }
 }

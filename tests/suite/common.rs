@@ -139,3 +139,14 @@ pub fn parameters_record(texts: &[&str], with_checksum: bool) -> Vec<u8> {
     }
     mrualign::io::gsf::frame_record(4, &b, with_checksum)
 }
+
+/// An estimate's `alpha_stderr_resampling_deg`, checked against the two it was made of
+/// (estimate/interval.rs): the jackknife itself where it was kept, at least the bootstrap
+/// then; otherwise the two variances pooled, which lies between them.
+pub fn resampling_stderr(e: &Value) -> f64 {
+    let r = e["alpha_stderr_resampling_deg"].as_f64().unwrap();
+    let (b, j) = (e["alpha_stderr_bootstrap_deg"].as_f64().unwrap(), e["alpha_stderr_segments_deg"].as_f64().unwrap());
+    let kept_jackknife = r == j && j >= b;
+    assert!(kept_jackknife || (r >= b.min(j) && r <= b.max(j)), "{r} from bootstrap {b} and segments {j}");
+    r
+}

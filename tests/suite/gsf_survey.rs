@@ -23,13 +23,12 @@ fn several_simulated_gsf_lines_give_one_pooled_alpha() {
     println!("pooled α̂ = {pooled:.4}° ± {pooled_se:.4}° (true {alpha}°)");
     assert!((pooled - alpha).abs() <= 0.02, "{pooled}");
     assert_eq!(e["pings"], 3600);
-    // Before the lines' disagreement is counted, the survey's error is the larger of its
-    // bootstrap's and its segments', times its coherence factor (at least 1); the Birge ratio
-    // then scales it where above 1.
+    // Before the lines' disagreement is counted, the survey's error is its bootstrap's and its
+    // segments' made one, times its coherence factor (at least 1); the Birge ratio then
+    // scales it where above 1.
     let factor = e["alpha_stderr_coherence_factor"].as_f64().unwrap();
     assert!(factor >= 1.0, "{factor}");
-    let own_se = factor
-        * e["alpha_stderr_bootstrap_deg"].as_f64().unwrap().max(e["alpha_stderr_segments_deg"].as_f64().unwrap());
+    let own_se = factor * resampling_stderr(&e);
     let between = &e["between_lines"];
     let (chi2, birge) = (between["chi2"].as_f64().unwrap(), between["birge_ratio"].as_f64().unwrap());
     assert_eq!(between["dof"], 2);

@@ -333,11 +333,7 @@ fn lines_that_disagree_widen_the_pooled_error() {
     let birge = between["birge_ratio"].as_f64().unwrap();
     assert!(birge > 3.0, "{between}");
     assert!(between["p_value"].as_f64().unwrap() < 1e-3, "{between}");
-    let unscaled = pooled["alpha_stderr_coherence_factor"].as_f64().unwrap()
-        * pooled["alpha_stderr_bootstrap_deg"]
-            .as_f64()
-            .unwrap()
-            .max(pooled["alpha_stderr_segments_deg"].as_f64().unwrap());
+    let unscaled = pooled["alpha_stderr_coherence_factor"].as_f64().unwrap() * resampling_stderr(&pooled);
     // (serde_json reads its own floats back to within an ulp.)
     let scaled = pooled["alpha_stderr_deg"].as_f64().unwrap();
     assert!((scaled / (unscaled * birge) - 1.0).abs() < 1e-12, "{scaled} against {unscaled} × {birge}");
@@ -350,12 +346,13 @@ fn lines_that_disagree_widen_the_pooled_error() {
     assert_eq!(pooled["alpha_stderr_dof"], 1.0, "{pooled}");
     assert!((half(&pooled) / scaled - 12.706).abs() < 1e-3, "{}", half(&pooled) / scaled);
     // One line: the jackknife over its eight segments (7 degrees of freedom, ±2.365σ) where it
-    // is the larger, the bootstrap over its blocks otherwise (more degrees, a narrower t).
+    // is kept, the two pooled over the bootstrap's blocks otherwise (more degrees, a narrower t).
     let (one_se, one_dof) = (e["alpha_stderr_deg"].as_f64().unwrap(), e["alpha_stderr_dof"].as_f64().unwrap());
     assert!(e["alpha_stderr_coherence_factor"].as_f64().unwrap() >= 1.0);
+    resampling_stderr(&e);
     let t = half(&e) / one_se;
-    if e["alpha_stderr_segments_deg"].as_f64().unwrap() >= e["alpha_stderr_bootstrap_deg"].as_f64().unwrap() {
-        assert!(one_dof == 7.0 && (t - 2.365).abs() < 1e-3, "{one_dof} {t}");
+    if one_dof == 7.0 {
+        assert!((t - 2.365).abs() < 1e-3, "{one_dof} {t}");
     } else {
         assert!(one_dof > 7.0 && t > 1.96 && t < 2.365, "{one_dof} {t}");
     }

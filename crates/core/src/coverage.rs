@@ -191,6 +191,14 @@ pub struct LineOutcome {
     pub dof: [f64; 4],
     /// The coherence factors of the joint α, s, τ's standard errors (estimate/coherence.rs).
     pub coherence: [f64; 3],
+    /// What each standard error was made of: the block bootstrap's and the segments'
+    /// jackknife's, for α alone, then the joint α, s, τ (NaN where absent).
+    pub bootstrap_stderr: [f64; 4],
+    pub segments_stderr: [f64; 4],
+    /// The coherence factor of α alone's standard error.
+    pub alpha_coherence: f64,
+    /// The third standard errors (coherence.rs), α alone then the joint α, s, τ.
+    pub coherence_stderr: [f64; 4],
     /// What the joint model held or fell back to, and why.
     pub joint_note: Option<String>,
     /// Why α alone cannot tell, where it cannot.
@@ -273,6 +281,10 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 joint: None,
                 dof: [f64::NAN; 4],
                 coherence: [f64::NAN; 3],
+                bootstrap_stderr: [f64::NAN; 4],
+                segments_stderr: [f64::NAN; 4],
+                alpha_coherence: f64::NAN,
+                coherence_stderr: [f64::NAN; 4],
                 joint_note: None,
                 alpha_why: Vec::new(),
                 error: None,
@@ -290,6 +302,10 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                 Ok(e) => {
                     out.alpha = Some((e.alpha_deg, e.alpha_stderr_deg, e.identifiable));
                     out.dof[0] = e.alpha_stderr_dof;
+                    out.bootstrap_stderr[0] = e.alpha_stderr_bootstrap_deg.unwrap_or(f64::NAN);
+                    out.segments_stderr[0] = e.alpha_stderr_segments_deg.unwrap_or(f64::NAN);
+                    out.alpha_coherence = e.alpha_stderr_coherence_factor;
+                    out.coherence_stderr[0] = e.alpha_stderr_coherence_deg.unwrap_or(f64::NAN);
                     out.alpha_why = e.why.clone();
                 }
                 Err(e) => out.error = Some(e.to_string()),
@@ -302,6 +318,9 @@ pub fn run(cfg: &CoverageConfig, engine: &dyn Engine, done: &(dyn Fn(usize) + Sy
                         for k in 0..3 {
                             out.dof[1 + k] = j.parameters[k].stderr_dof;
                             out.coherence[k] = j.parameters[k].coherence_factor;
+                            out.bootstrap_stderr[1 + k] = j.parameters[k].stderr_bootstrap;
+                            out.segments_stderr[1 + k] = j.parameters[k].stderr_segments.unwrap_or(f64::NAN);
+                            out.coherence_stderr[1 + k] = j.parameters[k].stderr_coherence.unwrap_or(f64::NAN);
                         }
                         out.joint = Some(std::array::from_fn(|k| {
                             let p = &j.parameters[k];

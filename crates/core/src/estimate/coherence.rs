@@ -15,7 +15,8 @@
 //! against starboard), a proxy for the whole swath's; what is used is the ratio of the two
 //! variances of the same proxy sum, the factor by which the block methods fall short on
 //! these two series: the bootstrap's standard error times its square root is a third
-//! standard error, and the larger of the bootstrap's, the segments' and this one is kept.
+//! standard error, kept where it exceeds the one the bootstrap and the segments give by more
+//! than [`COHERENCE_GATE`] (interval.rs says how those two make one).
 //! Both variances are over the same pings, so white residuals give a ratio about 1.
 
 use crate::spectrum::lag_products;
@@ -85,11 +86,21 @@ impl CoherenceSums {
     }
 }
 
+/// How far the independent standard error must exceed the kept one to count. The ratio of
+/// the two variances is itself an estimate, and a noisy one where the motion is narrow-band
+/// (few independent frequencies carry Σ m̃·W): on the coverage benchmark's lines without
+/// bedforms, where no terrain shares the motion's band, the independent error over the kept
+/// one has its 90th percentile at 1.13–1.36 and its 95th at 1.24–1.51 (α alone, the joint α,
+/// s and τ; seeds 1 and 2, 400 lines each). Counting every excess widened the intervals of
+/// lines that needed nothing: the latency's held the truth 98.6% of the time (seed 2). The
+/// coincidences it was made for give 1.35–2.6 (DESIGN.md, "Estimating α").
+pub const COHERENCE_GATE: f64 = 1.3;
+
 /// The factor a kept standard error `kept` carries where the independent one (above) exceeds
-/// it: the kept error is the larger of the block bootstrap's, the segments' and this one, so a
-/// jackknife that saw the coincidence already is not scaled again. 1 where it does not exceed.
+/// it by more than [`COHERENCE_GATE`]: the kept error is then this one, so a jackknife that saw
+/// the coincidence already is not scaled again. 1 where it does not exceed it so.
 pub fn factor(kept: f64, independent: f64) -> f64 {
-    if independent > kept && kept > 0.0 && independent.is_finite() {
+    if independent > COHERENCE_GATE * kept && kept > 0.0 && independent.is_finite() {
         independent / kept
     } else {
         1.0
@@ -226,8 +237,10 @@ mod tests {
         let mut sum = CoherenceSums { independent: 4.0, blocks: 1.0 };
         sum += CoherenceSums { independent: 5.0, blocks: 2.0 };
         assert_eq!(sum.independent_stderr(2.0), 2.0 * 3.0f64.sqrt());
-        // A jackknife larger than the bootstrap already: only the excess over it counts.
-        assert_eq!(factor(3.0, sum.independent_stderr(2.0)), 2.0 * 3.0f64.sqrt() / 3.0);
+        // A kept error larger than the bootstrap already: only the excess over it counts, and
+        // only beyond the gate (3.46 is 1.15 times 3: within what noise gives).
+        assert_eq!(factor(2.5, sum.independent_stderr(2.0)), 2.0 * 3.0f64.sqrt() / 2.5);
+        assert_eq!(factor(3.0, sum.independent_stderr(2.0)), 1.0);
         assert_eq!(factor(4.0, sum.independent_stderr(2.0)), 1.0);
     }
 }

@@ -1,8 +1,9 @@
 //! The uncertainty of the zero crossing, from per-block regression sums at four probe
 //! candidates around α̂: a block bootstrap over pings (blocks of two wave periods, so the
 //! residuals' correlation from ping to ping stays inside a block) and a delete-one-segment
-//! jackknife over eighths of each line, the larger of the two taken (and then the larger of
-//! that and coherence.rs's, in result.rs); the slope's gain near
+//! jackknife over eighths of each line, made one by interval.rs (the jackknife where it exceeds
+//! the bootstrap beyond chance, the two pooled otherwise; then coherence.rs's where it exceeds
+//! that, in result.rs); the slope's gain near
 //! the crossing (eq. 16: −cos α ≈ −1) and the spread of the detrended signature, per line
 //! and pooled.
 
@@ -51,11 +52,11 @@ pub(super) struct CrossingFit {
 }
 
 impl CrossingFit {
-    /// The larger of the block bootstrap's and the segments' standard errors: the bootstrap
-    /// sees the noise from block to block, the segments what a stretch of terrain and motion
-    /// as long as an eighth of the line can do; with the degrees of freedom it rests on.
+    /// The block bootstrap's and the segments' standard errors made one (interval.rs): the
+    /// bootstrap sees the noise from block to block, the segments what a stretch of terrain and
+    /// motion as long as an eighth of the line can do; with the degrees of freedom it rests on.
     pub(super) fn standard_error(&self) -> Option<StandardError> {
-        StandardError::larger_of(self.stderr_bootstrap, self.blocks, self.stderr_segments, self.segments)
+        StandardError::of_blocks_and_segments(self.stderr_bootstrap, self.blocks, self.stderr_segments, self.segments)
     }
 }
 

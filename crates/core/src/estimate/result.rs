@@ -20,7 +20,8 @@ pub struct LineEstimate {
     pub pings: usize,
     pub beams_used: usize,
     pub alpha_deg: Option<f64>,
-    /// The larger of the two below, times the coherence factor.
+    /// The two below made one (the jackknife where it exceeds the bootstrap beyond chance,
+    /// the two pooled otherwise: interval.rs), times the coherence factor.
     pub alpha_stderr_deg: Option<f64>,
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     /// Delete-one-segment jackknife over eighths of the line.
@@ -32,6 +33,8 @@ pub struct LineEstimate {
     /// The factor `alpha_stderr_deg` carries for a coincidence of terrain and motion that
     /// the bootstrap and the segments do not see (coherence.rs); 1 where there is none.
     pub alpha_stderr_coherence_factor: f64,
+    /// That third standard error itself (coherence.rs), whether or not it counted.
+    pub alpha_stderr_coherence_deg: Option<f64>,
     /// Whether this line alone determines α, and why not (identify.rs).
     #[serde(flatten)]
     pub identifiability: Identifiability,
@@ -43,13 +46,15 @@ pub struct LineEstimate {
 pub struct Estimate {
     /// α̂, degrees; NaN (null in JSON) where the slope does not cross zero.
     pub alpha_deg: f64,
-    /// The larger of the block bootstrap's and the segments' standard errors, times the
-    /// coherence factor (coherence.rs) and the Birge ratio of the lines where they exceed 1.
+    /// The block bootstrap's and the segments' standard errors made one (interval.rs), times
+    /// the coherence factor (coherence.rs) and the Birge ratio of the lines where they exceed 1.
     pub alpha_stderr_deg: f64,
     pub alpha_stderr_bootstrap_deg: Option<f64>,
     pub alpha_stderr_segments_deg: Option<f64>,
+    /// Those two made one (interval.rs), before the coherence factor and the Birge ratio.
+    pub alpha_stderr_resampling_deg: Option<f64>,
     /// Degrees of freedom of `alpha_stderr_deg`: the segments' less one where the jackknife
-    /// is the larger, the blocks' less one where the bootstrap is, at most the lines' less one
+    /// is kept, the blocks' less one where the two are pooled, at most the lines' less one
     /// where the Birge ratio scales it (interval.rs).
     pub alpha_stderr_dof: f64,
     /// α ± t₀.₉₇₅(ν)·σ, the 95% interval; null where there is no crossing.
@@ -57,6 +62,8 @@ pub struct Estimate {
     /// The factor `alpha_stderr_deg` carries for a coincidence of terrain and motion that
     /// the bootstrap and the segments do not see (coherence.rs), all lines' sums pooled.
     pub alpha_stderr_coherence_factor: f64,
+    /// That third standard error itself, whether or not it counted.
+    pub alpha_stderr_coherence_deg: Option<f64>,
     /// The lines' agreement with one α (two identifiable lines or more).
     pub between_lines: Option<BetweenLines>,
     /// α̂ / standard error.
@@ -161,8 +168,8 @@ impl EstimateParts<'_> {
     pub(super) fn finish(self, cfg: &EstimateConfig) -> Result<Estimate, EstimateError> {
         let sum = self.probes.summarise(cfg);
         let meta = &self.lines;
-        // The larger of the bootstrap's, the segments' and the coherence's (coherence.rs), and
-        // the factor the last made.
+        // The bootstrap's and the segments' made one (interval.rs), the coherence's where it
+        // exceeds that beyond its gate (coherence.rs), and the factor the last made.
         let kept = |f: &CrossingFit, c: Option<&CoherenceSums>| {
             let se = f.standard_error();
             let independent = match (c, f.stderr_bootstrap) {
@@ -170,14 +177,15 @@ impl EstimateParts<'_> {
                 _ => f64::NAN,
             };
             let factor = se.map_or(1.0, |s| coherence::factor(s.value, independent));
-            (se.map(|s| StandardError { value: s.value * factor, ..s }), factor)
+            let scaled = se.map(|s| StandardError { value: s.value * factor, ..s });
+            (scaled, factor, Some(independent).filter(|v| v.is_finite()), se.map(|s| s.value))
         };
         let lines_out: Vec<LineEstimate> = meta
             .iter()
             .zip(&sum.per_line)
             .enumerate()
             .map(|(i, (m, f))| {
-                let (se, factor) = kept(f, self.coherence.get(i));
+                let (se, factor, independent, _) = kept(f, self.coherence.get(i));
                 let mut why = m.motion.reasons();
                 match f.alpha {
                     Some(_) => {
@@ -196,6 +204,7 @@ impl EstimateParts<'_> {
                     alpha_stderr_dof: se.map(|s| s.dof),
                     alpha_interval_95_deg: f.alpha.zip(se).map(|(a, s)| s.interval_95(a)),
                     alpha_stderr_coherence_factor: factor,
+                    alpha_stderr_coherence_deg: independent,
                     identifiability: Identifiability::from_reasons(why),
                     beams_set_aside: m.screened.beams(),
                 }
@@ -214,7 +223,7 @@ impl EstimateParts<'_> {
         for c in &self.coherence {
             pooled_coherence += *c;
         }
-        let (pooled, pooled_factor) = kept(&sum.pooled, Some(&pooled_coherence));
+        let (pooled, pooled_factor, pooled_independent, pooled_resampling) = kept(&sum.pooled, Some(&pooled_coherence));
         let pooled = pooled.map(|s| match &between {
             Some(b) => s.scaled_by_birge(b.birge_ratio, b.dof),
             None => s,
@@ -263,8 +272,10 @@ impl EstimateParts<'_> {
             alpha_stderr_deg: alpha_se,
             alpha_stderr_bootstrap_deg: if crossed { sum.pooled.stderr_bootstrap } else { None },
             alpha_stderr_segments_deg: if crossed { sum.pooled.stderr_segments } else { None },
+            alpha_stderr_resampling_deg: pooled_resampling.filter(|_| crossed),
             alpha_stderr_dof: pooled.map_or(f64::NAN, |s| s.dof),
             alpha_stderr_coherence_factor: pooled_factor,
+            alpha_stderr_coherence_deg: if crossed { pooled_independent } else { None },
             alpha_interval_95_deg: pooled.filter(|_| crossed).map(|s| s.interval_95(alpha_deg)),
             between_lines: between,
             alpha_z: z,

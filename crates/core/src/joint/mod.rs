@@ -33,8 +33,14 @@ pub struct Parameter {
     pub value: f64,
     pub stderr: f64,
     /// Degrees of freedom of `stderr`: the segments' less one where the jackknife is the
-    /// larger, the blocks' less one where the bootstrap is (estimate/interval.rs).
+    /// kept, the blocks' less one where the two are pooled (estimate/interval.rs).
     pub stderr_dof: f64,
+    /// The linearised block bootstrap's standard error and the segments' jackknife's (None
+    /// under three segments), which `stderr` makes one (estimate/interval.rs).
+    pub stderr_bootstrap: f64,
+    pub stderr_segments: Option<f64>,
+    /// The third, for a coincidence of terrain and motion (estimate/coherence.rs; α, s, τ).
+    pub stderr_coherence: Option<f64>,
     /// value ± t₀.₉₇₅(ν)·stderr.
     pub interval_95: [f64; 2],
     /// value / stderr
@@ -491,12 +497,12 @@ fn estimate_joint_free(
         .filter_map(|i| replicate(ecfg.seed.wrapping_add(i)))
         .collect();
     let (boot_stderr, correlation) = covariance(&reps);
-    // The larger of the bootstrap's and the segments' (what a stretch of terrain and motion an
-    // eighth of a line long can do), as for α alone.
+    // The bootstrap's and the segments' (what a stretch of terrain and motion an eighth of a
+    // line long can do) made one, as for α alone (estimate/interval.rs).
     let jack = blocks.jackknife(&theta, &free);
     let (blocks_n, segments_n) = (blocks.at.len(), blocks.segments().len());
     // And what a coincidence of terrain and motion does to the three odd signatures' slopes,
-    // which neither sees (estimate/coherence.rs): the larger of the three is kept.
+    // which neither sees (estimate/coherence.rs): kept where it exceeds that beyond its gate.
     let mut odd = [CoherenceSums::default(); 3];
     for l in &prepared {
         for (total, c) in odd.iter_mut().zip(l.coherence(&theta, &d)) {
@@ -504,11 +510,14 @@ fn estimate_joint_free(
         }
     }
     let mut coherence = [1.0; PARAMS];
+    let independent: [Option<f64>; PARAMS] = std::array::from_fn(|k| {
+        Some(k).filter(|&k| k < 3).map(|k| odd[k].independent_stderr(boot_stderr[k])).filter(|v| v.is_finite())
+    });
     let errors: [StandardError; PARAMS] = std::array::from_fn(|k| {
-        let e = StandardError::larger_of(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
+        let e = StandardError::of_blocks_and_segments(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
             .unwrap_or(StandardError { value: f64::NAN, dof: f64::NAN });
-        if k < 3 {
-            coherence[k] = coherence::factor(e.value, odd[k].independent_stderr(boot_stderr[k]));
+        if let Some(i) = independent[k] {
+            coherence[k] = coherence::factor(e.value, i);
         }
         StandardError { value: e.value * coherence[k], ..e }
     });
@@ -535,6 +544,9 @@ fn estimate_joint_free(
                 value: t[k],
                 stderr: stderr[k],
                 stderr_dof: errors[k].dof,
+                stderr_bootstrap: boot_stderr[k],
+                stderr_segments: jack.map(|j| j[k]),
+                stderr_coherence: independent[k],
                 interval_95: errors[k].interval_95(t[k]),
                 z,
                 effect_pct_depth: effect[k],

@@ -349,11 +349,18 @@ fn lines_that_disagree_widen_the_pooled_error() {
     // is kept, the two pooled over the bootstrap's blocks otherwise (more degrees, a narrower t).
     let (one_se, one_dof) = (e["alpha_stderr_deg"].as_f64().unwrap(), e["alpha_stderr_dof"].as_f64().unwrap());
     assert!(e["alpha_stderr_coherence_factor"].as_f64().unwrap() >= 1.0);
-    resampling_stderr(&e);
+    let r = resampling_stderr(&e);
+    let (b, j) = (e["alpha_stderr_bootstrap_deg"].as_f64().unwrap(), e["alpha_stderr_segments_deg"].as_f64().unwrap());
     let t = half(&e) / one_se;
     if one_dof == 7.0 {
-        assert!((t - 2.365).abs() < 1e-3, "{one_dof} {t}");
+        assert!(r == j && (t - 2.365).abs() < 1e-3, "{one_dof} {t}");
     } else {
+        // Pooled: the two variances weighted by their degrees, the blocks' (b − 1) and the
+        // segments' (eight segments, or half the blocks under sixteen: estimate::segments_of).
+        let blocks = one_dof as usize + 1;
+        let segment_dof = mrualign::estimate::segments_of(0..blocks).len() as f64 - 1.0;
+        let pooled = ((one_dof * b * b + segment_dof * j * j) / (one_dof + segment_dof)).sqrt();
+        assert!((r / pooled - 1.0).abs() < 1e-12, "{r} against pooled {pooled}");
         assert!(one_dof > 7.0 && t > 1.96 && t < 2.365, "{one_dof} {t}");
     }
     // The pooled interval now holds both lines' truths within 3σ, where the unscaled one did not.

@@ -510,9 +510,8 @@ fn estimate_joint_free(
         }
     }
     let mut coherence = [1.0; PARAMS];
-    let independent: [Option<f64>; PARAMS] = std::array::from_fn(|k| {
-        Some(k).filter(|&k| k < 3).map(|k| odd[k].independent_stderr(boot_stderr[k])).filter(|v| v.is_finite())
-    });
+    let independent: [Option<f64>; PARAMS] =
+        std::array::from_fn(|k| (k < 3).then(|| odd[k].independent_stderr(boot_stderr[k])).filter(|v| v.is_finite()));
     let errors: [StandardError; PARAMS] = std::array::from_fn(|k| {
         let e = StandardError::of_blocks_and_segments(Some(boot_stderr[k]), blocks_n, jack.map(|j| j[k]), segments_n)
             .unwrap_or(StandardError { value: f64::NAN, dof: f64::NAN });
